@@ -1,0 +1,1 @@
+"""Pipeline orchestration, formats, plan checking, metrics, rerun recordings, CLI and benchmarks."""

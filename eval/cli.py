@@ -1,0 +1,77 @@
+"""The `vvplan` command line. One module per subcommand under eval/commands/.
+
+Each command module defines `HELP: str`, `add_arguments(parser)` and `run(args) -> int`, and keeps
+heavy imports (open3d, rerun, ...) inside `run` so that `vvplan --help` stays fast.
+
+Exit codes: 0 success; 1 a check/compare found violations; 2 bad input (one line on stderr, no
+traceback); 3 no path exists; 130 interrupted by Ctrl-C.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from collections.abc import Sequence
+
+from eval.errors import InputError
+
+# Order is the order shown by `vvplan --help`.
+COMMANDS = ("demo", "replay", "plan", "check", "compare", "bench", "synth", "info", "perceive")
+
+
+def _load(name: str):  # type: ignore[no-untyped-def]
+    modname = f"eval.commands.{name}"
+    try:
+        return importlib.import_module(modname)
+    except ModuleNotFoundError as exc:
+        if exc.name == modname:
+            return None
+        raise
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="vvplan",
+        description="Replay USV logs and evaluate anytime Visibility-Voronoi Dubins path plans.",
+    )
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    sub.required = True
+    for name in COMMANDS:
+        mod = _load(name)
+        if mod is None:
+            continue
+        p = sub.add_parser(name, help=mod.HELP, description=mod.HELP)
+        mod.add_arguments(p)
+        p.set_defaults(_run=mod.run)
+    return parser
+
+
+def _user_errors() -> tuple[type[BaseException], ...]:
+    errs: list[type[BaseException]] = [InputError]
+    try:
+        from replay.errors import LogError
+
+        errs.append(LogError)
+    except ImportError:  # pragma: no cover - replay is part of the distribution
+        pass
+    return tuple(errs)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args._run(args) or 0)
+    except _user_errors() as exc:
+        print(f"vvplan {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"vvplan {args.command}: interrupted", file=sys.stderr)
+        return 130
+    except BrokenPipeError:
+        return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,1 @@
+"""Subcommands of `vvplan` (see eval/cli.py for the contract)."""

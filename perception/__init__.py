@@ -1,0 +1,1 @@
+"""Lidar scans + vessel poses -> obstacle polygons (clustered, Douglas-Peucker simplified)."""
