@@ -1,0 +1,38 @@
+"""`vvplan info LOG [--json] [--check]`: what is in a log, like `ros2 bag info`."""
+
+from __future__ import annotations
+
+import argparse
+
+HELP = "show a log's format, time span, topics, message types, counts and rates"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "log",
+        nargs="+",
+        help="ROS1 .bag (several split .bag files are merged), ROS2 bag directory, .db3 or .mcap",
+    )
+    parser.add_argument("--json", action="store_true", help="print one JSON object instead of text")
+    parser.add_argument(
+        "--check",
+        action="store_true",
+        help="also read every message (decompress + CRC-check each chunk) and report damage",
+    )
+
+
+def run(args: argparse.Namespace) -> int:
+    import json
+    import warnings
+
+    from replay.info import format_info, log_info
+    from replay.reader import LogWarning
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", LogWarning)  # they are part of the output below
+        info = log_info(args.log[0] if len(args.log) == 1 else args.log, check=args.check)
+    if args.json:
+        print(json.dumps(info.to_json(), indent=2))
+    else:
+        print(format_info(info))
+    return 0

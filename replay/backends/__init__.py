@@ -1,0 +1,1 @@
+"""Per-format LogReader implementations (picked by `replay.reader.open_log`)."""

@@ -1,0 +1,128 @@
+"""A `ros2 bag info`-like summary of a log: format, size, time span, and per topic the message
+type, count and mean rate (Hz = (count - 1) / (last - first))."""
+
+from __future__ import annotations
+
+import datetime as _dt
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+from replay.reader import LogReader, open_log
+
+
+@dataclass(frozen=True)
+class TopicSummary:
+    name: str
+    msgtype: str
+    count: int
+    rate_hz: float | None
+    first_ns: int | None
+    last_ns: int | None
+
+
+@dataclass(frozen=True)
+class LogInfo:
+    path: str
+    format: str
+    size_bytes: int
+    start_ns: int
+    end_ns: int
+    duration_s: float
+    message_count: int
+    topics: tuple[TopicSummary, ...]
+    warnings: tuple[str, ...]
+
+    def to_json(self) -> dict[str, Any]:
+        d = asdict(self)
+        d["start_utc"] = _utc(self.start_ns)
+        d["end_utc"] = _utc(self.end_ns)
+        d["topics"] = [asdict(t) for t in self.topics]
+        d["warnings"] = list(self.warnings)
+        return d
+
+
+def _utc(t_ns: int) -> str:
+    dt = _dt.datetime.fromtimestamp(t_ns // 1_000_000_000, tz=_dt.timezone.utc)
+    return dt.strftime("%Y-%m-%dT%H:%M:%S") + f".{t_ns % 1_000_000_000:09d}Z"
+
+
+def _sec(t_ns: int) -> str:
+    return f"{t_ns // 1_000_000_000}.{t_ns % 1_000_000_000:09d}"
+
+
+def _size(path: Path) -> int:
+    if path.is_dir():
+        return sum(p.stat().st_size for p in path.rglob("*") if p.is_file())
+    return path.stat().st_size if path.exists() else 0
+
+
+def log_info(log: str | Path | LogReader, *, check: bool = False) -> LogInfo:
+    """Summarise a log. `check=True` also reads every message (decompressing and CRC-checking
+    each chunk) so that damage shows up in `warnings`."""
+    reader = open_log(log) if not isinstance(log, LogReader) else log
+    try:
+        infos = reader.scan_topics()
+        if check:
+            for _ in reader.raw_messages():
+                pass
+        topics = []
+        for t in infos.values():
+            rate = None
+            if (
+                t.count >= 2
+                and t.first_ns is not None
+                and t.last_ns is not None
+                and t.last_ns > t.first_ns
+            ):
+                rate = (t.count - 1) / ((t.last_ns - t.first_ns) / 1e9)
+            topics.append(TopicSummary(t.name, t.msgtype, t.count, rate, t.first_ns, t.last_ns))
+        paths = getattr(reader, "paths", [reader.path])
+        return LogInfo(
+            path=str(reader.path),
+            format=reader.format_name,
+            size_bytes=sum(_size(Path(p)) for p in paths),
+            start_ns=reader.start_ns,
+            end_ns=reader.end_ns,
+            duration_s=reader.duration_ns / 1e9,
+            message_count=sum(t.count for t in topics),
+            topics=tuple(topics),
+            warnings=tuple(reader.warnings),
+        )
+    finally:
+        if not isinstance(log, LogReader):
+            reader.close()
+
+
+def _human_size(n: int) -> str:
+    size = float(n)
+    for unit in ("B", "KiB", "MiB", "GiB"):
+        if size < 1024 or unit == "GiB":
+            return f"{size:.1f} {unit}" if unit != "B" else f"{n} B"
+        size /= 1024
+    return f"{n} B"  # pragma: no cover
+
+
+def format_info(info: LogInfo) -> str:
+    """Human-readable text, one topic per line."""
+    lines = [
+        f"Path:       {info.path}",
+        f"Format:     {info.format}",
+        f"Size:       {_human_size(info.size_bytes)}",
+        f"Duration:   {info.duration_s:.3f} s",
+        f"Start:      {_utc(info.start_ns)} ({_sec(info.start_ns)})",
+        f"End:        {_utc(info.end_ns)} ({_sec(info.end_ns)})",
+        f"Messages:   {info.message_count}",
+        f"Topics:     {len(info.topics)}",
+    ]
+    if info.topics:
+        wn = max(len(t.name) for t in info.topics)
+        wt = max(len(t.msgtype) for t in info.topics)
+        wc = max(len(str(t.count)) for t in info.topics)
+        for t in info.topics:
+            rate = f"{t.rate_hz:8.2f} Hz" if t.rate_hz is not None else "       - Hz"
+            lines.append(f"  {t.name:<{wn}}  {t.msgtype:<{wt}}  {t.count:>{wc}} msgs  {rate}")
+    if info.warnings:
+        lines.append(f"Warnings:   {len(info.warnings)}")
+        lines += [f"  - {w}" for w in info.warnings]
+    return "\n".join(lines)
