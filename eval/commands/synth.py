@@ -1,0 +1,116 @@
+"""`vvplan synth SCENE -o PATH`: write a realistic synthetic RobotX 2018 log + tasks + truth."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from eval.errors import InputError
+
+HELP = "write a synthetic RobotX 2018 log (dock or obstacle field) with its task and truth files"
+
+SCENE_NAMES = ("robotx2018-dock", "robotx2018-field")
+FORMAT_NAMES = ("mcap", "ros1", "ros2-db3", "ros2-mcap")
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("scene", choices=SCENE_NAMES, help="scene to synthesize")
+    parser.add_argument(
+        "--format", dest="fmt", choices=FORMAT_NAMES, default=None,
+        help="mcap: plain .mcap file; ros1: .bag file; ros2-db3 / ros2-mcap: ROS2 bag folder "
+        "(default: from the -o name: .mcap -> mcap, .bag -> ros1, no suffix -> ros2-mcap)",
+    )
+    parser.add_argument("--seed", type=int, default=0, help="random seed (default 0); same seed, same bytes")
+    parser.add_argument(
+        "--duration-s", type=float, default=None,
+        help="log length in seconds (default: dock 70, field 105); the vessel keeps driving its loop",
+    )
+    parser.add_argument(
+        "--ins-noise", choices=("on", "off"), default="on",
+        help="GPS/IMU noise (default on); off writes exact poses, for accuracy tests",
+    )
+    parser.add_argument(
+        "--azimuth-step-deg", type=float, default=None,
+        help="lidar azimuth resolution in degrees (default 0.4)",
+    )
+    parser.add_argument("-o", "--output", required=True, type=Path, help="output log path (must not exist)")
+    parser.add_argument("--force", action="store_true", help="overwrite an existing output")
+    parser.add_argument("-q", "--quiet", action="store_true", help="no progress bar or summary")
+
+
+def _remove(path: Path) -> None:
+    import shutil
+
+    if path.is_dir():
+        shutil.rmtree(path)
+    elif path.exists():
+        path.unlink()
+
+
+def run(args: argparse.Namespace) -> int:
+    from eval.synth.generate import FORMAT_SUFFIX, synthesize
+    from eval.synth.lidar import BeamPattern
+
+    out: Path = args.output
+    if args.fmt is None:
+        args.fmt = {".mcap": "mcap", ".bag": "ros1", "": "ros2-mcap"}.get(out.suffix)
+        if args.fmt is None:
+            raise InputError(
+                "cannot tell the log format from the suffix; name it .mcap or .bag, a folder "
+                "without suffix, or pass --format", path=str(out), field="-o",
+            )
+    suffix = FORMAT_SUFFIX[args.fmt]
+    if suffix and out.suffix != suffix:
+        raise InputError(f"a {args.fmt} log needs a {suffix} file name", path=str(out), field="-o")
+    if not suffix and out.suffix in (".mcap", ".bag", ".db3"):
+        raise InputError(f"a {args.fmt} log is a bag folder; give a folder name without a suffix",
+                         path=str(out), field="-o")
+    if args.seed < 0:
+        raise InputError("must be >= 0", field="--seed")
+    if args.duration_s is not None and not args.duration_s > 0:
+        raise InputError("must be > 0", field="--duration-s")
+    if args.azimuth_step_deg is not None and not 0.01 <= args.azimuth_step_deg <= 10:
+        raise InputError("must be between 0.01 and 10", field="--azimuth-step-deg")
+    if out.exists() or (out.is_symlink()):
+        if not args.force:
+            raise InputError("exists already; remove it or pass --force", path=str(out))
+        _remove(out)
+    if not out.parent.is_dir():
+        raise InputError("output folder does not exist", path=str(out.parent))
+
+    pattern = BeamPattern() if args.azimuth_step_deg is None else BeamPattern(az_step_deg=args.azimuth_step_deg)
+    bar = None
+    if not args.quiet and sys.stderr.isatty():
+        from tqdm import tqdm
+
+        from eval.synth.scenes import get_scene
+
+        total = args.duration_s or get_scene(args.scene).default_duration_s
+        bar = tqdm(total=round(total), unit="s", desc=f"synth {args.scene}", file=sys.stderr)
+
+    def progress(t_s: float) -> None:
+        if bar is not None:
+            bar.n = min(round(t_s), bar.total)
+            bar.refresh()
+
+    try:
+        res = synthesize(
+            args.scene, out, fmt=args.fmt, seed=args.seed, duration_s=args.duration_s,
+            ins_noise=args.ins_noise == "on", pattern=pattern, progress=progress,
+        )
+    except BaseException:
+        # Never leave a half-written log behind (Ctrl-C or error).
+        _remove(out)
+        raise
+    finally:
+        if bar is not None:
+            bar.close()
+    if not args.quiet:
+        size = sum(f.stat().st_size for f in out.rglob("*")) if out.is_dir() else out.stat().st_size
+        print(
+            f"wrote {res.log_path} ({args.fmt}, {res.duration_s:g} s, {res.message_count} messages, "
+            f"{res.scan_count} scans, {res.point_count} points, {size / 1e6:.1f} MB)\n"
+            f"      {res.tasks_path}\n      {res.truth_path}"
+        )
+    return 0

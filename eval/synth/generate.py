@@ -1,0 +1,301 @@
+"""Write a synthetic log of a scene plus its task and truth files (streaming, deterministic).
+
+Time base: the log starts at LOG_START_NS (2018-12-13T22:00:00Z, fixed; no wall clock). The
+log is produced in windows of one lidar period (0.1 s): per window the vessel state is evaluated
+at every event time, the four lidars are ray cast, and the window's messages are written in log
+time order, so memory does not grow with the duration.
+
+Topics and rates: /lidar/{front,rear,port,starboard}/points PointCloud2 10 Hz (stamps staggered
+0/25/50/75 ms), /gps/fix NavSatFix 10 Hz (status 2 = GBAS/RTK-like fix, sigma 2 cm horizontal /
+4 cm vertical), /imu/data Imu 50 Hz (orientation in ENU, noise sigma 0.05 deg roll/pitch,
+0.1 deg yaw; gyro 0.002 rad/s; accel 0.02 m/s^2), /tf_static once at t = 0 (base_link ->
+lidar_*, gps, imu). With ins_noise=False, fixes and orientations are exact. The GPS/INS reports
+the position of the base_link origin (lever arm compensated in the INS), so the gps frame
+coincides with base_link. Header stamps equal log times.
+
+Random streams (numpy default_rng via SeedSequence(seed).spawn): sea state, lidar noise, INS
+noise — independent, so switching INS noise off leaves the lidar points bit-identical.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import asdict, dataclass
+from functools import partial
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from eval.synth.lidar import DEFAULT_MOUNTS, BeamPattern, LidarSimulator
+from eval.synth.scenes import Scene, get_scene
+from eval.synth.vessel import (
+    VESSEL_LENGTH_M,
+    VESSEL_WIDTH_M,
+    SeaState,
+    VesselMotion,
+    VesselState,
+    rpy_quaternion,
+)
+from eval.truth import TruthObstacle, truth_document, truth_path_for_output, write_json
+from replay.types import Attitude, LidarScan, NavFix, StaticTransform
+from replay.writers import LogWriter, open_writer
+
+LOG_START_NS = 1_544_738_400_000_000_000  # 2018-12-13T22:00:00Z (RobotX 2018 finals week)
+GPS_TOPIC = "/gps/fix"
+IMU_TOPIC = "/imu/data"
+GPS_RATE_HZ = 10
+IMU_RATE_HZ = 50
+TRUTH_RATE_HZ = 10
+GPS_SIGMA_H_M = 0.02
+GPS_SIGMA_V_M = 0.04
+IMU_SIGMA_RP_RAD = float(np.radians(0.05))
+IMU_SIGMA_YAW_RAD = float(np.radians(0.1))
+GYRO_SIGMA_RAD_S = 0.002
+ACCEL_SIGMA_M_S2 = 0.02
+IMU_TRANSLATION_M = (0.0, 0.0, 0.3)
+PLANNER_PARAMS = {"d_min": 1.5, "d_safe": 5.0, "turn_radius": 2.5, "budget_ms": 1000}
+FORMAT_SUFFIX = {"mcap": ".mcap", "ros1": ".bag", "ros2-db3": "", "ros2-mcap": ""}
+
+
+@dataclass(frozen=True)
+class SynthResult:
+    """What `synthesize` wrote."""
+
+    log_path: Path
+    tasks_path: Path
+    truth_path: Path
+    duration_s: float
+    message_count: int
+    scan_count: int
+    point_count: int
+
+
+def tasks_path_for_output(log_path: str | Path) -> Path:
+    """`<stem>.tasks.json` beside the log (a ROS2 bag folder: `<dir>.tasks.json`)."""
+    p = Path(log_path)
+    if p.suffix in (".mcap", ".bag", ".db3"):
+        return p.with_suffix(".tasks.json")
+    return p.with_name(p.name + ".tasks.json")
+
+
+def _static_transforms(stamp_ns: int) -> list[StaticTransform]:
+    tfs = [m.static_transform(stamp_ns) for m in DEFAULT_MOUNTS]
+    tfs.append(StaticTransform(stamp_ns, "base_link", "gps", (0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 1.0)))
+    tfs.append(StaticTransform(stamp_ns, "base_link", "imu", IMU_TRANSLATION_M, (0.0, 0.0, 0.0, 1.0)))
+    return tfs
+
+
+def _lidar_info(pattern: BeamPattern) -> dict[str, Any]:
+    mounts = {
+        m.name: {
+            "topic": m.topic,
+            "frame_id": m.frame_id,
+            "translation_m": list(m.translation_m),
+            "rpy_rad": [round(float(a), 9) for a in m.rpy_rad],
+            "stamp_offset_s": m.phase_s,
+        }
+        for m in DEFAULT_MOUNTS
+    }
+    return {"mounts": mounts, "pattern": asdict(pattern)}
+
+
+def _tasks_document(scene: Scene, duration_s: float) -> dict[str, Any]:
+    requests = [r for r in scene.requests if float(r["t_s"]) <= duration_s]
+    doc: dict[str, Any] = {
+        "scene": scene.name,
+        "datum": dict(scene.datum),
+        "topics": {
+            "lidar": [m.topic for m in DEFAULT_MOUNTS],
+            "fix": GPS_TOPIC,
+            "imu": IMU_TOPIC,
+            "odom": None,
+        },
+        "params": dict(PLANNER_PARAMS),
+        "requests": requests,
+        "heading_convention": "ENU yaw in radians: 0 = east, counter-clockwise positive",
+        "notes": scene.notes,
+    }
+    if len(requests) < len(scene.requests):
+        doc["dropped_requests"] = [r["name"] for r in scene.requests if r not in requests]
+    return doc
+
+
+Event = tuple[int, int, Callable[[], None]]
+"""(log time ns, tie-break order, write call): a window's messages are sorted by the first two."""
+
+_GPS_COV = (GPS_SIGMA_H_M**2, 0.0, 0.0, 0.0, GPS_SIGMA_H_M**2, 0.0, 0.0, 0.0, GPS_SIGMA_V_M**2)
+_ORI_COV = (IMU_SIGMA_RP_RAD**2, 0.0, 0.0, 0.0, IMU_SIGMA_RP_RAD**2, 0.0, 0.0, 0.0, IMU_SIGMA_YAW_RAD**2)
+_GYRO_COV = tuple(float(v) for v in np.diag([GYRO_SIGMA_RAD_S**2] * 3).reshape(-1))
+_ACC_COV = tuple(float(v) for v in np.diag([ACCEL_SIGMA_M_S2**2] * 3).reshape(-1))
+
+
+def _imu_events(
+    w: LogWriter, t_ns: NDArray[np.int64], st: VesselState, rng: np.random.Generator | None
+) -> list[Event]:
+    """Imu messages at t_ns (relative to the log start): orientation, body rates and specific
+    force of the true state, plus white noise when rng is given (one (n, 9) normal draw)."""
+    n = len(t_ns)
+    noise = rng.normal(size=(n, 9)) if rng is not None else np.zeros((n, 9))
+    q = rpy_quaternion(
+        st.roll_rad + noise[:, 0] * IMU_SIGMA_RP_RAD,
+        st.pitch_rad + noise[:, 1] * IMU_SIGMA_RP_RAD,
+        st.yaw_rad + noise[:, 2] * IMU_SIGMA_YAW_RAD,
+    )
+    gyro = st.body_rate_rad_s + noise[:, 3:6] * GYRO_SIGMA_RAD_S
+    acc = st.body_accel_m_s2 + noise[:, 6:9] * ACCEL_SIGMA_M_S2
+    events: list[Event] = []
+    for j in range(n):
+        stamp = LOG_START_NS + int(t_ns[j])
+        qx, qy, qz, qw = (float(v) for v in q[j])
+        gx, gy, gz = (float(v) for v in gyro[j])
+        ax, ay, az = (float(v) for v in acc[j])
+        att = Attitude(stamp, "imu", qx, qy, qz, qw, gz)
+        emit = partial(
+            w.write_attitude, IMU_TOPIC, att, angular_velocity_rad_s=(gx, gy, gz),
+            linear_acceleration_m_s2=(ax, ay, az), orientation_covariance=_ORI_COV,
+            angular_velocity_covariance=_GYRO_COV, linear_acceleration_covariance=_ACC_COV,
+        )
+        events.append((stamp, 1, emit))
+    return events
+
+
+def _gps_events(
+    w: LogWriter,
+    t_ns: NDArray[np.int64],
+    st: VesselState,
+    rng: np.random.Generator | None,
+    datum: dict[str, float],
+) -> list[Event]:
+    """NavSatFix messages at t_ns: the base_link origin (+ noise when rng is given, one (n, 3)
+    normal draw) converted ENU -> WGS-84 about the datum with pymap3d (float64 throughout)."""
+    import pymap3d
+
+    n = len(t_ns)
+    if n == 0:
+        return []
+    gn = rng.normal(size=(n, 3)) if rng is not None else np.zeros((n, 3))
+    lat, lon, alt = (
+        np.atleast_1d(np.asarray(a, dtype=np.float64))
+        for a in pymap3d.enu2geodetic(
+            st.x + gn[:, 0] * GPS_SIGMA_H_M,
+            st.y + gn[:, 1] * GPS_SIGMA_H_M,
+            st.z + gn[:, 2] * GPS_SIGMA_V_M,
+            datum["lat"], datum["lon"], datum.get("alt", 0.0),
+        )
+    )
+    events: list[Event] = []
+    for j in range(n):
+        stamp = LOG_START_NS + int(t_ns[j])
+        fix = NavFix(stamp, "gps", float(lat[j]), float(lon[j]), float(alt[j]), 2, _GPS_COV)
+        events.append((stamp, 0, partial(w.write_fix, GPS_TOPIC, fix)))
+    return events
+
+
+def true_motion(scene: Scene, seed: int) -> VesselMotion:
+    """The exact vessel motion (incl. roll, pitch, heave) `synthesize` uses for scene + seed."""
+    ss_motion = np.random.SeedSequence(seed).spawn(3)[0]
+    sea = SeaState.from_rng(np.random.default_rng(ss_motion))
+    return VesselMotion(scene.path, scene.speed_m_s, scene.s_start_m, sea)
+
+
+def synthesize(
+    scene_name: str,
+    out_path: str | Path,
+    *,
+    fmt: str = "mcap",
+    seed: int = 0,
+    duration_s: float | None = None,
+    ins_noise: bool = True,
+    pattern: BeamPattern | None = None,
+    compression: str = "zstd",
+    progress: Callable[[float], None] | None = None,
+) -> SynthResult:
+    """Write `scene_name`'s log to out_path (format `fmt`), plus `.tasks.json` and `.truth.json`.
+
+    duration_s defaults to the scene's (dock 70 s, field 105 s); a longer duration keeps the
+    vessel driving its loop. Requests after the end of the log are left out of the task file.
+    `progress(t_s)` is called after every written second of log time.
+    """
+    scene = get_scene(scene_name)
+    duration = float(scene.default_duration_s if duration_s is None else duration_s)
+    if not duration > 0:
+        raise ValueError("duration_s must be > 0")
+    pattern = pattern or BeamPattern()
+    out = Path(out_path)
+    _, ss_lidar, ss_ins = np.random.SeedSequence(seed).spawn(3)
+    rng_lidar = np.random.default_rng(ss_lidar)
+    rng_ins = np.random.default_rng(ss_ins)
+    motion = true_motion(scene, seed)
+    sim = LidarSimulator(scene.objects, pattern=pattern)
+    period_ns = int(round(1e9 / pattern.rate_hz))
+    duration_ns = int(round(duration * 1e9))
+    n_windows = -(-duration_ns // period_ns)
+    imu_step = 1_000_000_000 // IMU_RATE_HZ
+    gps_step = 1_000_000_000 // GPS_RATE_HZ
+    mount_offsets = [int(round(m.phase_s * 1e9)) for m in DEFAULT_MOUNTS]
+    # Scans after the last fix would have no pose to interpolate (readers do not extrapolate):
+    # the recorder stops the lidars with the last fix.
+    last_fix_ns = ((duration_ns - 1) // gps_step) * gps_step
+
+    scans = points = 0
+    next_progress_ns = 1_000_000_000
+    with open_writer(out, fmt, compression=compression) as w:
+        w.write_static_tf(_static_transforms(LOG_START_NS), log_time_ns=LOG_START_NS)
+        for k in range(n_windows):
+            w0, w1 = k * period_ns, min((k + 1) * period_ns, duration_ns)
+            imu_t = np.arange(-(-w0 // imu_step) * imu_step, w1, imu_step, dtype=np.int64)
+            gps_t = np.arange(-(-w0 // gps_step) * gps_step, w1, gps_step, dtype=np.int64)
+            lid_t = np.array([w0 + off for off in mount_offsets], dtype=np.int64)
+            lid_ok = (lid_t < w1) & (lid_t <= last_fix_ns)
+            st_lid = motion.state(lid_t / 1e9)
+            events: list[Event] = []
+
+            # -- lidar (all mounts cast together) --
+            if lid_ok.any():
+                outs = sim.scan(list(st_lid.matrix()), rng_lidar)
+                for i, so in enumerate(outs):
+                    if not lid_ok[i]:
+                        continue
+                    t_ns = LOG_START_NS + int(lid_t[i])
+                    scan = LidarScan(t_ns, so.mount.frame_id, so.mount.topic, so.points)
+                    events.append((t_ns, 2 + i, partial(w.write_scan, scan.topic, scan, ring=so.ring)))
+                    scans += 1
+                    points += len(so.points)
+
+            events += _imu_events(w, imu_t, motion.state(imu_t / 1e9), rng_ins if ins_noise else None)
+            events += _gps_events(w, gps_t, motion.state(gps_t / 1e9), rng_ins if ins_noise else None,
+                                  scene.datum)
+            events.sort(key=lambda e: (e[0], e[1]))
+            for _, _, write in events:
+                write()
+            if progress is not None and w1 >= next_progress_ns:
+                progress(w1 / 1e9)
+                next_progress_ns += 1_000_000_000
+        message_count = w.message_count
+
+    # -- tasks + truth (small) --
+    tasks_path = tasks_path_for_output(out)
+    write_json(tasks_path, _tasks_document(scene, duration))
+    t_truth = np.arange(0, duration_ns, 1_000_000_000 // TRUTH_RATE_HZ, dtype=np.int64) / 1e9
+    st = motion.state(t_truth)
+    traj = np.column_stack([t_truth, st.x, st.y, st.yaw_rad])
+    obstacles = [TruthObstacle(o.id, o.kind, o.footprint(), o.height_m) for o in scene.objects]
+    extra = {
+        "vessel": {"length_m": VESSEL_LENGTH_M, "width_m": VESSEL_WIDTH_M,
+                   "speed_m_s": scene.speed_m_s, "frame": "base_link: x forward, y left, z up, "
+                   "origin at the hull centre on the waterline"},
+        "lidars": _lidar_info(pattern),
+        "log": {"format": fmt, "start_ns": LOG_START_NS, "duration_s": duration,
+                "ins_noise": bool(ins_noise), "messages": message_count},
+        "scene_extra": scene.extra,
+        "notes": scene.notes,
+    }
+    truth_path = truth_path_for_output(out)
+    write_json(
+        truth_path,
+        truth_document(scene=scene.name, seed=seed, datum=scene.datum, obstacles=obstacles,
+                       trajectory=traj, extra=extra),
+    )
+    return SynthResult(out, tasks_path, truth_path, duration, message_count, scans, points)
