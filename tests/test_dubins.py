@@ -298,7 +298,8 @@ def test_property_matches_ompl(a: Pose2D, b: Pose2D) -> None:
     # OMPL returns 0 whenever |goal - start| / r and the heading offset are below its
     # DUBINS_EPS = 1e-6; the true Dubins length there is a full loop (see planner.dubins).
     dh = abs(float(_wrap(b.heading_rad - a.heading_rad)))
-    assume(not (a.distance_to(b) / R < 1e-6 and dh < 1e-6 and dh > 1e-9))
+    same_pose = a.distance_to(b) <= 1e-9 and dh <= 1e-9
+    assume(same_pose or not (a.distance_to(b) / R < 1e-6 and dh < 1e-6))
     ours = shortest_path(a, b, turn_radius_m=R).length_m
     theirs = _ompl_distances(np.array([a.as_tuple()]), np.array([b.as_tuple()]), R)[0]
     assert ours == pytest.approx(theirs, abs=1e-6)
