@@ -1,0 +1,170 @@
+"""`vvplan perceive LOG [--tasks T] [--at SECONDS] -o obstacles.geojson`: the perceived map."""
+
+from __future__ import annotations
+
+import argparse
+
+HELP = "replay a log's lidar scans into obstacle polygons (clustered, Douglas-Peucker simplified) as GeoJSON"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("log", help="ROS1 .bag, ROS2 bag directory, .db3 or .mcap")
+    parser.add_argument("--tasks", help="task file (default: <log stem>.tasks.json beside the log)")
+    parser.add_argument(
+        "--at",
+        type=float,
+        metavar="SECONDS",
+        help="map from the scans up to this many seconds after the log's first message "
+        "(default: the end of the log)",
+    )
+    parser.add_argument(
+        "-o", "--output", required=True,
+        help="GeoJSON FeatureCollection to write (local ENU metres); '-' for stdout",
+    )
+    parser.add_argument(
+        "--param",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="override a perception parameter, e.g. --param cell_size_m=0.15 (repeatable; "
+        "names and defaults: perception/params.py)",
+    )
+    parser.add_argument("--raw", action="store_true", help="write the unsimplified outlines")
+    parser.add_argument(
+        "--eval",
+        action="store_true",
+        help="score the map against the truth file (<log stem>.truth.json or --truth): recall, "
+        "precision, centroid error, containment; exit 1 on a violation",
+    )
+    parser.add_argument("--truth", help="truth file for --eval")
+    parser.add_argument("-q", "--quiet", action="store_true", help="no summary on stderr")
+
+
+def _parse_params(items: list[str]):
+    from dataclasses import fields
+
+    from eval.errors import InputError
+    from perception import PerceptionParams
+
+    kinds = {f.name: f.type for f in fields(PerceptionParams)}
+    values: dict[str, object] = {}
+    for item in items:
+        name, sep, text = item.partition("=")
+        name = name.strip()
+        if not sep or name not in kinds:
+            raise InputError(
+                f"expected NAME=VALUE with NAME one of {', '.join(sorted(kinds))}",
+                field=f"--param {item}",
+            )
+        default = getattr(PerceptionParams(), name)
+        try:
+            if isinstance(default, bool):
+                if text.lower() not in ("true", "false", "1", "0"):
+                    raise ValueError(text)
+                values[name] = text.lower() in ("true", "1")
+            elif isinstance(default, int):
+                values[name] = int(text)
+            elif isinstance(default, float):
+                values[name] = float(text)
+            else:
+                values[name] = text
+        except ValueError:
+            raise InputError(
+                f"cannot read {text!r} as a {type(default).__name__}", field=f"--param {name}"
+            ) from None
+    try:
+        return PerceptionParams(**values)  # type: ignore[arg-type]
+    except ValueError as exc:
+        raise InputError(str(exc), field="--param") from None
+
+
+def run(args: argparse.Namespace) -> int:
+    import json
+    import math
+    import sys
+    import warnings
+    from pathlib import Path
+
+    from eval.errors import InputError
+    from perception import perceive_log
+    from replay import open_log
+    from replay.reader import LogWarning
+    from replay.tasks import load_tasks, task_file_for
+
+    params = _parse_params(args.param)
+    if args.at is not None and (not math.isfinite(args.at) or args.at < 0):
+        raise InputError("must be a number of seconds >= 0", field="--at")
+    log_path = Path(args.log)
+    if not log_path.exists():
+        raise InputError("no such file or directory; check the log path", path=str(log_path))
+    tasks_path = args.tasks or task_file_for(log_path)
+    if tasks_path is None:
+        raise InputError(
+            "no task file beside the log (<log stem>.tasks.json); pass --tasks", path=str(log_path)
+        )
+    out = None if args.output == "-" else Path(args.output)
+    if out is not None and not out.parent.exists():
+        raise InputError("output directory does not exist", path=str(out))
+
+    with warnings.catch_warnings():
+        if args.quiet:
+            warnings.simplefilter("ignore", LogWarning)
+        if args.eval:
+            from eval.perception_eval import evaluate_log
+
+            ev = evaluate_log(log_path, tasks_path=tasks_path, truth_path=args.truth,
+                              params=params, at_s=args.at)
+            run_, omap, metrics = ev.run, (ev.run.snapshots[0] if args.at is not None
+                                           else ev.run.final), ev.metrics
+            t_s = ev.t_s
+        else:
+            tasks = load_tasks(tasks_path)
+            with open_log(log_path) as reader:
+                duration_s = reader.duration_ns * 1e-9
+                if args.at is not None and args.at > duration_s + 1e-9:
+                    raise InputError(
+                        f"{args.at} s is after the end of the log ({duration_s:.3f} s)", field="--at"
+                    )
+                snaps = () if args.at is None else (reader.start_ns + int(round(args.at * 1e9)),)
+                run_ = perceive_log(reader, tasks=tasks, params=params, snapshot_ns=snaps,
+                                    stop_after_last_snapshot=bool(snaps))
+                omap = run_.snapshots[0] if snaps else run_.final
+                t_s = (omap.stamp_ns - reader.start_ns) * 1e-9
+            metrics = None
+    doc = omap.to_geojson(raw=args.raw)
+    doc["perception"] = {"params": params.to_dict(), "stats": run_.stats.to_dict()}
+    if metrics is not None:
+        m = metrics.to_dict()
+        doc["evaluation"] = m
+    text = json.dumps(doc, separators=(",", ":"))
+    if out is None:
+        sys.stdout.write(text + "\n")
+    else:
+        try:
+            out.write_text(text + "\n", encoding="utf-8")
+        except OSError as exc:
+            raise InputError(f"cannot write the output ({exc.strerror})", path=str(out)) from None
+    st = run_.stats
+    if not args.quiet:
+        rate = st.log_s / st.perception_s if st.perception_s > 0 else float("inf")
+        print(
+            f"vvplan perceive: {len(omap)} obstacles at t={t_s:.2f} s "
+            f"from {st.scans_used}/{st.scans} scans ({st.scans_no_pose} without pose), "
+            f"perception {rate:.0f}x real time -> {args.output}",
+            file=sys.stderr,
+        )
+        if metrics is not None:
+            med = metrics.median_centroid_error_m
+            print(
+                f"  recall {metrics.recall:.3f} precision {metrics.precision:.3f} "
+                f"median centroid error {med if med is None else round(med, 3)} m "
+                f"containment {metrics.containment_rate:.3f} vertex reduction "
+                f"{100 * metrics.vertex_reduction:.0f}% ({metrics.n_truth_considered} objects considered)",
+                file=sys.stderr,
+            )
+    if metrics is not None:
+        bad = metrics.violations()
+        for v in bad:
+            print(f"  violation: {v}", file=sys.stderr)
+        return 1 if bad else 0
+    return 0

@@ -1,0 +1,215 @@
+"""A tiled 2D evidence grid with exponential decay, in world (local ENU) coordinates.
+
+Cells are `cell_size_m` squares indexed by (ix, iy) = floor((x, y) / cell_size_m). They are
+stored in square tiles of `tile_cells` × `tile_cells` that exist only where returns have landed.
+Each cell keeps
+  - evidence (float32): +hit_evidence per scan with ≥ 1 return in the cell, saturating at
+    max_evidence, halving every half_life_s (applied lazily per tile, exact for any time step);
+  - hits (uint32): lidar returns counted in the cell since it was last cleared;
+  - first_ns / last_ns (int64): stamps of the first and last scan that hit it;
+  - view_x / view_y (float32): sum of the unit sensor→return directions of its hits (how
+    one-sided the views were: |sum| / hits is 1 when seen from one direction only).
+`prune` clears decayed cells and frees empty tiles and tiles beyond keep_radius_m of the vessel,
+so memory depends on the area around the vessel, never on the log length.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from perception.params import PerceptionParams
+
+_OFF = np.int64(1 << 31)
+
+
+class _Tile:
+    __slots__ = ("evidence", "hits", "first_ns", "last_ns", "view_x", "view_y", "stamp_ns")
+
+    def __init__(self, n: int, stamp_ns: int):
+        self.evidence = np.zeros((n, n), np.float32)
+        self.hits = np.zeros((n, n), np.uint32)
+        self.first_ns = np.zeros((n, n), np.int64)
+        self.last_ns = np.zeros((n, n), np.int64)
+        self.view_x = np.zeros((n, n), np.float32)
+        self.view_y = np.zeros((n, n), np.float32)
+        self.stamp_ns = stamp_ns
+
+    @property
+    def nbytes(self) -> int:
+        return sum(getattr(self, k).nbytes for k in self.__slots__[:-1])
+
+
+@dataclass(frozen=True)
+class OccupiedCells:
+    """Occupied cells at one time: global indices and their per-cell records (all shape (K,))."""
+
+    ix: NDArray[np.int64]
+    iy: NDArray[np.int64]
+    evidence: NDArray[np.float32]
+    hits: NDArray[np.uint32]
+    first_ns: NDArray[np.int64]
+    last_ns: NDArray[np.int64]
+    view_x: NDArray[np.float32]
+    view_y: NDArray[np.float32]
+
+    def __len__(self) -> int:
+        return int(self.ix.shape[0])
+
+    def subset(self, mask: NDArray[np.bool_]) -> OccupiedCells:
+        return OccupiedCells(
+            self.ix[mask], self.iy[mask], self.evidence[mask], self.hits[mask],
+            self.first_ns[mask], self.last_ns[mask], self.view_x[mask], self.view_y[mask],
+        )
+
+
+def cell_keys(ix: NDArray[np.int64], iy: NDArray[np.int64]) -> NDArray[np.uint64]:
+    """One uint64 key per cell (ix, iy), both in ±2^31 cells."""
+    return ((ix + _OFF).astype(np.uint64) << np.uint64(32)) | (iy + _OFF).astype(np.uint64)
+
+
+def split_keys(keys: NDArray[np.uint64]) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    ix = (keys >> np.uint64(32)).astype(np.int64) - _OFF
+    iy = (keys & np.uint64(0xFFFFFFFF)).astype(np.int64) - _OFF
+    return ix, iy
+
+
+class EvidenceGrid:
+    """Decaying hit-evidence grid (see module docstring). Not thread-safe."""
+
+    def __init__(self, params: PerceptionParams):
+        self.params = params
+        self.cell_m = float(params.cell_size_m)
+        self.n = int(params.tile_cells)
+        self.tiles: dict[tuple[int, int], _Tile] = {}
+        self._decay_per_ns = np.log(2.0) / (params.half_life_s * 1e9)
+        # Evidence below this is cleared at prune time: a single hit decayed for 4 half-lives.
+        self._clear_below = np.float32(params.hit_evidence / 16.0)
+
+    # -- bookkeeping ------------------------------------------------------------------------
+    @property
+    def nbytes(self) -> int:
+        return sum(t.nbytes for t in self.tiles.values())
+
+    def __len__(self) -> int:
+        return len(self.tiles)
+
+    def _decay(self, tile: _Tile, stamp_ns: int) -> None:
+        dt = stamp_ns - tile.stamp_ns
+        if dt <= 0:
+            return
+        tile.evidence *= np.float32(np.exp(-self._decay_per_ns * dt))
+        tile.stamp_ns = stamp_ns
+
+    # -- updates --------------------------------------------------------------------------------
+    def add_points(
+        self, xy: NDArray[np.float64], stamp_ns: int, *, view_xy: NDArray[np.float64] | None = None
+    ) -> int:
+        """Add one scan's world points (M, 2) and optionally their unit horizontal view
+        directions (M, 2). Returns the number of distinct cells hit."""
+        if xy.shape[0] == 0:
+            return 0
+        ixy = np.floor(xy / self.cell_m).astype(np.int64)
+        keys, inv, counts = np.unique(
+            cell_keys(ixy[:, 0], ixy[:, 1]), return_inverse=True, return_counts=True
+        )
+        if view_xy is not None:
+            vx = np.bincount(inv, weights=view_xy[:, 0], minlength=keys.shape[0]).astype(np.float32)
+            vy = np.bincount(inv, weights=view_xy[:, 1], minlength=keys.shape[0]).astype(np.float32)
+        ix, iy = split_keys(keys)
+        n = self.n
+        tx, ty = ix // n, iy // n
+        lx, ly = ix - tx * n, iy - ty * n
+        tkeys, tinv = np.unique(cell_keys(tx, ty), return_inverse=True)
+        ttx, tty = split_keys(tkeys)
+        order = np.argsort(tinv, kind="stable")
+        bounds = np.searchsorted(tinv[order], np.arange(len(tkeys) + 1))
+        p = self.params
+        gain = np.float32(p.hit_evidence)
+        cap = np.float32(p.max_evidence)
+        for k in range(len(tkeys)):  # loop over tiles touched by this scan (a handful)
+            sel = order[bounds[k] : bounds[k + 1]]
+            key = (int(ttx[k]), int(tty[k]))
+            tile = self.tiles.get(key)
+            if tile is None:
+                tile = self.tiles[key] = _Tile(n, stamp_ns)
+            self._decay(tile, stamp_ns)
+            cx, cy = lx[sel], ly[sel]
+            ev = tile.evidence[cx, cy]
+            fresh = tile.hits[cx, cy] == 0
+            tile.evidence[cx, cy] = np.minimum(ev + gain, cap)
+            tile.hits[cx, cy] += counts[sel].astype(np.uint32)
+            fx, fy = cx[fresh], cy[fresh]
+            tile.first_ns[fx, fy] = stamp_ns
+            tile.last_ns[cx, cy] = np.maximum(tile.last_ns[cx, cy], stamp_ns)
+            if view_xy is not None:
+                tile.view_x[cx, cy] += vx[sel]
+                tile.view_y[cx, cy] += vy[sel]
+        return int(keys.shape[0])
+
+    def prune(self, stamp_ns: int, vessel_xy: tuple[float, float] | None) -> None:
+        """Decay every tile to stamp_ns, clear decayed cells, free empty and distant tiles."""
+        tile_m = self.n * self.cell_m
+        half_diag = tile_m * np.sqrt(0.5)
+        drop = []
+        for key, tile in self.tiles.items():
+            if vessel_xy is not None:
+                cx = (key[0] + 0.5) * tile_m
+                cy = (key[1] + 0.5) * tile_m
+                if np.hypot(cx - vessel_xy[0], cy - vessel_xy[1]) - half_diag > self.params.keep_radius_m:
+                    drop.append(key)
+                    continue
+            self._decay(tile, stamp_ns)
+            gone = tile.evidence < self._clear_below
+            if gone.all():
+                drop.append(key)
+                continue
+            tile.evidence[gone] = 0.0
+            tile.hits[gone] = 0
+            tile.first_ns[gone] = 0
+            tile.last_ns[gone] = 0
+            tile.view_x[gone] = 0.0
+            tile.view_y[gone] = 0.0
+        for key in drop:
+            del self.tiles[key]
+
+    def live(self, stamp_ns: int | None = None) -> OccupiedCells:
+        """Every cell whose evidence has not decayed below the clearing level."""
+        return self.occupied(stamp_ns, min_evidence=float(self._clear_below))
+
+    # -- queries ----------------------------------------------------------------------------------
+    def occupied(
+        self, stamp_ns: int | None = None, *, min_evidence: float | None = None
+    ) -> OccupiedCells:
+        """Cells with evidence ≥ min_evidence (default occupied_evidence) at stamp_ns (decayed
+        to it), in key order."""
+        thr = np.float32(self.params.occupied_evidence if min_evidence is None else min_evidence)
+        parts: list[tuple[NDArray, ...]] = []
+        n = self.n
+        for key in sorted(self.tiles):
+            tile = self.tiles[key]
+            if stamp_ns is not None:
+                self._decay(tile, stamp_ns)
+            lx, ly = np.nonzero(tile.evidence >= thr)
+            if lx.size == 0:
+                continue
+            parts.append(
+                (
+                    lx.astype(np.int64) + key[0] * n,
+                    ly.astype(np.int64) + key[1] * n,
+                    tile.evidence[lx, ly],
+                    tile.hits[lx, ly],
+                    tile.first_ns[lx, ly],
+                    tile.last_ns[lx, ly],
+                    tile.view_x[lx, ly],
+                    tile.view_y[lx, ly],
+                )
+            )
+        if not parts:
+            e = np.zeros(0, np.int64)
+            f = np.zeros(0, np.float32)
+            return OccupiedCells(e, e, f, np.zeros(0, np.uint32), e, e, f, f)
+        cols = [np.concatenate([p[i] for p in parts]) for i in range(8)]
+        return OccupiedCells(*cols)

@@ -1,0 +1,212 @@
+"""ObstacleMapper: streaming lidar scans + vessel poses → ObstacleMap at any time.
+
+Per scan (all vectorised numpy):
+ 1. drop non-finite points; keep sensor ranges in [min_range_m, max_range_m];
+ 2. sensor → vessel (static extrinsics); drop self-returns inside the hull box
+    (vessel_length_m × vessel_width_m, grown by self_margin_m; any height);
+ 3. vessel → world (pose at the scan stamp); keep heights above the waterline in
+    [min_height_m, max_height_m] (roll/pitch removed, GPS altitude not used);
+ 4. add to the decaying EvidenceGrid (one unit of evidence per scan and cell), with the
+    horizontal sensor→return directions (for occlusion completion of small objects).
+A scan without a pose (GPS dropout: world_from_vessel is None) is skipped and counted, never
+smeared with a guessed pose. On request, occupied cells (the persistence test) are segmented,
+outlined, Douglas–Peucker simplified and given stable ids (perception.segment / .tracking).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+import numpy as np
+from numpy.typing import NDArray
+
+from perception.grid import EvidenceGrid
+from perception.params import PerceptionParams
+from perception.segment import (
+    cells_polygon,
+    complete_occlusion,
+    persistent_cells,
+    segment_cells,
+    simplify,
+)
+from perception.tracking import IdTracker
+from perception.types import Obstacle, ObstacleMap, ScanStats
+from replay.types import LidarScan
+
+_DEFAULT_PARAMS = PerceptionParams()
+
+
+def _check_transform(name: str, m: NDArray) -> NDArray[np.float64]:
+    a = np.asarray(m, dtype=np.float64)
+    if a.shape != (4, 4) or not np.isfinite(a).all():
+        raise ValueError(f"{name}: expected a finite 4x4 homogeneous transform, got shape {a.shape}")
+    return a
+
+
+class ObstacleMapper:
+    """Accumulates scans into an evidence grid and extracts obstacle maps (see module doc).
+
+    `vessel_from_sensor` maps each lidar frame_id to its 4x4 vessel_from_sensor (base_link)
+    transform; more can be added with add_sensor().
+    """
+
+    def __init__(
+        self,
+        params: PerceptionParams = _DEFAULT_PARAMS,
+        *,
+        vessel_from_sensor: Mapping[str, NDArray],
+    ):
+        self.params = params
+        self._extrinsics: dict[str, NDArray[np.float64]] = {}
+        for frame, m in vessel_from_sensor.items():
+            self.add_sensor(frame, m)
+        self.grid = EvidenceGrid(params)
+        self._tracker = IdTracker(params)
+        self._last_stamp_ns: int | None = None
+        self._last_prune_ns: int | None = None
+        self._vessel_xy: tuple[float, float] | None = None
+        p = params
+        self._half_len = p.vessel_length_m / 2 + p.self_margin_m
+        self._half_wid = p.vessel_width_m / 2 + p.self_margin_m
+        self.peak_tiles = 0
+        self.peak_grid_bytes = 0
+
+    # -- configuration -------------------------------------------------------------------------
+    def add_sensor(self, frame_id: str, vessel_from_sensor: NDArray) -> None:
+        self._extrinsics[frame_id] = _check_transform(f"vessel_from_sensor[{frame_id!r}]", vessel_from_sensor)
+
+    @property
+    def sensors(self) -> tuple[str, ...]:
+        return tuple(sorted(self._extrinsics))
+
+    @property
+    def last_stamp_ns(self) -> int | None:
+        return self._last_stamp_ns
+
+    # -- per scan ----------------------------------------------------------------------------------
+    def _filter(
+        self, scan: LidarScan, world_from_vessel: NDArray, *, height_filter: bool = True
+    ) -> tuple[NDArray[np.float64], ScanStats, NDArray[np.float64]]:
+        """Filtered world points, stats, and the sensor's world position (3,)."""
+        try:
+            vfs = self._extrinsics[scan.frame_id]
+        except KeyError:
+            raise KeyError(
+                f"no vessel_from_sensor transform for lidar frame {scan.frame_id!r} (topic "
+                f"{scan.topic}); known frames: {list(self.sensors)}"
+            ) from None
+        p = self.params
+        pts = np.asarray(scan.points)
+        n_in = int(pts.shape[0])
+        if n_in == 0 or pts.ndim != 2 or pts.shape[1] < 3:
+            empty = ScanStats(scan.stamp_ns, scan.topic, n_in, skipped="empty")
+            return np.zeros((0, 3)), empty, np.zeros(3)
+        xyz = pts[:, :3].astype(np.float64)
+        finite = np.isfinite(xyz).all(axis=1)
+        n_nonfinite = n_in - int(finite.sum())
+        xyz = xyz[finite]
+        r2 = np.einsum("ij,ij->i", xyz, xyz)
+        in_range = (r2 >= p.min_range_m**2) & (r2 <= p.max_range_m**2)
+        n_range = int(xyz.shape[0] - in_range.sum())
+        xyz = xyz[in_range]
+        v = xyz @ vfs[:3, :3].T + vfs[:3, 3]
+        selfret = (np.abs(v[:, 0]) <= self._half_len) & (np.abs(v[:, 1]) <= self._half_wid)
+        n_self = int(selfret.sum())
+        v = v[~selfret]
+        wfv = world_from_vessel
+        w = v @ wfv[:3, :3].T + wfv[:3, 3]
+        n_height = 0
+        if height_filter:
+            water_z = wfv[2, 3] + wfv[2, 2] * p.waterline_z_m
+            h = w[:, 2] - water_z
+            lo = np.full(h.shape, p.min_height_m)
+            if p.near_field_min_height_m != p.min_height_m:
+                d2 = (w[:, 0] - wfv[0, 3]) ** 2 + (w[:, 1] - wfv[1, 3]) ** 2
+                lo[d2 < p.near_field_m**2] = p.near_field_min_height_m
+            ok = (h >= lo) & (h <= p.max_height_m)
+            n_height = int(w.shape[0] - ok.sum())
+            w = w[ok]
+        stats = ScanStats(
+            stamp_ns=scan.stamp_ns,
+            topic=scan.topic,
+            n_points=n_in,
+            n_nonfinite=n_nonfinite,
+            n_range=n_range,
+            n_self=n_self,
+            n_height=n_height,
+            n_used=int(w.shape[0]),
+        )
+        sensor_w = wfv[:3, :3] @ vfs[:3, 3] + wfv[:3, 3]
+        return w, stats, sensor_w
+
+    def world_points(
+        self, scan: LidarScan, world_from_vessel: NDArray | None, *, height_filter: bool = True
+    ) -> NDArray[np.float64]:
+        """(N, 3) world points of `scan` that pass the filters (empty without a pose).
+        height_filter=False keeps water/spray heights (used to decide what was in view)."""
+        if world_from_vessel is None:
+            return np.zeros((0, 3))
+        pts, _, _ = self._filter(scan, _check_transform("world_from_vessel", world_from_vessel),
+                              height_filter=height_filter)
+        return pts
+
+    def add_scan(self, scan: LidarScan, world_from_vessel: NDArray | None) -> ScanStats:
+        """Add one scan. world_from_vessel None (GPS dropout) → skipped, counted, not mapped."""
+        return self.add_scan_points(scan, world_from_vessel)[0]
+
+    def add_scan_points(
+        self, scan: LidarScan, world_from_vessel: NDArray | None
+    ) -> tuple[ScanStats, NDArray[np.float64]]:
+        """add_scan that also returns the filtered (N, 3) world points it mapped."""
+        if world_from_vessel is None:
+            n = int(np.asarray(scan.points).shape[0])
+            return ScanStats(scan.stamp_ns, scan.topic, n, skipped="no_pose"), np.zeros((0, 3))
+        wfv = _check_transform("world_from_vessel", world_from_vessel)
+        pts, stats, sensor_w = self._filter(scan, wfv)
+        stamp = int(scan.stamp_ns)
+        self._vessel_xy = (float(wfv[0, 3]), float(wfv[1, 3]))
+        if pts.shape[0]:
+            view = pts[:, :2] - sensor_w[:2]
+            norm = np.hypot(view[:, 0], view[:, 1])
+            view /= np.maximum(norm, 1e-9)[:, None]
+            self.grid.add_points(pts[:, :2], stamp, view_xy=view)
+        if self._last_stamp_ns is None or stamp > self._last_stamp_ns:
+            self._last_stamp_ns = stamp
+        if self._last_prune_ns is None:
+            self._last_prune_ns = stamp
+        elif stamp - self._last_prune_ns >= self.params.prune_interval_s * 1e9:
+            self.grid.prune(stamp, self._vessel_xy)
+            self._last_prune_ns = stamp
+        if len(self.grid) > self.peak_tiles:
+            self.peak_tiles = len(self.grid)
+            self.peak_grid_bytes = self.grid.nbytes
+        return stats, pts
+
+    # -- maps ----------------------------------------------------------------------------------------
+    def obstacle_map(self, stamp_ns: int | None = None) -> ObstacleMap:
+        """Obstacles from every scan added so far, evidence decayed to stamp_ns (default: the
+        latest scan stamp). Ids are matched to the previous call's map."""
+        t = self._last_stamp_ns if stamp_ns is None else int(stamp_ns)
+        if t is None:
+            return ObstacleMap(stamp_ns=0 if stamp_ns is None else int(stamp_ns), obstacles=())
+        p = self.params
+        cells = persistent_cells(self.grid.live(t), p)
+        segments = segment_cells(cells, p)
+        raws = [
+            complete_occlusion(cells_polygon(s.cells_ix, s.cells_iy, p.cell_size_m), s, p)
+            for s in segments
+        ]
+        ids, firsts = self._tracker.assign(raws, [s.first_ns for s in segments], t)
+        obstacles = [
+            Obstacle(
+                id=i,
+                polygon=simplify(raw, p.simplify_tolerance_m, outward=p.simplify_outward),
+                raw_polygon=raw,
+                n_hits=s.n_hits,
+                first_seen_ns=f,
+                last_seen_ns=s.last_ns,
+            )
+            for i, f, raw, s in zip(ids, firsts, raws, segments, strict=True)
+        ]
+        obstacles.sort(key=lambda o: o.id)
+        return ObstacleMap(stamp_ns=t, obstacles=tuple(obstacles))

@@ -1,0 +1,166 @@
+"""Perception parameters (after Thompson, Coyle & Brown 2019; their exact values are not public).
+
+Every default below was chosen for the shipped RobotX 2018 scenes (16-ft WAM-V, four 16-beam
+lidars at 10 Hz, buoys Ø 0.43–0.99 m, cans r 0.13 m, an H-shaped dock with 3.2 m bays) and is
+justified next to the field; the figures behind them are in scripts/bench_perception.py.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, fields
+from typing import Any, Literal
+
+Segmentation = Literal["components", "dbscan"]
+
+
+@dataclass(frozen=True)
+class PerceptionParams:
+    """Lidar → obstacle-polygon parameters. Lengths in metres, times in seconds."""
+
+    # --- grid -----------------------------------------------------------------------------
+    cell_size_m: float = 0.2
+    """Occupancy cell edge. 0.2 m: below the smallest object (a can, Ø 0.26 m), quantises
+    centroids to ≤ 0.1 m, and leaves a 3.2 m dock bay 16 cells wide."""
+    tile_cells: int = 64
+    """Cells per tile edge (a 64 × 64 tile of 0.2 m cells covers 12.8 m × 12.8 m). Tiles are
+    allocated only where returns land and freed when their evidence has decayed."""
+    keep_radius_m: float = 150.0
+    """Tiles whose nearest point is farther than this from the vessel are dropped (bounds
+    memory on long logs; beyond max_range_m no new evidence can arrive anyway)."""
+
+    # --- per-scan point filters ---------------------------------------------------------
+    min_range_m: float = 1.0
+    """Returns closer to the sensor than this are dropped (lens/housing returns)."""
+    max_range_m: float = 80.0
+    """Returns farther than this are dropped: beyond it a 16-beam lidar's rings are > 2.8 m
+    apart, so small objects are hit only sporadically; the evaluation radius is 40 m."""
+    vessel_length_m: float = 4.9
+    """Hull footprint length (x, base_link at its centre). 16-ft WAM-V per VRX."""
+    vessel_width_m: float = 2.4
+    """Hull footprint width (y)."""
+    self_margin_m: float = 0.6
+    """Margin around the hull box inside which every return is a self-return (pontoons,
+    thrusters, mast, antennas, crew)."""
+    waterline_z_m: float = 0.0
+    """z of the water surface in the vessel frame (base_link). Heights are measured from it,
+    with roll and pitch removed, so the GPS altitude never enters the height band."""
+    min_height_m: float = 0.15
+    """Returns lower than this above the waterline are water surface / wave tops / spray
+    lying on the water. Buoys and the 0.4 m dock stand higher than this."""
+    max_height_m: float = 4.0
+    """Returns higher than this are dropped (birds, overhanging structure)."""
+    near_field_m: float = 8.0
+    """Inside this horizontal distance from the vessel, spray is common ..."""
+    near_field_min_height_m: float = 0.15
+    """... so the lower height limit can be raised here (default: the same as min_height_m;
+    persistence already removes spray in the shipped logs)."""
+
+    # --- evidence accumulation --------------------------------------------------------------
+    hit_evidence: float = 1.0
+    """Evidence a cell gains from one scan with ≥ 1 return in it (per scan, not per point,
+    so dense near-field clouds do not dominate)."""
+    occupied_evidence: float = 3.0
+    """A cell is occupied when the evidence in its support window (support_radius_m) reaches
+    this: ≥ 3 scans hit it or its neighbours within about one half-life. This is the
+    persistence test that removes spray, which lands on random cells once."""
+    support_radius_m: float = 0.4
+    """Half-width of the square window summed by the persistence test (0.4 m: 5 × 5 cells).
+    A single 0.2 m cell is too small for flat surfaces: the dock top is sampled by sparse rings
+    and most of its cells are hit once or twice in a pass (measured on the shipped dock log:
+    per-cell tests broke the dock into 39 fragments)."""
+    max_evidence: float = 40.0
+    """Evidence saturates here, so an object seen for a long time outlives its last sighting
+    by half_life_s · log2(max/occupied) ≈ 224 s and no longer."""
+    half_life_s: float = 60.0
+    """Evidence halves every half_life_s seconds (decay of old evidence)."""
+    prune_interval_s: float = 5.0
+    """How often decayed cells are cleared and empty or distant tiles freed."""
+
+    # --- segmentation and polygons ----------------------------------------------------------
+    segmentation: Segmentation = "components"
+    """'components': morphological closing + 8-connected components on the grid (default,
+    measured faster and as accurate); 'dbscan': open3d DBSCAN on occupied cell centres."""
+    merge_gap_m: float = 0.4
+    """Occupied cells separated by gaps up to this are one object (closing of the grid); far
+    below the 3.2 m dock bays, so they stay open."""
+    min_object_cells: int = 1
+    """Components with fewer occupied cells are dropped."""
+    min_object_hits: int = 5
+    """Components with fewer lidar returns in total are dropped (stray persistent noise)."""
+    occlusion_completion: bool = True
+    """Sweep small objects' outlines away from the sensor to cover their unseen far side
+    (perception.segment.complete_occlusion): without it a Ø 0.99 m ball seen from one side is
+    outlined as a half-disc, its centroid 0.21 m too near and its far half outside the polygon."""
+    small_object_max_m: float = 3.0
+    """Objects whose outline's bounding box is at most this long are completed for occlusion
+    (buoys, cans, the Ø 1.5 m light buoy, whose ring of returns spans 2.0 m; never the dock)."""
+    simplify_tolerance_m: float = 0.1
+    """Douglas–Peucker tolerance: the simplified polygon lies within this Hausdorff distance of
+    the raw cell outline (shapely simplify, preserve_topology=True). 0.1 m removes most of the
+    0.2 m grid staircase (measured: 45–65 % fewer vertices on the shipped logs)."""
+    simplify_outward: bool = True
+    """Conservative simplification: DP at half the tolerance, then grown to contain the raw
+    outline (perception.segment.simplify). A planner never cuts into what was measured. False:
+    plain DP at the full tolerance (more vertices removed, outline may shrink by ≤ tolerance)."""
+
+    # --- ids over time ------------------------------------------------------------------------
+    match_distance_m: float = 1.0
+    """A new object that overlaps no previous one inherits the id of the nearest unmatched
+    previous object whose centroid is within this distance."""
+    track_memory_s: float = 30.0
+    """A vanished object's id is kept this long so that it can be re-acquired."""
+
+    def __post_init__(self) -> None:
+        positive = (
+            "cell_size_m",
+            "keep_radius_m",
+            "max_range_m",
+            "vessel_length_m",
+            "vessel_width_m",
+            "hit_evidence",
+            "occupied_evidence",
+            "max_evidence",
+            "half_life_s",
+            "prune_interval_s",
+        )
+        for name in positive:
+            if not getattr(self, name) > 0:
+                raise ValueError(f"PerceptionParams.{name} must be > 0, got {getattr(self, name)!r}")
+        nonneg = (
+            "min_range_m",
+            "self_margin_m",
+            "near_field_m",
+            "merge_gap_m",
+            "support_radius_m",
+            "small_object_max_m",
+            "simplify_tolerance_m",
+            "match_distance_m",
+            "track_memory_s",
+        )
+        for name in nonneg:
+            if not getattr(self, name) >= 0:
+                raise ValueError(f"PerceptionParams.{name} must be >= 0, got {getattr(self, name)!r}")
+        if self.tile_cells < 4:
+            raise ValueError(f"PerceptionParams.tile_cells must be >= 4, got {self.tile_cells}")
+        if self.min_range_m >= self.max_range_m:
+            raise ValueError("PerceptionParams.min_range_m must be below max_range_m")
+        if self.min_height_m >= self.max_height_m:
+            raise ValueError("PerceptionParams.min_height_m must be below max_height_m")
+        if self.occupied_evidence > self.max_evidence:
+            raise ValueError("PerceptionParams.occupied_evidence must not exceed max_evidence")
+        if self.segmentation not in ("components", "dbscan"):
+            raise ValueError(
+                f"PerceptionParams.segmentation must be 'components' or 'dbscan', got {self.segmentation!r}"
+            )
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, values: dict[str, Any]) -> PerceptionParams:
+        """Build from a mapping (e.g. a task file's "perception" key); unknown keys are refused."""
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(values) - known)
+        if unknown:
+            raise ValueError(f"unknown perception parameter(s) {unknown}; known: {sorted(known)}")
+        return cls(**values)

@@ -1,0 +1,440 @@
+"""Unit tests of perception/: filters, evidence grid, segmentation, polygons, ids, perceive_log.
+
+Scenes are simulated here (perception.simulate: analytic 16-beam lidars); no shipped log is used.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+
+import numpy as np
+import pytest
+import shapely
+from shapely.geometry import Polygon
+
+from eval.perception_eval import evaluate_map
+from perception import ObstacleMap, ObstacleMapper, PerceptionParams, perceive_log
+from perception.grid import EvidenceGrid
+from perception.segment import Segment, cells_polygon, complete_occlusion, simplify
+from perception.simulate import (
+    Cylinder,
+    LidarModel,
+    four_lidars,
+    h_dock,
+    pose_matrix,
+    simulate_scan,
+)
+from replay.types import LidarScan
+
+S = 1_000_000_000
+EXT = four_lidars()
+MODEL = LidarModel(az_step_deg=0.5)
+CYLS = (
+    Cylinder(-8.0, 4.0, 0.13, 0.9),  # can
+    Cylinder(-2.0, -5.0, 0.215, 0.3),  # A-3
+    Cylinder(3.0, 6.0, 0.345, 0.45),  # A-5
+    Cylinder(8.0, -4.5, 0.495, 0.6),  # A-7
+    Cylinder(14.0, 7.0, 0.75, 1.5),  # light buoy
+)
+DOCK_X0, DOCK_Y0 = 22.0, -12.0
+DOCK = h_dock(DOCK_X0, DOCK_Y0)  # bays 3.2 m wide between arms of 2 m blocks
+
+
+@dataclass(frozen=True)
+class _Truth:
+    id: str
+    kind: str
+    polygon: Polygon
+
+
+TRUTH = [
+    _Truth(f"c{i}", "buoy", shapely.Point(c.x, c.y).buffer(c.radius_m, quad_segs=16))
+    for i, c in enumerate(CYLS)
+] + [
+    _Truth("dock", "dock", shapely.union_all([shapely.box(b.xmin, b.ymin, b.xmax, b.ymax) for b in DOCK]))
+]
+
+
+def _track(n: int) -> list[tuple[float, float, float]]:
+    """East along y = 0 from x = -15, then a left turn north of the dock's west side."""
+    out = []
+    for k in range(n):
+        s = 0.6 * k
+        if s <= 30:
+            out.append((-15.0 + s, 0.0, 0.0))
+        else:
+            a = (s - 30) / 6.0
+            out.append((15.0 + 6 * np.sin(a), 6 - 6 * np.cos(a), a))
+    return out
+
+
+@pytest.fixture(scope="module")
+def drive() -> list[tuple[LidarScan, np.ndarray]]:
+    """A deterministic 4-lidar drive with spray and hull returns: (scan, world_from_vessel)."""
+    rng = np.random.default_rng(7)
+    scans = []
+    for k, (x, y, yaw) in enumerate(_track(70)):
+        wfv = pose_matrix(x, y, yaw, roll_rad=0.01 * np.sin(k), pitch_rad=0.005 * np.cos(k))
+        for frame, vfs in EXT.items():
+            scans.append(
+                (
+                    simulate_scan(
+                        cylinders=CYLS, boxes=DOCK, world_from_vessel=wfv, vessel_from_sensor=vfs,
+                        stamp_ns=k * S // 5, frame_id=frame, topic=f"/{frame}/points", model=MODEL,
+                        rng=rng, n_spray=60, n_self=80,
+                    ),
+                    wfv,
+                )
+            )
+    return scans
+
+
+@pytest.fixture(scope="module")
+def mapped(drive) -> tuple[ObstacleMapper, list[ObstacleMap]]:
+    m = ObstacleMapper(vessel_from_sensor=EXT)
+    maps = []
+    for i, (scan, wfv) in enumerate(drive):
+        m.add_scan(scan, wfv)
+        if i % 40 == 39:
+            maps.append(m.obstacle_map())
+    maps.append(m.obstacle_map())
+    return m, maps
+
+
+def _track_xy(n: int = 70) -> np.ndarray:
+    return np.array([(x, y) for x, y, _ in _track(n)])
+
+
+# -- parameters ------------------------------------------------------------------------------
+
+
+def test_params_reject_bad_values_and_unknown_keys() -> None:
+    with pytest.raises(ValueError, match="cell_size_m"):
+        PerceptionParams(cell_size_m=0)
+    with pytest.raises(ValueError, match="min_height_m"):
+        PerceptionParams(min_height_m=5.0, max_height_m=4.0)
+    with pytest.raises(ValueError, match="segmentation"):
+        PerceptionParams(segmentation="kmeans")  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="unknown perception parameter"):
+        PerceptionParams.from_dict({"cell_size": 0.2})
+    p = PerceptionParams.from_dict({"cell_size_m": 0.15})
+    assert p.cell_size_m == 0.15 and PerceptionParams.from_dict(p.to_dict()) == p
+
+
+# -- evidence grid ---------------------------------------------------------------------------
+
+
+def test_grid_evidence_decays_by_half_life_and_saturates() -> None:
+    p = PerceptionParams(half_life_s=10.0, max_evidence=5.0)
+    g = EvidenceGrid(p)
+    xy = np.array([[1.05, 2.05], [1.07, 2.01]])  # two returns in one cell
+    for k in range(3):
+        g.add_points(xy, k * S)
+    cells = g.occupied(2 * S, min_evidence=1e-6)
+    assert len(cells) == 1 and cells.evidence[0] == pytest.approx(
+        1 + 2 ** (-0.2) + 2 ** (-0.1), rel=1e-5
+    )
+    assert cells.hits[0] == 6 and cells.first_ns[0] == 0 and cells.last_ns[0] == 2 * S
+    later = g.occupied(12 * S, min_evidence=1e-6)
+    assert later.evidence[0] == pytest.approx(cells.evidence[0] / 2, rel=1e-5)
+    for k in range(20):
+        g.add_points(xy, (13 + k) * S // 100)
+    assert g.occupied(None, min_evidence=1e-6).evidence.max() <= 5.0 + 1e-6
+
+
+def test_grid_prune_frees_decayed_and_distant_tiles() -> None:
+    p = PerceptionParams(half_life_s=1.0, keep_radius_m=50.0)
+    g = EvidenceGrid(p)
+    g.add_points(np.array([[0.0, 0.0], [200.0, 0.0], [-30.0, 5.0]]), 0)
+    assert len(g) == 3
+    g.prune(0, (0.0, 0.0))
+    assert len(g) == 2  # the tile 200 m away went
+    g.prune(10 * S, (0.0, 0.0))  # 10 half-lives: everything decayed
+    assert len(g) == 0 and g.nbytes == 0
+
+
+def test_memory_is_bounded_on_a_long_drive() -> None:
+    """Objects every 20 m along a 3 km straight: the tile count stops growing."""
+    m = ObstacleMapper(PerceptionParams(keep_radius_m=100.0), vessel_from_sensor={"l": np.eye(4)})
+    counts = []
+    for k in range(1500):
+        x = 2.0 * k
+        wfv = pose_matrix(x, 0.0, 0.0)
+        ox = np.arange(np.floor(x / 20) * 20 - 60, x + 60, 20.0)  # posts at 10 m abeam
+        pts = np.column_stack([ox - x, np.full(ox.shape, 10.0), np.full(ox.shape, 0.5), ox * 0])
+        m.add_scan(LidarScan(k * S // 2, "l", "/l", pts.astype(np.float32)), wfv)
+        counts.append(len(m.grid))
+    assert max(counts[750:]) <= max(counts[:750]) + 2
+    assert max(counts) < 40
+
+
+# -- per-scan filters ----------------------------------------------------------------------
+
+
+def test_filters_drop_nan_self_water_far_and_count_them() -> None:
+    m = ObstacleMapper(vessel_from_sensor={"lidar": np.eye(4)})
+    pts = np.array(
+        [
+            [np.nan, 1.0, 1.0, 0],  # non-finite
+            [np.inf, 0.0, 0.0, 0],  # non-finite
+            [0.5, 0.0, 0.5, 0],  # closer than min_range
+            [90.0, 0.0, 0.5, 0],  # beyond max_range
+            [2.0, 0.5, 0.3, 0],  # on the hull
+            [10.0, 0.0, 0.02, 0],  # water surface
+            [10.0, 0.0, 6.0, 0],  # too high
+            [10.0, 1.0, 0.5, 0],  # an object
+            [-12.0, 3.0, 1.0, 0],  # an object
+        ],
+        dtype=np.float32,
+    )
+    scan = LidarScan(0, "lidar", "/lidar", pts)
+    stats = m.add_scan(scan, pose_matrix(5.0, 5.0, np.pi / 2))
+    assert (stats.n_points, stats.n_nonfinite, stats.n_range, stats.n_self, stats.n_height,
+            stats.n_used) == (9, 2, 2, 1, 2, 2)
+    w = m.world_points(scan, pose_matrix(5.0, 5.0, np.pi / 2))
+    np.testing.assert_allclose(w, [[4.0, 15.0, 0.5], [2.0, -7.0, 1.0]], atol=1e-6)
+    assert m.world_points(scan, None).shape == (0, 3)
+    assert m.world_points(scan, pose_matrix(0, 0, 0), height_filter=False).shape[0] == 4
+
+
+def test_empty_scan_dropout_and_unknown_frame() -> None:
+    m = ObstacleMapper(vessel_from_sensor={"lidar": np.eye(4)})
+    empty = LidarScan(0, "lidar", "/lidar", np.zeros((0, 4), np.float32))
+    assert m.add_scan(empty, np.eye(4)).skipped == "empty"
+    scan = LidarScan(1, "lidar", "/lidar", np.array([[10, 0, 0.5, 0]] * 5, np.float32))
+    st = m.add_scan(scan, None)
+    assert st.skipped == "no_pose" and len(m.grid) == 0
+    with pytest.raises(KeyError, match="other"):
+        m.add_scan(LidarScan(2, "other", "/o", scan.points), np.eye(4))
+    with pytest.raises(ValueError, match="4x4"):
+        ObstacleMapper(vessel_from_sensor={"lidar": np.eye(3)})
+    assert len(m.obstacle_map()) == 0
+
+
+def test_gps_dropout_scans_are_skipped_not_smeared() -> None:
+    """During a dropout the caller has no pose (None): those scans must leave no trace, so a
+    wrong (e.g. held) pose can never smear the object."""
+    m = ObstacleMapper(vessel_from_sensor={"l": np.eye(4)})
+    obj = np.array([[10.0, 0.0, 0.5, 0], [10.1, 0.05, 0.6, 0], [10.05, -0.05, 0.4, 0]], np.float32)
+    for k in range(30):
+        m.add_scan(LidarScan(k * S // 10, "l", "/l", obj), pose_matrix(0.1 * k, 0, 0) if k < 10 or k >= 20 else None)
+    om = m.obstacle_map()
+    # The vessel moved 1 m during the dropout: with held poses a second blob would appear.
+    assert len(om) == 2
+    xs = sorted(o.centroid_xy[0] for o in om.obstacles)
+    assert xs[0] == pytest.approx(10.5, abs=0.6) and xs[1] == pytest.approx(12.5, abs=0.6)
+    m2 = ObstacleMapper(vessel_from_sensor={"l": np.eye(4)})
+    for k in range(30):
+        m2.add_scan(LidarScan(k * S // 10, "l", "/l", obj), None if 10 <= k < 20 else pose_matrix(0, 0, 0))
+    assert len(m2.obstacle_map()) == 1
+
+
+# -- whole scene -----------------------------------------------------------------------------
+
+
+def test_simulated_scene_against_truth(mapped) -> None:
+    m, maps = mapped
+    met = evaluate_map(maps[-1], TRUTH, track_xy=_track_xy(), simplify_tolerance_m=0.1)
+    assert met.n_truth_considered == len(TRUTH)
+    assert met.recall == 1.0, met.missed_truth_ids
+    assert met.precision == 1.0, met.false_positive_ids  # no spray or hull objects
+    assert met.median_centroid_error_m is not None and met.median_centroid_error_m <= 0.15
+    assert met.containment_rate == 1.0, [o for o in met.objects if not o.contained]
+    assert met.max_simplify_hausdorff_m <= 0.1 + 1e-9
+    assert met.vertex_reduction > 0.3
+
+
+def test_dock_bays_stay_open(mapped) -> None:
+    _, maps = mapped
+    polys = shapely.union_all(maps[-1].polygons())
+    block, bay = 2.0, 3.2
+    for side in (+1, -1):
+        for i in range(2):
+            x0 = DOCK_X0 + block + i * (block + bay)
+            y0, y1 = (DOCK_Y0 + block, DOCK_Y0 + 3 * block) if side > 0 else (DOCK_Y0 - 2 * block, DOCK_Y0)
+            # The bay shrunk by 0.35 m on each side: one cell diagonal + DP tolerance
+            gap = shapely.box(x0 + 0.35, y0 + 0.35 if side > 0 else y0, x0 + bay - 0.35, y1 if side > 0 else y1 - 0.35)
+            assert not polys.intersects(gap), f"bay at x={x0:.1f} side {side} closed"
+
+
+def test_ids_are_stable_over_time(mapped) -> None:
+    _, maps = mapped
+    seen: dict[str, int] = {}
+    for om in maps:
+        for o in om.obstacles:
+            t = min(TRUTH, key=lambda t: t.polygon.distance(o.polygon))
+            if t.polygon.distance(o.polygon) > 0.5:
+                continue
+            if t.id == "dock":
+                continue  # the dock grows from fragments; checked below by area
+            assert seen.setdefault(t.id, o.id) == o.id, f"{t.id} changed id"
+            assert o.first_seen_ns <= o.last_seen_ns <= om.stamp_ns
+    dock_ids = [max(om.obstacles, key=lambda o: o.polygon.area).id for om in maps[-3:]]
+    assert len(set(dock_ids)) == 1
+    ids = [o.id for o in maps[-1].obstacles]
+    assert ids == sorted(ids) and len(set(ids)) == len(ids)
+
+
+def test_deterministic_and_geojson_round_trip(drive, mapped) -> None:
+    m2 = ObstacleMapper(vessel_from_sensor=EXT)
+    for scan, wfv in drive:
+        m2.add_scan(scan, wfv)
+    a, b = mapped[0].obstacle_map(), m2.obstacle_map()
+    ja = json.dumps(a.to_geojson())
+    assert ja == json.dumps(b.to_geojson())
+    doc = json.loads(ja)
+    assert doc["type"] == "FeatureCollection" and "ENU" in doc["frame"]
+    props = doc["features"][0]["properties"]
+    assert {"id", "n_hits", "first_seen_ns", "last_seen_ns"} <= props.keys()
+    back = ObstacleMap.from_geojson(doc)
+    assert [o.id for o in back.obstacles] == [o.id for o in a.obstacles]
+    for p, q in zip(back.polygons(), a.polygons(), strict=True):
+        assert shapely.hausdorff_distance(p, q) < 1e-3
+
+
+def test_dbscan_segmentation_matches_components(drive) -> None:
+    pytest.importorskip("open3d")
+    maps = {}
+    for seg in ("components", "dbscan"):
+        m = ObstacleMapper(PerceptionParams(segmentation=seg), vessel_from_sensor=EXT)
+        for scan, wfv in drive:
+            m.add_scan(scan, wfv)
+        maps[seg] = m.obstacle_map()
+    a, b = maps["components"], maps["dbscan"]
+    assert len(a) == len(b)
+    ua, ub = shapely.union_all(a.polygons()), shapely.union_all(b.polygons())
+    assert ua.symmetric_difference(ub).area < 0.05 * ua.area
+
+
+def test_a_lidar_that_stops_publishing(drive) -> None:
+    """Front lidar only after the first third: the objects seen stay, nothing breaks."""
+    m = ObstacleMapper(vessel_from_sensor=EXT)
+    n = len(drive)
+    for i, (scan, wfv) in enumerate(drive):
+        if i < n // 3 or scan.frame_id == "lidar_front":
+            m.add_scan(scan, wfv)
+    met = evaluate_map(m.obstacle_map(), TRUTH, track_xy=_track_xy())
+    assert met.precision == 1.0 and met.recall >= 0.8
+
+
+# -- polygons -----------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "cells, area, n_holes_dropped",
+    [
+        ([(0, 0)], 0.04, 0),
+        ([(0, 0), (1, 1)], 0.08, 0),  # diagonal neighbours: one polygon
+        ([(0, 0), (1, 0), (2, 0), (2, 1), (2, 2)], 0.20, 0),  # L shape
+        ([(x, y) for x in range(3) for y in range(3) if (x, y) != (1, 1)], 0.36, 1),  # ring: hole filled
+        ([(0, 0), (1, 0), (3, 0), (4, 0)], None, 0),  # two runs in a row, not touching
+    ],
+)
+def test_cells_polygon_catalogue(cells, area, n_holes_dropped) -> None:
+    ix = np.array([c[0] for c in cells], np.int64)
+    iy = np.array([c[1] for c in cells], np.int64)
+    if area is None:
+        # not 8-connected: the safe fallback is their convex hull (segmentation never asks this)
+        poly = cells_polygon(ix, iy, 0.2)
+        assert poly.is_valid and poly.area == pytest.approx(1.0 * 0.2, abs=1e-3)
+        return
+    poly = cells_polygon(ix, iy, 0.2)
+    assert poly.geom_type == "Polygon" and poly.is_valid and not poly.interiors
+    assert poly.area == pytest.approx(area, abs=2e-3)
+    for x, y in cells:
+        assert poly.covers(shapely.box(x * 0.2, y * 0.2, (x + 1) * 0.2, (y + 1) * 0.2))
+    s = simplify(poly, 0.1)
+    assert s.is_valid and shapely.hausdorff_distance(poly, s, densify=0.05) <= 0.1 + 1e-9
+
+
+def test_occlusion_completion_covers_a_disc_seen_from_one_side() -> None:
+    p = PerceptionParams()
+    r = 0.5
+    ang = np.linspace(np.pi / 2, 3 * np.pi / 2, 200)  # west half of a disc at (10, 0)
+    xy = np.column_stack([10 + r * np.cos(ang), r * np.sin(ang)])
+    keys = np.unique(np.floor(xy / 0.2).astype(np.int64), axis=0)
+    poly = cells_polygon(keys[:, 0], keys[:, 1], 0.2)
+    disc = shapely.Point(10, 0).buffer(r, quad_segs=32)
+    assert not poly.buffer(0.2).covers(disc)
+    seg = Segment(keys[:, 0], keys[:, 1], len(keys), 200, 0, 0, view_x=200.0, view_y=0.0)
+    done = complete_occlusion(poly, seg, p)
+    assert done.buffer(0.2).covers(disc)
+    assert done.centroid.distance(disc.centroid) < 0.1
+    # seen from all round: view directions cancel, no sweep
+    seg_all = Segment(keys[:, 0], keys[:, 1], len(keys), 200, 0, 0, view_x=1.0, view_y=-2.0)
+    assert complete_occlusion(poly, seg_all, p).equals(poly)
+    # large objects are never swept
+    big = shapely.box(0, 0, 5, 1)
+    assert complete_occlusion(big, seg, p).equals(big)
+
+
+# -- perceive_log -------------------------------------------------------------------------------
+
+
+class _FakeTopics:
+    lidar = ("/lidar_front/points", "/lidar_rear/points")
+    fix = "/fix"
+    imu = "/imu"
+    tf_static = "/tf_static"
+
+
+class _FakeTasks:
+    topics = _FakeTopics()
+    datum = None
+    extrinsics = None
+
+
+class _FakeReader:
+    def __init__(self, scans):
+        self.scans = scans
+        self.start_ns = 0
+
+    def topics(self):
+        return {}
+
+    def messages(self, *, topics=None):
+        for scan, _ in self.scans:
+            if scan.topic in topics:
+                yield scan.topic, scan.stamp_ns + 1000, scan
+
+
+class _FakeTf:
+    def lookup(self, target, source):
+        assert target == "base_link"
+        return EXT[source]
+
+
+class _FakeTrack:
+    def __init__(self, scans, dropout=None):
+        self.poses = {s.stamp_ns: w for s, w in scans}
+        self.dropout = dropout or (0, -1)
+
+    def world_from_vessel(self, stamp_ns):
+        if self.dropout[0] <= stamp_ns <= self.dropout[1]:
+            return None
+        return self.poses[stamp_ns]
+
+
+def test_perceive_log_snapshots_hold_only_earlier_scans(drive) -> None:
+    scans = [(s, w) for s, w in drive if s.frame_id in ("lidar_front", "lidar_rear")]
+    seen = []
+    t_mid = scans[len(scans) // 2][0].stamp_ns
+    run = perceive_log(
+        _FakeReader(scans), tasks=_FakeTasks(), snapshot_ns=[t_mid + 1000, 0],
+        on_scan=lambda s, p: seen.append((s.stamp_ns, p.shape)),
+        pose_track=_FakeTrack(scans, dropout=(2 * S, 3 * S)), static_tf=_FakeTf(),
+    )
+    assert len(seen) == len(scans) == run.stats.scans
+    assert run.stats.scans_no_pose == sum(1 for s, _ in scans if 2 * S <= s.stamp_ns <= 3 * S) > 0
+    mid, first = run.snapshots
+    assert len(first) == 0 and first.stamp_ns == 0
+    # the mid snapshot equals a mapper fed exactly the scans logged at or before it
+    m = ObstacleMapper(vessel_from_sensor=EXT)
+    for s, w in scans:
+        if s.stamp_ns + 1000 <= t_mid + 1000:
+            m.add_scan(s, None if 2 * S <= s.stamp_ns <= 3 * S else w)
+    ref = m.obstacle_map(t_mid + 1000)
+    assert json.dumps(ref.to_geojson()) == json.dumps(mid.to_geojson())
+    assert len(run.final) > 0 and len(mid) > 0
+    assert run.stats.perception_s > 0 and run.stats.points_used > 0
