@@ -1,0 +1,67 @@
+"""`vvplan plan SCENARIO.json [-o PLAN.json] [--mode batch|anytime] [--budget-ms MS] [--profile]`.
+
+Plans one scenario with the V–V planner and writes the plan format of DESIGN.md
+(PlanResult.to_json()). Without -o the plan JSON goes to stdout (`-o -` too), so it pipes; the
+one-line summary and the --profile stage table go to stderr. Exit codes: 0 a path was found,
+3 no path (status no_path / invalid_start / invalid_goal, or interrupted before any path; the
+plan file is still written), 2 bad input.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+
+HELP = "plan a scenario with the anytime V-V Dubins planner and write the plan JSON"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("scenario", metavar="SCENARIO", help="scenario JSON (bounds, obstacles, "
+                        "start, goal, turn_radius, d_min, d_safe)")
+    parser.add_argument("-o", "--output", default="-", metavar="PLAN",
+                        help="where to write the plan JSON (default: stdout)")
+    parser.add_argument("--mode", choices=("anytime", "batch"), default="anytime",
+                        help="anytime roadmap (Alg. 3, default) or batch roadmap (Alg. 2)")
+    parser.add_argument("--budget-ms", type=float, default=None, metavar="MS",
+                        help="planning time budget in milliseconds (default: run to completion)")
+    parser.add_argument("--profile", action="store_true",
+                        help="print the stage profile (seconds per stage) to stderr")
+
+
+def run(args: argparse.Namespace) -> int:
+    import json
+
+    from eval.errors import InputError
+    from eval.formats import load_scenario, write_plan
+    from planner.api import plan
+    from planner.termination import Deadline
+    from planner.types import PlanStatus
+
+    if args.budget_ms is not None and not (math.isfinite(args.budget_ms) and args.budget_ms > 0):
+        raise InputError(f"--budget-ms must be a finite number > 0, got {args.budget_ms}")
+    scen = load_scenario(args.scenario)
+    term = None if args.budget_ms is None else Deadline(args.budget_ms / 1000.0)
+    res = plan(list(scen.obstacles), scen.start, scen.goal, params=scen.params, mode=args.mode,
+               termination=term, bounds=scen.bounds)
+    out = res.to_json()
+    if args.output == "-":
+        sys.stdout.write(json.dumps(out) + "\n")
+    else:
+        write_plan(args.output, out)
+    cost = "-" if res.cost is None else f"{res.cost:.3f} m"
+    first = "-" if res.first_path_s is None else f"{res.first_path_s * 1000:.1f} ms"
+    print(f"vvplan plan: {res.status.value} ({res.termination.value}), cost {cost}, first path "
+          f"{first}, total {res.total_s * 1000:.1f} ms, objects added "
+          f"{res.stats.get('objects_added', 0)}/{len(scen.obstacles)}, nodes "
+          f"{res.stats.get('nodes', 0)}, edges {res.stats.get('edges', 0)}", file=sys.stderr)
+    if args.profile:
+        total = sum(res.profile.values())
+        print(f"{'stage':<12} {'seconds':>9} {'share':>6}", file=sys.stderr)
+        for stage, sec in sorted(res.profile.items(), key=lambda kv: -kv[1]):
+            share = sec / total if total > 0 else 0.0
+            print(f"{stage:<12} {sec:9.4f} {share:6.1%}", file=sys.stderr)
+        print(f"{'wall total':<12} {res.total_s:9.4f}", file=sys.stderr)
+    if res.status in (PlanStatus.OPTIMAL, PlanStatus.INTERRUPTED) and res.found:
+        return 0
+    return 3

@@ -1,0 +1,350 @@
+"""`plan()` and `VVPlanner`: batch V–V roadmap (paper Alg. 2) and anytime roadmap (Alg. 3).
+
+Batch: every group is refined and added at once, then A* and smoothing.
+
+Anytime (our reading of Alg. 3, see DESIGN.md):
+    l.2   CD = AABB of every object grown by the B buffer distance   (CollisionChecker)
+    l.3   q = objects sorted by distance to the segment n_s–n_g (ties: object index)
+    loop  pop the front object (skipping objects whose group is in R or that were pruned),
+          add its whole group: nodes, V′, tangents with every group in R, e_s, e_g,
+          VoronoiTangents; collision checks against CD refine hit AABBs to B′ polygons;
+          A*; if the path improved: smooth it, bound c = its roadmap cost and prune q of
+          every object o with max(0, |n_s o| − db) + max(0, |o n_g| − db) ≥ c (admissible:
+          any path touching b_o is at least that long).
+    stop  q empty → optimal; termination condition → interrupted (best path so far).
+Early no-path stop: the paper stops once the objects within 2r of n_s / n_g are in R and n_s
+(or n_g) still has no edge. Taken literally that is not sound (a farther node can still be
+reachable), so we stop only on a PROOF, which never reports no_path where batch finds a path:
+- n_s and n_g lie on different sides of an interior ring (hole) of an added group's K union
+  (boxed-in start or goal);
+- planner/escape.py: n_s (n_g) has no edge, every group within 6r is in R, and no
+  "arc + straight" motion from it reaches 4r without entering B′ (so no future edge can exist).
+Edge pruning (extends the paper's insight 3 from objects to edges): once a bound c exists, an
+edge u → v with |n_s u| + len(u, v) + |v n_g| ≥ c, or a boundary vertex with |n_s v| + |v n_g|
+≥ c, is not generated — it cannot lie on a path cheaper than c, so the optimum is unchanged.
+
+Because every edge depends only on its two nodes and the true B′, the anytime roadmap is the
+batch roadmap restricted to the added groups, and pruning only removes groups that cannot
+improve the bound — so, run to completion, anytime returns the batch path (same cost).
+IterationEvent.cost is the ROADMAP cost (A*) of the best path so far (monotone); PlanResult.cost
+is the length of the emitted smoothed path. The termination condition is checked between stages
+as well as between iterations. If smoothing cannot keep clearance, the offending roadmap edge is
+banned and A* re-run (next-best path), up to `_MAX_FALLBACKS` times.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Sequence
+from typing import Literal
+
+import numpy as np
+import shapely
+
+from planner.escape import can_escape, near_groups
+from planner.geometry import CollisionChecker, Obstacles
+from planner.roadmap import Roadmap
+from planner.search import shortest_path
+from planner.smoothing import Smoother
+from planner.termination import Never, TerminationCondition
+from planner.types import (
+    IterationEvent,
+    PlannerParams,
+    PlanResult,
+    PlanStatus,
+    Pose2D,
+    RoadmapSnapshot,
+    TerminationReason,
+)
+
+_MAX_FALLBACKS = 8
+_CAND_STEP_M = 0.5
+
+
+def _check_pose(p: Pose2D, name: str) -> None:
+    if not isinstance(p, Pose2D):
+        raise TypeError(f"{name} must be a planner.types.Pose2D, got {type(p).__name__}")
+    if not all(math.isfinite(v) for v in p.as_tuple()):
+        raise ValueError(f"{name} must have finite x, y, heading_rad, got {p}")
+
+
+class VVPlanner:
+    """A V–V planner on one obstacle map; keeps buffers and groups between queries."""
+
+    def __init__(self, obstacles: Sequence[shapely.Geometry],
+                 params: PlannerParams = PlannerParams(),  # noqa: B008 (frozen value)
+                 *, bounds: tuple[float, float, float, float] | None = None) -> None:
+        polys = list(obstacles)
+        for i, o in enumerate(polys):
+            if not isinstance(o, shapely.Geometry) or o.geom_type not in ("Polygon", "MultiPolygon"):
+                raise TypeError(f"obstacles[{i}] must be a shapely Polygon, got {type(o).__name__}")
+        if bounds is not None:
+            b = tuple(float(v) for v in bounds)
+            if len(b) != 4 or not (b[0] < b[2] and b[1] < b[3]):
+                raise ValueError(f"bounds must be (xmin, ymin, xmax, ymax) with min < max, got {bounds}")
+            bounds = b  # type: ignore[assignment]
+        self.obstacles = polys
+        self.params = params
+        self.bounds = bounds
+        self._base: Obstacles | None = None
+
+    def plan(self, start: Pose2D, goal: Pose2D, *, mode: Literal["anytime", "batch"] = "anytime",
+             termination: TerminationCondition | None = None,
+             on_iteration: Callable[[IterationEvent], None] | None = None,
+             on_snapshot: Callable[[RoadmapSnapshot], None] | None = None) -> PlanResult:
+        _check_pose(start, "start")
+        _check_pose(goal, "goal")
+        if mode not in ("anytime", "batch"):
+            raise ValueError(f"mode must be 'anytime' or 'batch', got {mode!r}")
+        return _Query(self, start, goal, mode, termination or Never(), on_iteration,
+                      on_snapshot).run()
+
+
+def plan(obstacles: Sequence[shapely.Geometry], start: Pose2D, goal: Pose2D, *,
+         params: PlannerParams = PlannerParams(),  # noqa: B008 (frozen value)
+         mode: Literal["anytime", "batch"] = "anytime",
+         termination: TerminationCondition | None = None,
+         bounds: tuple[float, float, float, float] | None = None,
+         on_iteration: Callable[[IterationEvent], None] | None = None,
+         on_snapshot: Callable[[RoadmapSnapshot], None] | None = None) -> PlanResult:
+    """Plan a Dubins path (turn radius params.turn_radius_m) from start to goal around the
+    obstacle polygons with the V–V roadmap. See the module docstring for the algorithm."""
+    return VVPlanner(obstacles, params, bounds=bounds).plan(
+        start, goal, mode=mode, termination=termination, on_iteration=on_iteration,
+        on_snapshot=on_snapshot)
+
+
+class _Query:
+    def __init__(self, planner: VVPlanner, start: Pose2D, goal: Pose2D, mode: str,
+                 cond: TerminationCondition, on_iteration, on_snapshot) -> None:  # type: ignore[no-untyped-def]
+        self.pl = planner
+        self.p = planner.params
+        self.start = start
+        self.goal = goal
+        self.mode = mode
+        self.cond = cond
+        self.on_iteration = on_iteration
+        self.on_snapshot = on_snapshot
+        self.clock = time.perf_counter
+        self.profile: dict[str, float] = {}
+        self.events: list[IterationEvent] = []
+        self.best_cost = math.inf          # roadmap cost of the emitted path
+        self.best_edges = np.empty(0, np.int64)
+        self.emitted = None                # SmoothResult
+        self.first_path_s: float | None = None
+        self.iteration = 0
+        self.objects_added = 0
+        self._escape_done: set[int] = set()
+
+    def _elapsed(self) -> float:
+        return self.clock() - self.t0
+
+    def _result(self, status: PlanStatus, reason: TerminationReason) -> PlanResult:
+        rm = getattr(self, "rm", None)
+        stats = {"objects_added": self.objects_added,
+                 "nodes": 0 if rm is None else rm.n_nodes,
+                 "edges": 0 if rm is None else rm.n_edges,
+                 "iterations": self.iteration}
+        found = self.emitted is not None
+        if status in (PlanStatus.OPTIMAL, PlanStatus.NO_PATH):
+            status = PlanStatus.OPTIMAL if found else PlanStatus.NO_PATH
+        poses = self.emitted.poses if found else np.empty((0, 3))
+        return PlanResult(status=status, cost=self.emitted.cost if found else None,
+                          poses=poses, first_path_s=self.first_path_s,
+                          total_s=self._elapsed(), termination=reason, stats=stats,
+                          iterations=tuple(self.events), profile=dict(self.profile))
+
+    def run(self) -> PlanResult:
+        self.t0 = self.clock()
+        self.cond.start()
+        p = self.p
+        pl = self.pl
+        t = self.clock()
+        if pl._base is None:
+            pl._base = Obstacles(pl.obstacles, p, self.start, self.goal)
+            self.obs = pl._base
+        else:
+            self.obs = Obstacles(pl.obstacles, p, self.start, self.goal, base=pl._base)
+        self.profile["buffer"] = self.clock() - t
+        obs = self.obs
+        if obs.clearance(self.start.x, self.start.y) <= p.d_min_m or not self._inside(self.start):
+            return self._result(PlanStatus.INVALID_START, TerminationReason.COMPLETED)
+        if obs.clearance(self.goal.x, self.goal.y) <= p.d_min_m or not self._inside(self.goal):
+            return self._result(PlanStatus.INVALID_GOAL, TerminationReason.COMPLETED)
+        t = self.clock()
+        self.checker = CollisionChecker(obs, refine_all=self.mode == "batch", bounds=pl.bounds)
+        self.profile["buffer"] += self.clock() - t
+        self.rm = Roadmap(obs, self.checker, p, self.start, self.goal, profile=self.profile,
+                          clock=self.clock)
+        self.smoother = Smoother(obs.polys, p, self.checker.in_bounds)
+        self.rm.add_direct()
+        if self.mode == "batch":
+            return self._run_batch()
+        return self._run_anytime()
+
+    def _inside(self, pose: Pose2D) -> bool:
+        b = self.pl.bounds
+        return b is None or (b[0] <= pose.x <= b[2] and b[1] <= pose.y <= b[3])
+
+    # -- shared steps -----------------------------------------------------------------------
+    def _search_and_smooth(self) -> None:
+        """A* on R; if the path beats the bound, smooth it (falling back to next-best paths)."""
+        rm = self.rm
+        e = rm.edge_arrays()
+        if not (np.any(e.src == 0) and np.any(e.dst == 1)):
+            return                      # n_s has no out-edge or n_g no in-edge: no path yet
+        for _ in range(_MAX_FALLBACKS + 1):
+            t = self.clock()
+            e = rm.edge_arrays()
+            rm._sync()
+            banned = None
+            if rm.banned:
+                banned = np.zeros(len(e.src), dtype=bool)
+                banned[list(rm.banned)] = True
+            xy = np.stack([rm.nx, rm.ny], axis=1)
+            res = shortest_path(rm.n_nodes, e.src, e.dst, e.cost, xy, source=0, target=1,
+                                banned=banned)
+            self.profile["search"] = self.profile.get("search", 0.0) + self.clock() - t
+            if not math.isfinite(res.cost) or res.cost >= self.best_cost * (1 - 1e-12):
+                return
+            if self.mode == "anytime" and self.cond():
+                return          # out of time: keep what was emitted before (valid or none)
+            t = self.clock()
+            raw = [rm.edge_geometry(int(i), _CAND_STEP_M) for i in res.edge_ids]
+            sm = self.smoother.smooth(raw)
+            self.profile["smoothing"] = self.profile.get("smoothing", 0.0) + self.clock() - t
+            if sm.ok:
+                self.best_cost = res.cost
+                if self.mode == "anytime":
+                    rm.bound = res.cost * (1 + 1e-9) + 1e-9
+                self.best_edges = res.edge_ids
+                self.emitted = sm
+                if self.first_path_s is None:
+                    self.first_path_s = self._elapsed()
+                return
+            rm.banned.add(int(res.edge_ids[sm.fail_edge]))
+
+    def _proven_no_path(self, gids: list[int]) -> bool:
+        """Sound proof: n_s and n_g separated by a hole of some group's K union."""
+        ps = shapely.Point(self.start.x, self.start.y)
+        pg = shapely.Point(self.goal.x, self.goal.y)
+        for g in gids:
+            k = self.obs.group(g).k
+            for poly in getattr(k, "geoms", [k]):
+                for ring in getattr(poly, "interiors", []):
+                    hole = shapely.Polygon(ring)
+                    if hole.contains(ps) != hole.contains(pg):
+                        return True
+        return False
+
+    def _trapped(self, in_r: np.ndarray) -> bool:
+        """Sound §5.2 early stop (planner/escape.py): n_s (n_g) has no edge, every group within
+        6r is in R, and no 'arc + straight' motion gets 4r away from it."""
+        if self.emitted is not None:
+            return False
+        r = self.p.turn_radius_m
+        if self.start.distance_to(self.goal) <= 6.0 * r:
+            return False
+        rm = self.rm
+        checks = ((0, self.start, rm.has_out_edge),
+                  (1, self.goal, rm.has_in_edge))
+        for key, pose, has_edge in checks:
+            if key in self._escape_done:
+                continue
+            near = near_groups(self.obs, pose, 6.0 * r)
+            if not bool(np.all(in_r[near])) or has_edge(key):
+                continue
+            self._escape_done.add(key)
+            probe = pose if key == 0 else Pose2D(pose.x, pose.y, pose.heading_rad + math.pi)
+            t = self.clock()
+            ok = can_escape(self.obs, probe, turn_radius_m=r, bounds=self.pl.bounds)
+            self.profile["escape"] = self.profile.get("escape", 0.0) + self.clock() - t
+            if not ok:
+                return True
+        return False
+
+    def _emit(self) -> None:
+        self.iteration += 1
+        ev = IterationEvent(iteration=self.iteration, t_s=self._elapsed(),
+                            cost=None if not math.isfinite(self.best_cost) else self.best_cost,
+                            objects_added=self.objects_added, nodes=self.rm.n_nodes,
+                            edges=self.rm.n_edges)
+        self.events.append(ev)
+        if self.on_iteration is not None:
+            self.on_iteration(ev)
+        if self.on_snapshot is not None:
+            self.on_snapshot(self._snapshot(ev))
+
+    def _snapshot(self, ev: IterationEvent) -> RoadmapSnapshot:
+        rm = self.rm
+        rm._sync()
+        groups = [self.obs.group(g) for g in rm.added_groups]
+        best_xy = None
+        if len(self.best_edges):
+            best_xy = np.concatenate([rm.edge_geometry(int(i), 1.0)[:, :2]
+                                      for i in self.best_edges])
+        return RoadmapSnapshot(
+            iteration=ev.iteration, t_s=ev.t_s,
+            safety_bounds=tuple(g.b for g in groups), min_bounds=tuple(g.k for g in groups),
+            node_xy=np.stack([rm.nx, rm.ny], axis=1), edge_strips=rm.strips(),
+            voronoi_strips=tuple(rm.voronoi_strips), best_path_xy=best_xy, cost=ev.cost)
+
+    # -- Alg. 2 -----------------------------------------------------------------------------
+    def _run_batch(self) -> PlanResult:
+        gids = list(range(self.obs.n_groups))
+        if gids:
+            self.rm.add_groups(gids)
+        self.objects_added = self.obs.n
+        if self._proven_no_path(gids):
+            self._emit()
+            return self._result(PlanStatus.NO_PATH, TerminationReason.NO_PATH_PROVEN)
+        self._search_and_smooth()
+        self._emit()
+        self.cond.on_iteration()
+        return self._result(PlanStatus.OPTIMAL, TerminationReason.COMPLETED)
+
+    # -- Alg. 3 -----------------------------------------------------------------------------
+    def _interrupted(self) -> PlanResult:
+        reason = self.cond.reason() or TerminationReason.DEADLINE
+        return self._result(PlanStatus.INTERRUPTED, reason)
+
+    def _run_anytime(self) -> PlanResult:
+        obs = self.obs
+        if obs.n == 0:
+            self._search_and_smooth()
+            self._emit()
+            self.cond.on_iteration()
+            return self._result(PlanStatus.OPTIMAL, TerminationReason.COMPLETED)
+        seg = shapely.LineString([(self.start.x, self.start.y), (self.goal.x, self.goal.y)]) \
+            if self.start.distance_to(self.goal) > 0 else shapely.Point(self.start.x, self.start.y)
+        dist = shapely.distance(obs.polys, seg)
+        queue = np.lexsort((np.arange(obs.n), dist))      # Alg. 3 l.3
+        lb = obs.lower_bounds(self.start, self.goal)
+        in_r = np.zeros(obs.n_groups, dtype=bool)
+        pos = 0
+        # the direct curve n_s → n_g may already be a path
+        self._search_and_smooth()
+        while True:
+            if self.cond():
+                return self._interrupted()
+            while pos < len(queue) and (in_r[obs.group_of[queue[pos]]]
+                                        or lb[queue[pos]] >= self.best_cost):
+                pos += 1                                   # l.7 removed / pruned
+            if pos >= len(queue):
+                if not self.events:          # everything pruned by the direct curve's bound
+                    self._emit()
+                    self.cond.on_iteration()
+                return self._result(PlanStatus.OPTIMAL, TerminationReason.COMPLETED)
+            g = int(obs.group_of[queue[pos]])              # l.5–6 overlaps(o_best)
+            in_r[g] = True
+            ok = self.rm.add_groups([g], cancelled=self.cond)
+            self.objects_added += len(obs.members[g])
+            if not ok:
+                return self._interrupted()
+            self._search_and_smooth()                      # A*, bound c, smoothing
+            if self._proven_no_path([g]) or self._trapped(in_r):
+                self._emit()
+                return self._result(PlanStatus.NO_PATH, TerminationReason.NO_PATH_PROVEN)
+            self._emit()
+            self.cond.on_iteration()

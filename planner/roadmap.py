@@ -1,0 +1,600 @@
+"""The V–V roadmap R: nodes, edge generation for the four cases of §3.2, e_s / e_g, V′ (Alg. 2).
+
+Nodes carry (x, y, ψ). Node 0 is n_s, node 1 is n_g. Boundary nodes n_B: every vertex of every
+ring of b, in both travel directions (+1: obstacle to port, heading = the ring's tangent, i.e.
+the bisector of the two adjacent edge directions; −1: the reverse). V′ points are position-only
+nodes (their edges are straight V′ pieces); ports (entry points n_{B,V′} on ∂b and relief-circle
+crossings) get directed nodes whose heading follows the Voronoi edge.
+
+Edges (directed; cost = length in metres; every edge is validity-checked before it enters R):
+- case 1: along ∂b between adjacent vertices, in the travel direction (these lie ON ∂b: only the
+  operating-area bounds are checked);
+- case 2: straight bitangents between convex vertices p_i, p_j (of different groups or of the
+  same group when b is concave / holey) whose line is a supporting line at both ends (both
+  neighbours of each end on the same side); the side gives the travel direction at each end;
+  checked against B′;
+- case 3: Dubins curves between ports of different points (out-port → in-port);
+- case 4: Dubins curves between ports and the convex boundary vertices whose line to the port
+  is a supporting line at the vertex (tangent boundary nodes), both ways;
+- e_s / e_g: Dubins curves n_s → tangent boundary nodes (supporting line from n_s), n_s → every
+  port, tangent boundary nodes → n_g, every port → n_g, and n_s → n_g directly; plus n_s / n_g
+  ↔ EVERY boundary node within d_SG of them (a start inside b has no supporting line to its own
+  b — docking). Restricting
+  e_s / e_g to TANGENT boundary nodes (instead of every n_B) follows the visibility-graph
+  argument that the last straight piece of an optimal approach to a convex vertex is a
+  supporting line; it cuts the Dubins checks by ~30× and is the same rule in batch and anytime;
+- V′ pieces: straight, both directions, checked against K of their group only (they lie in b).
+
+Every edge is a pure function of its two end nodes and the global collision geometry, so the
+anytime roadmap restricted to its added groups equals the batch roadmap restricted to them.
+Dubins curves are checked as polylines sampled at `collision_step_m(r)` (chord error ≤ 0.01 m,
+covered by the buffer margin).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import shapely
+from numpy.typing import NDArray
+
+from planner import dubins
+from planner.geometry import (
+    CollisionChecker,
+    Obstacles,
+    collision_step_m,
+    dubins_polylines,
+)
+from planner.types import PlannerParams, Pose2D
+from planner.voronoi import VPrime, build_vprime
+
+KIND_STRAIGHT = 0
+KIND_DUBINS = 1
+
+_TAN_TOL = 1e-9
+_DUBINS_CHUNK = 1500      # Dubins candidates per collision batch (termination checked between)
+
+
+def tangency(p: NDArray[np.float64], a: NDArray[np.float64], c: NDArray[np.float64],
+             q: NDArray[np.float64]) -> tuple[NDArray[np.bool_], NDArray[np.int8]]:
+    """Supporting-line test at vertices p (n, 2) (neighbours a, c) for lines towards q (m, 2).
+
+    Returns (supporting (n, m), side (n, m)): side = +1 when both neighbours are LEFT of the
+    directed line p → q (the obstacle is to port when travelling p → q), −1 when right.
+    """
+    d = q[None, :, :] - p[:, None, :]
+    ua = (a - p)[:, None, :]
+    uc = (c - p)[:, None, :]
+    sa = d[..., 0] * ua[..., 1] - d[..., 1] * ua[..., 0]
+    sc = d[..., 0] * uc[..., 1] - d[..., 1] * uc[..., 0]
+    tol = _TAN_TOL * (np.abs(d[..., 0]) + np.abs(d[..., 1]) + 1.0)
+    left = (sa >= -tol) & (sc >= -tol) & ((sa > tol) | (sc > tol))
+    right = (sa <= tol) & (sc <= tol) & ((sa < -tol) | (sc < -tol))
+    side = np.where(left, 1, -1).astype(np.int8)
+    return left | right, side
+
+
+@dataclass
+class _Vertices:
+    """Convex boundary vertices (candidate tangent points) of the groups added so far."""
+
+    xy: list[NDArray[np.float64]] = field(default_factory=list)
+    prev: list[NDArray[np.float64]] = field(default_factory=list)
+    nxt: list[NDArray[np.float64]] = field(default_factory=list)
+    node_plus: list[NDArray[np.int64]] = field(default_factory=list)
+    node_minus: list[NDArray[np.int64]] = field(default_factory=list)
+    ring: list[NDArray[np.int64]] = field(default_factory=list)
+    local: list[NDArray[np.int64]] = field(default_factory=list)
+    ring_len: list[NDArray[np.int64]] = field(default_factory=list)
+
+    def arrays(self) -> dict[str, NDArray]:
+        if not self.xy:
+            z2 = np.empty((0, 2))
+            zi = np.empty(0, dtype=np.int64)
+            return dict(xy=z2, prev=z2, nxt=z2, node_plus=zi, node_minus=zi, ring=zi,
+                        local=zi, ring_len=zi)
+        return {k: np.concatenate(getattr(self, k)) for k in
+                ("xy", "prev", "nxt", "node_plus", "node_minus", "ring", "local", "ring_len")}
+
+
+@dataclass
+class EdgeBatch:
+    src: NDArray[np.int64]
+    dst: NDArray[np.int64]
+    cost: NDArray[np.float64]
+    kind: NDArray[np.int8]
+    word: NDArray[np.int8]
+    seg: NDArray[np.float64]
+
+
+class Roadmap:
+    """Incrementally built roadmap (one group at a time, Alg. 3; all at once for Alg. 2)."""
+
+    def __init__(self, obstacles: Obstacles, checker: CollisionChecker, params: PlannerParams,
+                 start: Pose2D, goal: Pose2D, *, profile: dict[str, float],
+                 clock) -> None:  # type: ignore[no-untyped-def]
+        self.obs = obstacles
+        self.checker = checker
+        self.params = params
+        self.r = params.turn_radius_m
+        self.step = collision_step_m(self.r)
+        self.start = start
+        self.goal = goal
+        self.profile = profile
+        self.clock = clock
+        self._x: list[float] = [start.x, goal.x]
+        self._y: list[float] = [start.y, goal.y]
+        self._h: list[float] = [start.heading_rad, goal.heading_rad]
+        self.nx = np.array(self._x)
+        self.ny = np.array(self._y)
+        self.nh = np.array(self._h)
+        self.n_nodes = 2
+        self.edges: list[EdgeBatch] = []
+        self.n_edges = 0
+        self.verts = _Vertices()
+        self.n_rings = 0
+        # ports: directed nodes with flags
+        self.port_node: list[int] = []
+        self.port_point_key: list[int] = []   # unique id of the port's point
+        self.port_can_in: list[bool] = []
+        self.port_can_out: list[bool] = []
+        self.n_port_points = 0
+        self.added_groups: list[int] = []
+        self.voronoi_strips: list[NDArray[np.float64]] = []
+        self.sg_centres = np.array([[start.x, start.y], [goal.x, goal.y]])
+        self.sg_radius = params.d_sg_m / 2.0
+        self.banned: set[int] = set()
+        # Edge pruning bound (anytime): an edge whose through-cost lower bound is ≥ the best
+        # roadmap cost so far cannot lie on a better path and is not generated.
+        self.bound = math.inf
+        self.local_m = params.d_sg_m   # e_s / e_g also to every boundary node this close
+        self._direct_done = False
+        self.cancelled = lambda: False
+
+    # -- nodes ------------------------------------------------------------------------------
+    def _add_nodes(self, x: NDArray[np.float64], y: NDArray[np.float64],
+                   h: NDArray[np.float64]) -> NDArray[np.int64]:
+        ids = np.arange(self.n_nodes, self.n_nodes + len(x), dtype=np.int64)
+        self._x.extend(x.tolist())
+        self._y.extend(y.tolist())
+        self._h.extend(h.tolist())
+        self.n_nodes += len(x)
+        return ids
+
+    def _sync(self) -> None:
+        if len(self.nx) != self.n_nodes:
+            self.nx = np.array(self._x)
+            self.ny = np.array(self._y)
+            self.nh = np.array(self._h)
+
+    def poses(self, ids: NDArray[np.int64]) -> NDArray[np.float64]:
+        self._sync()
+        return np.stack([self.nx[ids], self.ny[ids], self.nh[ids]], axis=1)
+
+    # -- edges ------------------------------------------------------------------------------
+    def _push(self, src, dst, cost, kind, word=None, seg=None) -> None:  # type: ignore[no-untyped-def]
+        n = len(src)
+        if not n:
+            return
+        src = np.asarray(src, dtype=np.int64)
+        dst = np.asarray(dst, dtype=np.int64)
+        cost = np.asarray(cost, dtype=np.float64)
+        # no parallel edges: keep the cheapest per (src, dst) of this batch (a pair is only
+        # ever generated in the batch that adds its later end node)
+        key = src * (self.n_nodes + 1) + dst
+        order = np.lexsort((cost, key))
+        first = np.ones(n, dtype=bool)
+        first[1:] = key[order][1:] != key[order][:-1]
+        if not first.all():
+            sel = np.sort(order[first])
+            src, dst, cost = src[sel], dst[sel], cost[sel]
+            word = None if word is None else np.asarray(word)[sel]
+            seg = None if seg is None else np.asarray(seg)[sel]
+            n = len(src)
+        self.edges.append(EdgeBatch(
+            src=np.asarray(src, dtype=np.int64), dst=np.asarray(dst, dtype=np.int64),
+            cost=np.maximum(np.asarray(cost, dtype=np.float64), 1e-12),
+            kind=np.full(n, kind, dtype=np.int8),
+            word=np.zeros(n, np.int8) if word is None else np.asarray(word, np.int8),
+            seg=np.zeros((n, 3)) if seg is None else np.asarray(seg, np.float64)))
+        self.n_edges += n
+
+    def _tick(self, stage: str, t0: float) -> float:
+        t1 = self.clock()
+        self.profile[stage] = self.profile.get(stage, 0.0) + (t1 - t0)
+        return t1
+
+    def _straight(self, src: NDArray[np.int64], dst: NDArray[np.int64], *, check: bool) -> None:
+        """Add straight edges src → dst (after bounds and, if `check`, B′ validation)."""
+        if not len(src):
+            return
+        self._sync()
+        p = np.stack([self.nx[src], self.ny[src]], axis=1)
+        q = np.stack([self.nx[dst], self.ny[dst]], axis=1)
+        ok = self.checker.in_bounds(p) & self.checker.in_bounds(q)
+        if check and ok.any():
+            t0 = self.clock()
+            idx = np.flatnonzero(ok)
+            ok[idx] = self.checker.free_segments(p[idx], q[idx])
+            self._tick("collision", t0)
+        cost = np.linalg.norm(q - p, axis=1)
+        self._push(src[ok], dst[ok], cost[ok], KIND_STRAIGHT)
+
+    def _dubins(self, src: NDArray[np.int64], dst: NDArray[np.int64]) -> None:
+        """Add Dubins edges src → dst in chunks, checking the termination condition between
+        chunks (so an interrupted run returns promptly; added edges are always valid)."""
+        src = np.asarray(src, dtype=np.int64)
+        dst = np.asarray(dst, dtype=np.int64)
+        for c0 in range(0, len(src), _DUBINS_CHUNK):
+            if c0 and self.cancelled():
+                return
+            self._dubins_chunk(src[c0:c0 + _DUBINS_CHUNK], dst[c0:c0 + _DUBINS_CHUNK])
+
+    def _dubins_chunk(self, src: NDArray[np.int64], dst: NDArray[np.int64]) -> None:
+        """Add Dubins edges between node poses src → dst that are free of B′ and in bounds."""
+        if not len(src):
+            return
+        a = self.poses(src)
+        b = self.poses(dst)
+        t0 = self.clock()
+        length, word, seg = dubins.shortest_lengths(a, b, turn_radius_m=self.r)
+        if math.isfinite(self.bound):
+            keep = self._through_cost(a[:, :2], b[:, :2], length) < self.bound
+            if not keep.all():
+                src, dst, a, length, word, seg = (src[keep], dst[keep], a[keep], length[keep],
+                                                  word[keep], seg[keep])
+                if not len(src):
+                    return
+        pts, off = dubins_polylines(a, word, seg, turn_radius_m=self.r, step_m=self.step)
+        t0 = self._tick("edges", t0)
+        inb = self.checker.in_bounds(pts)
+        counts = np.diff(off)
+        bad = np.zeros(len(src), dtype=bool)
+        if not inb.all():
+            bad[np.repeat(np.arange(len(src)), counts)[~inb]] = True
+        ok = ~bad
+        if ok.any():
+            if ok.all():
+                ok = self.checker.free_polylines(pts, off)
+            else:
+                idx = np.flatnonzero(ok)
+                sel = np.repeat(ok, counts)
+                sub_off = np.concatenate([[0], np.cumsum(counts[idx])])
+                ok[idx] = self.checker.free_polylines(pts[sel], sub_off)
+        self._tick("collision", t0)
+        self._push(src[ok], dst[ok], length[ok], KIND_DUBINS, word[ok], seg[ok])
+
+    def _through_cost(self, p: NDArray[np.float64], q: NDArray[np.float64],
+                      length: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Lower bound on any start→goal path using edge p → q: |n_s p| + length + |q n_g|."""
+        return (np.hypot(p[:, 0] - self.start.x, p[:, 1] - self.start.y) + length
+                + np.hypot(q[:, 0] - self.goal.x, q[:, 1] - self.goal.y))
+
+    # -- building ---------------------------------------------------------------------------
+    def add_direct(self) -> None:
+        """Alg. 2/3: the direct Dubins curve n_s → n_g."""
+        if not self._direct_done:
+            self._direct_done = True
+            self._dubins(np.array([0]), np.array([1]))
+
+    def add_groups(self, gids: list[int], cancelled=lambda: False) -> bool:  # type: ignore[no-untyped-def]
+        """Add groups (their nodes and every edge to what is in R already). Returns False if
+        `cancelled()` fired between stages (the roadmap is then partially extended but every
+        edge in it is still valid)."""
+        self.cancelled = cancelled
+        t0 = self.clock()
+        old_v = self.verts.arrays()
+        old_ports = self._port_arrays()
+        new_v = _Vertices()
+        new_port_start = len(self.port_node)
+        for g in gids:
+            self.checker.refine([g])
+        t0 = self._tick("buffer", t0)
+        new_bn: list[NDArray[np.int64]] = []
+        case1_src: list[NDArray[np.int64]] = []
+        case1_dst: list[NDArray[np.int64]] = []
+        for g in gids:
+            grp = self.obs.group(g)
+            for ring in grp.rings:
+                n = len(ring.xy)
+                plus = self._add_nodes(ring.xy[:, 0], ring.xy[:, 1], ring.heading_rad)
+                minus = self._add_nodes(ring.xy[:, 0], ring.xy[:, 1],
+                                        ring.heading_rad + math.pi)
+                new_bn.append(np.concatenate([plus, minus]))
+                nxt = np.roll(np.arange(n), -1)
+                case1_src += [plus, minus[nxt]]
+                case1_dst += [plus[nxt], minus]
+                cv = np.flatnonzero(ring.convex)
+                rid = self.n_rings
+                self.n_rings += 1
+                new_v.xy.append(ring.xy[cv])
+                new_v.prev.append(np.roll(ring.xy, 1, axis=0)[cv])
+                new_v.nxt.append(np.roll(ring.xy, -1, axis=0)[cv])
+                new_v.node_plus.append(plus[cv])
+                new_v.node_minus.append(minus[cv])
+                new_v.ring.append(np.full(len(cv), rid, dtype=np.int64))
+                new_v.local.append(cv.astype(np.int64))
+                new_v.ring_len.append(np.full(len(cv), n, dtype=np.int64))
+        t0 = self._tick("edges", t0)
+        for g in gids:
+            self._add_vprime(g)
+        t0 = self._tick("voronoi", t0)
+        if cancelled():
+            return False
+        if case1_src:
+            self._straight(np.concatenate(case1_src), np.concatenate(case1_dst), check=False)
+        nv = new_v.arrays()
+        for k in ("xy", "prev", "nxt", "node_plus", "node_minus", "ring", "local", "ring_len"):
+            getattr(self.verts, k).append(nv[k])
+        all_v = self.verts.arrays()
+        # case 2: bitangents new × old and new × new
+        self._bitangents(nv, old_v, same=False)
+        if cancelled():
+            return False
+        self._bitangents(nv, nv, same=True)
+        if cancelled():
+            return False
+        # e_s / e_g to tangent boundary nodes of the new groups
+        t0 = self.clock()
+        self._sync()
+        s_xy = np.array([[self.start.x, self.start.y]])
+        g_xy = np.array([[self.goal.x, self.goal.y]])
+        src_l: list[NDArray[np.int64]] = []
+        dst_l: list[NDArray[np.int64]] = []
+        if len(nv["xy"]):
+            sup, side = tangency(nv["xy"], nv["prev"], nv["nxt"], s_xy)
+            i = np.flatnonzero(sup[:, 0])
+            arr = np.where(-side[i, 0] > 0, nv["node_plus"][i], nv["node_minus"][i])
+            src_l.append(np.zeros(len(i), dtype=np.int64))
+            dst_l.append(arr)
+            sup, side = tangency(nv["xy"], nv["prev"], nv["nxt"], g_xy)
+            i = np.flatnonzero(sup[:, 0])
+            dep = np.where(side[i, 0] > 0, nv["node_plus"][i], nv["node_minus"][i])
+            src_l.append(dep)
+            dst_l.append(np.ones(len(i), dtype=np.int64))
+        # ... and to EVERY boundary node (both directions) within d_SG of n_s / n_g: a start or
+        # goal inside b (docking) has no supporting line to its own b.
+        for bn in new_bn:
+            xy = np.stack([self.nx[bn], self.ny[bn]], axis=1) if len(bn) else np.empty((0, 2))
+            near_s = bn[np.hypot(xy[:, 0] - self.start.x, xy[:, 1] - self.start.y) <= self.local_m]
+            near_g = bn[np.hypot(xy[:, 0] - self.goal.x, xy[:, 1] - self.goal.y) <= self.local_m]
+            src_l += [np.zeros(len(near_s), np.int64), near_g]
+            dst_l += [near_s, np.ones(len(near_g), np.int64)]
+        new_ports = self._port_arrays(start=new_port_start)
+        all_ports = self._port_arrays()
+        # e_s / e_g to every new port
+        src_l += [np.zeros(int(new_ports["can_in"].sum()), np.int64),
+                  new_ports["node"][new_ports["can_out"]]]
+        dst_l += [new_ports["node"][new_ports["can_in"]],
+                  np.ones(int(new_ports["can_out"].sum()), np.int64)]
+        # case 4: new ports × all vertices, old ports × new vertices
+        for ports, verts in ((new_ports, all_v), (old_ports, nv)):
+            s, d = self._port_vertex_pairs(ports, verts)
+            src_l += s
+            dst_l += d
+        # case 3: port → port (different points), new × all and old × new
+        for pa, pb in ((new_ports, all_ports), (old_ports, new_ports)):
+            s, d = self._port_port_pairs(pa, pb)
+            src_l.append(s)
+            dst_l.append(d)
+        self._tick("edges", t0)
+        if cancelled():
+            return False
+        src = np.concatenate(src_l) if src_l else np.empty(0, np.int64)
+        dst = np.concatenate(dst_l) if dst_l else np.empty(0, np.int64)
+        self._dubins(src, dst)
+        self.added_groups.extend(gids)
+        return True
+
+    def _useful(self, v: dict[str, NDArray]) -> dict[str, NDArray]:
+        """Vertices through which a path could still beat the bound: |n_s v| + |v n_g| < c."""
+        if not math.isfinite(self.bound) or not len(v["xy"]):
+            return v
+        xy = v["xy"]
+        lb = (np.hypot(xy[:, 0] - self.start.x, xy[:, 1] - self.start.y)
+              + np.hypot(xy[:, 0] - self.goal.x, xy[:, 1] - self.goal.y))
+        keep = lb < self.bound
+        if keep.all():
+            return v
+        return {k: a[keep] for k, a in v.items()}
+
+    def _bitangents(self, u: dict[str, NDArray], w: dict[str, NDArray], *, same: bool) -> None:
+        u = self._useful(u)
+        w = u if same else self._useful(w)
+        if not len(u["xy"]) or not len(w["xy"]):
+            return
+        t0 = self.clock()
+        src_l, dst_l = [], []
+        chunk = max(1, 2_000_000 // max(1, len(w["xy"])))
+        for c0 in range(0, len(u["xy"]), chunk):
+            sl = slice(c0, c0 + chunk)
+            sup_uw, side_uw = tangency(u["xy"][sl], u["prev"][sl], u["nxt"][sl], w["xy"])
+            sup_wu, side_wu = tangency(w["xy"], w["prev"], w["nxt"], u["xy"][sl])
+            m = sup_uw & sup_wu.T
+            if same:
+                iu = np.arange(c0, min(c0 + chunk, len(u["xy"])))[:, None]
+                iw = np.arange(len(w["xy"]))[None, :]
+                m &= iu < iw
+                same_ring = u["ring"][sl][:, None] == w["ring"][None, :]
+                dl = np.abs(u["local"][sl][:, None] - w["local"][None, :])
+                n = u["ring_len"][sl][:, None]
+                adjacent = same_ring & ((dl <= 1) | (dl >= n - 1))
+                m &= ~adjacent
+            i, j = np.nonzero(m)
+            if not len(i):
+                continue
+            su = side_uw[i, j]
+            sw = side_wu[j, i]
+            ii = i + c0
+            up = np.where(su > 0, u["node_plus"][ii], u["node_minus"][ii])       # depart u
+            wa = np.where(-sw > 0, w["node_plus"][j], w["node_minus"][j])        # arrive w
+            wp = np.where(sw > 0, w["node_plus"][j], w["node_minus"][j])         # depart w
+            ua = np.where(-su > 0, u["node_plus"][ii], u["node_minus"][ii])      # arrive u
+            src_l.append(np.stack([up, wp], axis=1))
+            dst_l.append(np.stack([wa, ua], axis=1))
+        self._tick("edges", t0)
+        if not src_l:
+            return
+        src = np.concatenate(src_l)
+        dst = np.concatenate(dst_l)
+        # one geometric check per undirected segment, then both directed edges
+        self._sync()
+        p = np.stack([self.nx[src[:, 0]], self.ny[src[:, 0]]], axis=1)
+        q = np.stack([self.nx[dst[:, 0]], self.ny[dst[:, 0]]], axis=1)
+        ok = self.checker.in_bounds(p) & self.checker.in_bounds(q)
+        cost = np.linalg.norm(q - p, axis=1)
+        if math.isfinite(self.bound):
+            # useful in one direction or the other
+            fwd = self._through_cost(p, q, cost)
+            bwd = self._through_cost(q, p, cost)
+            ok &= np.minimum(fwd, bwd) < self.bound
+        t0 = self.clock()
+        idx = np.flatnonzero(ok)
+        if len(idx):
+            ok[idx] = self.checker.free_segments(p[idx], q[idx])
+        self._tick("collision", t0)
+        self._push(src[ok, 0], dst[ok, 0], cost[ok], KIND_STRAIGHT)
+        self._push(src[ok, 1], dst[ok, 1], cost[ok], KIND_STRAIGHT)
+
+    def _port_arrays(self, start: int = 0) -> dict[str, NDArray]:
+        node = np.array(self.port_node[start:], dtype=np.int64)
+        return dict(node=node, key=np.array(self.port_point_key[start:], dtype=np.int64),
+                    can_in=np.array(self.port_can_in[start:], dtype=bool),
+                    can_out=np.array(self.port_can_out[start:], dtype=bool))
+
+    def _port_vertex_pairs(self, ports: dict[str, NDArray], verts: dict[str, NDArray]
+                           ) -> tuple[list[NDArray[np.int64]], list[NDArray[np.int64]]]:
+        verts = self._useful(verts)
+        if not len(ports["node"]) or not len(verts["xy"]):
+            return [], []
+        self._sync()
+        pxy = np.stack([self.nx[ports["node"]], self.ny[ports["node"]]], axis=1)
+        sup, side = tangency(verts["xy"], verts["prev"], verts["nxt"], pxy)
+        vi, pj = np.nonzero(sup)
+        sd = side[vi, pj]
+        src, dst = [], []
+        # vertex → port (depart the vertex towards the port)
+        m = ports["can_in"][pj]
+        dep = np.where(sd > 0, verts["node_plus"][vi], verts["node_minus"][vi])
+        src.append(dep[m])
+        dst.append(ports["node"][pj][m])
+        # port → vertex (arrive at the vertex from the port)
+        m = ports["can_out"][pj]
+        arr = np.where(-sd > 0, verts["node_plus"][vi], verts["node_minus"][vi])
+        src.append(ports["node"][pj][m])
+        dst.append(arr[m])
+        return src, dst
+
+    @staticmethod
+    def _port_port_pairs(pa: dict[str, NDArray], pb: dict[str, NDArray]
+                         ) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+        if not len(pa["node"]) or not len(pb["node"]):
+            return np.empty(0, np.int64), np.empty(0, np.int64)
+        m = (pa["can_out"][:, None] & pb["can_in"][None, :]
+             & (pa["key"][:, None] != pb["key"][None, :]))
+        i, j = np.nonzero(m)
+        return pa["node"][i], pb["node"][j]
+
+    def _add_vprime(self, g: int) -> None:
+        grp = self.obs.group(g)
+        vp: VPrime = build_vprime(grp, self.obs.polys[grp.objects], self.sg_centres,
+                                  self.sg_radius, cache=self.obs.vprime_cache)
+        if vp.empty:
+            return
+        pts = vp.points
+        pid = self._add_nodes(pts[:, 0], pts[:, 1], np.full(len(pts), np.nan))
+        a, b = vp.segments[:, 0], vp.segments[:, 1]
+        seg_src = np.concatenate([pid[a], pid[b]])
+        seg_dst = np.concatenate([pid[b], pid[a]])
+        for u, v in vp.segments.tolist():
+            self.voronoi_strips.append(pts[[u, v]])
+        self._straight(seg_src, seg_dst, check=False)  # already checked against K
+        # ports
+        src_l, dst_l = [], []
+        for p, nbrs in vp.ports:
+            key = self.n_port_points
+            self.n_port_points += 1
+            P = pts[p]
+            if len(nbrs) == 1:
+                q = nbrs[0]
+                h_in = math.atan2(pts[q, 1] - P[1], pts[q, 0] - P[0])
+                n_in, n_out = self._add_nodes(np.array([P[0], P[0]]), np.array([P[1], P[1]]),
+                                              np.array([h_in, h_in + math.pi]))
+                self._register_port(int(n_in), key, can_in=True, can_out=False)
+                self._register_port(int(n_out), key, can_in=False, can_out=True)
+                src_l += [n_in, pid[q]]
+                dst_l += [pid[q], n_out]
+            else:
+                q1, q2 = nbrs[0], nbrs[1]
+                h12 = math.atan2(pts[q2, 1] - pts[q1, 1], pts[q2, 0] - pts[q1, 0])
+                n12, n21 = self._add_nodes(np.array([P[0], P[0]]), np.array([P[1], P[1]]),
+                                           np.array([h12, h12 + math.pi]))
+                self._register_port(int(n12), key, can_in=True, can_out=True)
+                self._register_port(int(n21), key, can_in=True, can_out=True)
+                src_l += [pid[q1], n12, pid[q2], n21]
+                dst_l += [n12, pid[q2], n21, pid[q1]]
+        if src_l:
+            self._straight(np.array(src_l, dtype=np.int64), np.array(dst_l, dtype=np.int64),
+                           check=False)
+
+    def _register_port(self, node: int, key: int, *, can_in: bool, can_out: bool) -> None:
+        self.port_node.append(node)
+        self.port_point_key.append(key)
+        self.port_can_in.append(can_in)
+        self.port_can_out.append(can_out)
+
+    # -- export -----------------------------------------------------------------------------
+    def edge_arrays(self) -> EdgeBatch:
+        if not self.edges:
+            z = np.empty(0, np.int64)
+            return EdgeBatch(z, z, np.empty(0), np.empty(0, np.int8), np.empty(0, np.int8),
+                             np.empty((0, 3)))
+        if len(self.edges) > 1:
+            e = self.edges
+            self.edges = [EdgeBatch(
+                np.concatenate([x.src for x in e]), np.concatenate([x.dst for x in e]),
+                np.concatenate([x.cost for x in e]), np.concatenate([x.kind for x in e]),
+                np.concatenate([x.word for x in e]), np.concatenate([x.seg for x in e]))]
+        return self.edges[0]
+
+    def has_out_edge(self, node: int) -> bool:
+        e = self.edge_arrays()
+        return bool(np.any(e.src == node))
+
+    def has_in_edge(self, node: int) -> bool:
+        e = self.edge_arrays()
+        return bool(np.any(e.dst == node))
+
+    def edge_geometry(self, i: int, step_m: float) -> NDArray[np.float64]:
+        """Samples (N, 3) x, y, heading of edge i (first = source node, last = target)."""
+        e = self.edge_arrays()
+        self._sync()
+        s, d = int(e.src[i]), int(e.dst[i])
+        if e.kind[i] == KIND_DUBINS:
+            pts, _ = dubins.sample_batch(self.poses(np.array([s])), e.word[i:i + 1],
+                                         e.seg[i:i + 1], turn_radius_m=self.r, step_m=step_m)
+            return pts
+        p = np.array([self.nx[s], self.ny[s]])
+        q = np.array([self.nx[d], self.ny[d]])
+        L = float(np.linalg.norm(q - p))
+        n = max(1, math.ceil(L / step_m))
+        t = np.linspace(0.0, 1.0, n + 1)
+        xy = p[None, :] + (q - p)[None, :] * t[:, None]
+        h = math.atan2(q[1] - p[1], q[0] - p[0]) if L > 0 else 0.0
+        return np.column_stack([xy, np.full(len(t), h)])
+
+    def strips(self) -> tuple[NDArray[np.float64], ...]:
+        """Edge polylines (x, y) for snapshots (straight edges as 2 points, Dubins sampled)."""
+        e = self.edge_arrays()
+        self._sync()
+        out = []
+        for i in range(len(e.src)):
+            g = self.edge_geometry(i, 1.0)
+            out.append(g[:, :2])
+        return tuple(out)
+
+
+def shapely_points(xy: NDArray[np.float64]) -> NDArray[np.object_]:
+    return shapely.points(xy)
