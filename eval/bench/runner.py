@@ -1,0 +1,419 @@
+"""Benchmark executors: run §5.2 scenarios through the planner, one result row per scenario.
+
+A `BenchJob` names one scenario (random: count + index + base seed, or a scenario file) and how to
+plan it (mode, budget). `run_job` is a pure function of the job except for timings: it draws the
+scenario (eval.bench.scenarios, seed derived with `scenario_seed`), calls `planner.api.plan` and
+returns the per-scenario figures. Executors map jobs to rows IN JOB ORDER, so `results.jsonl` is
+the same file (timing fields aside) whichever executor or worker count produced it:
+
+- `LocalExecutor(workers=1)` runs in this process (the timing reference);
+- `LocalExecutor(workers=N)` uses N spawned worker processes (SIGINT ignored in workers so
+  Ctrl-C is handled once, by the parent, which then terminates them);
+- `RayExecutor(address=None)` submits tasks to a Ray cluster (`ray.init(address=...)`) or to a
+  local Ray instance when no address is given.
+
+Timings: `first_path_s` and `total_s` come from the planner's PlanResult; `optimal_s` is the
+elapsed time of the last iteration that improved the best cost (when the optimal path was found;
+only for completed runs with a path), `wall_s` the wall time around the whole `plan()` call and
+`overshoot_ms` = 1000 · wall_s − budget_ms for interrupted runs.
+"""
+
+from __future__ import annotations
+
+import math
+import multiprocessing as mp
+import os
+import platform
+import resource
+import signal
+import socket
+import subprocess
+import time
+from collections.abc import Iterable, Iterator, Sequence
+from dataclasses import asdict, dataclass, field
+from functools import lru_cache
+from importlib import metadata
+from pathlib import Path
+from typing import Any, Protocol
+
+from planner.types import PlannerParams
+
+__all__ = [
+    "TIMING_FIELDS",
+    "BenchJob",
+    "Executor",
+    "LocalExecutor",
+    "RayExecutor",
+    "environment_info",
+    "make_jobs",
+    "run_job",
+]
+
+# Fields of a result row that legitimately differ between two runs of the same job.
+TIMING_FIELDS = frozenset(
+    {"first_path_s", "optimal_s", "total_s", "wall_s", "overshoot_ms", "worker_peak_rss_mb",
+     "worker_pid", "profile"}
+)
+
+_VERSION_PACKAGES = ("vvplan", "numpy", "scipy", "shapely", "pyvoronoi")
+
+
+@dataclass(frozen=True)
+class BenchJob:
+    """One benchmark scenario to plan.
+
+    count/index: object count and scenario index (for a scenario file: its obstacle count and
+    position in the file list); seed: the benchmark's base seed; scenario_path: a JSON scenario
+    file instead of a random draw; budget_ms: None = run to completion; check: also certify the
+    plan with eval.check.check_plan (not timed); cap_s: a safety cap on one plan's run time
+    (seconds, a Deadline like the budget; a row that hits it has status "interrupted" and
+    capped = true, so pathological scenarios cannot stall a benchmark — and are visible).
+    """
+
+    count: int
+    index: int
+    seed: int
+    mode: str = "anytime"
+    budget_ms: float | None = None
+    params: PlannerParams = field(default_factory=PlannerParams)
+    scenario_path: str | None = None
+    check: bool = False
+    cap_s: float | None = None
+
+
+def make_jobs(
+    counts: Sequence[int],
+    n_scenarios: int,
+    *,
+    seed: int,
+    mode: str = "anytime",
+    budget_ms: float | None = None,
+    params: PlannerParams | None = None,
+    check: bool = False,
+    cap_s: float | None = None,
+) -> list[BenchJob]:
+    """Jobs for every (count, index), count-major: all scenarios of the first count come first."""
+    p = params if params is not None else PlannerParams()
+    return [
+        BenchJob(count=int(c), index=i, seed=int(seed), mode=mode, budget_ms=budget_ms,
+                 params=p, check=check, cap_s=cap_s)
+        for c in counts
+        for i in range(n_scenarios)
+    ]
+
+
+def _job_scenario(job: BenchJob):  # -> eval.formats.Scenario
+    from eval.bench.scenarios import random_scenario, scenario_seed
+
+    if job.scenario_path is not None:
+        from eval.formats import load_scenario
+
+        return load_scenario(job.scenario_path), None
+    s = scenario_seed(job.seed, job.count, job.index)
+    return random_scenario(job.count, seed=s, params=job.params), s
+
+
+def _time_to_best(iterations: Sequence[Any], total_s: float) -> float:
+    """Elapsed time of the last iteration that improved the best cost (total_s if no events)."""
+    t_best = None
+    best = math.inf
+    for ev in iterations:
+        if ev.cost is not None and ev.cost < best:
+            best = ev.cost
+            t_best = ev.t_s
+    return float(t_best) if t_best is not None else float(total_s)
+
+
+_warmed_pids: set[int] = set()
+
+
+def _warm_up(params: PlannerParams) -> None:
+    """Plan one small throw-away scenario once per process, so that lazy imports and first-call
+    costs inside the planner are not charged to the first timed scenario of each worker."""
+    if os.getpid() in _warmed_pids:
+        return
+    from eval.bench.scenarios import random_scenario
+    from planner.api import plan
+
+    s = random_scenario(8, seed=0, size_m=40.0, params=params)
+    try:
+        plan(list(s.obstacles), s.start, s.goal, params=s.params, bounds=s.bounds)
+        plan(list(s.obstacles), s.start, s.goal, params=s.params, bounds=s.bounds, mode="batch")
+    except Exception:  # noqa: BLE001 - a broken planner shows up in the timed rows instead
+        pass
+    _warmed_pids.add(os.getpid())
+
+
+def run_job(job: BenchJob) -> dict[str, Any]:
+    """Plan one scenario and return its figures (a result row without the run metadata).
+
+    A planner exception does not stop the benchmark: the row gets status "error" and the message.
+    """
+    from planner.api import plan
+    from planner.termination import Deadline
+
+    _warm_up(job.params)
+    scenario, scen_seed = _job_scenario(job)
+    row: dict[str, Any] = {
+        "count": job.count,
+        "index": job.index,
+        "scenario_seed": scen_seed,
+        "scenario_file": job.scenario_path,
+        "mode": job.mode,
+        "budget_ms": job.budget_ms,
+    }
+    limits = [v for v in (None if job.budget_ms is None else job.budget_ms / 1000.0, job.cap_s)
+              if v is not None]
+    termination = Deadline(min(limits)) if limits else None
+    capped_limit = job.cap_s is not None and (
+        job.budget_ms is None or job.cap_s < job.budget_ms / 1000.0)
+    t0 = time.perf_counter()
+    try:
+        res = plan(
+            list(scenario.obstacles),
+            scenario.start,
+            scenario.goal,
+            params=scenario.params,
+            mode=job.mode,  # type: ignore[arg-type]
+            termination=termination,
+            bounds=scenario.bounds,
+        )
+    except Exception as exc:  # noqa: BLE001 - recorded, the benchmark goes on
+        wall_s = time.perf_counter() - t0
+        row.update(
+            status="error", found=False, error=f"{type(exc).__name__}: {exc}", cost=None,
+            first_path_s=None, optimal_s=None, total_s=None, wall_s=wall_s, overshoot_ms=None,
+            objects_added=None, nodes=None, edges=None, iterations=None, termination=None,
+            capped=False,
+        )
+        return _finish(row)
+    wall_s = time.perf_counter() - t0
+    found = res.cost is not None and len(res.poses) > 0
+    status = res.status.value
+    row.update(
+        status=status,
+        found=found,
+        error=None,
+        cost=None if res.cost is None else float(res.cost),
+        first_path_s=res.first_path_s,
+        optimal_s=_time_to_best(res.iterations, res.total_s)
+        if found and status == "optimal" else None,
+        total_s=float(res.total_s),
+        wall_s=wall_s,
+        overshoot_ms=(1000.0 * wall_s - job.budget_ms)
+        if job.budget_ms is not None and status == "interrupted" and not capped_limit else None,
+        objects_added=int(res.stats.get("objects_added", 0)),
+        nodes=int(res.stats.get("nodes", 0)),
+        edges=int(res.stats.get("edges", 0)),
+        iterations=int(res.stats.get("iterations", len(res.iterations))),
+        termination=res.termination.value,
+        capped=bool(capped_limit and status == "interrupted"),
+        profile={k: float(v) for k, v in res.profile.items()},
+    )
+    if job.check:
+        from eval.check import check_plan
+
+        rep = check_plan(scenario, res.to_json())
+        row["check_ok"] = bool(rep.ok)
+        row["check_violations"] = sorted({v.rule for v in rep.violations})
+    return _finish(row)
+
+
+def _finish(row: dict[str, Any]) -> dict[str, Any]:
+    row["worker_pid"] = os.getpid()
+    row["worker_peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    return row
+
+
+# --------------------------------------------------------------------------- run metadata
+
+
+def _cpu_model() -> str:
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
+
+
+def _git_sha() -> str | None:
+    repo = Path(__file__).resolve().parents[2]
+    try:
+        out = subprocess.run(
+            ["git", "-C", str(repo), "rev-parse", "HEAD"], capture_output=True, text=True,
+            timeout=10, check=True,
+        ).stdout.strip()
+        dirty = subprocess.run(
+            ["git", "-C", str(repo), "status", "--porcelain", "--untracked-files=no"],
+            capture_output=True, text=True, timeout=10, check=True,
+        ).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return out + ("-dirty" if dirty else "")
+
+
+@lru_cache(maxsize=1)
+def environment_info() -> dict[str, Any]:
+    """Where and with what a benchmark ran: git SHA, package versions, CPU model, host."""
+    versions: dict[str, str | None] = {"python": platform.python_version()}
+    for name in _VERSION_PACKAGES:
+        try:
+            versions[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            versions[name] = None
+    return {
+        "git_sha": _git_sha(),
+        "versions": versions,
+        "cpu_model": _cpu_model(),
+        "cpu_count": os.cpu_count(),
+        "hostname": socket.gethostname(),
+        "platform": platform.platform(),
+    }
+
+
+def params_json(params: PlannerParams) -> dict[str, Any]:
+    return asdict(params)
+
+
+# --------------------------------------------------------------------------- executors
+
+
+class Executor(Protocol):
+    """Maps jobs to result rows, yielding rows in job order."""
+
+    def map(self, jobs: Sequence[BenchJob]) -> Iterator[dict[str, Any]]: ...
+
+    def close(self) -> None: ...
+
+
+def _worker_main(jobs: Sequence[BenchJob], tasks: Any, results: Any) -> None:
+    """A local worker process: run job indices from `tasks` until the None sentinel."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)   # Ctrl-C is the parent's to handle
+    while True:
+        i = tasks.get()
+        if i is None:
+            return
+        try:
+            results.put((i, run_job(jobs[i]), None))
+        except Exception as exc:  # noqa: BLE001 - handed to the parent, which re-raises
+            results.put((i, None, f"{type(exc).__name__}: {exc}"))
+
+
+class LocalExecutor:
+    """`workers` = 1: in this process; > 1: that many spawned worker processes.
+
+    The pool is hand-rolled (two multiprocessing queues, job indices in, rows out, re-ordered
+    here) rather than multiprocessing.Pool, whose terminate() can deadlock after a Ctrl-C while
+    an idle worker holds the task-queue lock. Workers ignore SIGINT; on Ctrl-C or error the
+    parent terminates them. A worker that dies (e.g. killed by the OOM killer) is reported as a
+    RuntimeError instead of hanging the run.
+    """
+
+    def __init__(self, workers: int = 1):
+        if workers < 1:
+            raise ValueError(f"workers must be >= 1, got {workers}")
+        self.workers = int(workers)
+        self._procs: list[Any] = []
+
+    def map(self, jobs: Sequence[BenchJob]) -> Iterator[dict[str, Any]]:
+        if self.workers == 1:
+            for job in jobs:
+                yield run_job(job)
+            return
+        import queue
+
+        ctx = mp.get_context("spawn")
+        tasks, results = ctx.Queue(), ctx.Queue()
+        tasks.cancel_join_thread()          # never block exit on undelivered job indices
+        jobs = list(jobs)
+        for i in range(len(jobs)):
+            tasks.put(i)
+        n = min(self.workers, max(1, len(jobs)))
+        for _ in range(n):
+            tasks.put(None)
+        self._procs = [ctx.Process(target=_worker_main, args=(jobs, tasks, results), daemon=True)
+                       for _ in range(n)]
+        for p in self._procs:
+            p.start()
+        done: dict[int, dict[str, Any]] = {}
+        try:
+            for want in range(len(jobs)):
+                while want not in done:
+                    try:
+                        i, row, err = results.get(timeout=0.5)
+                    except queue.Empty:
+                        dead = [p for p in self._procs if p.exitcode not in (None, 0)]
+                        if dead:
+                            raise RuntimeError(
+                                f"bench worker pid {dead[0].pid} died with exit code "
+                                f"{dead[0].exitcode}") from None
+                        continue
+                    if err is not None:
+                        j = jobs[i]
+                        raise RuntimeError(f"scenario count={j.count} index={j.index}: {err}")
+                    done[i] = row
+                yield done.pop(want)
+        finally:
+            self.close()
+
+    def close(self) -> None:
+        for p in self._procs:
+            if p.is_alive():
+                p.terminate()
+        for p in self._procs:
+            p.join(timeout=5)
+            if p.is_alive():
+                p.kill()
+                p.join(timeout=5)
+        self._procs = []
+
+
+class RayExecutor:
+    """Run jobs as Ray tasks: on the cluster at `address`, or on a local Ray instance.
+
+    At most `max_in_flight` tasks are submitted at once (default: 2 × the cluster's CPUs), so an
+    interrupted benchmark wastes little work; rows are yielded in job order.
+    """
+
+    def __init__(self, address: str | None = None, *, num_cpus: int | None = None,
+                 max_in_flight: int | None = None):
+        self.address = address
+        self.num_cpus = num_cpus
+        self.max_in_flight = max_in_flight
+        self._started = False
+
+    def map(self, jobs: Sequence[BenchJob]) -> Iterator[dict[str, Any]]:
+        import ray
+
+        if not ray.is_initialized():
+            if self.address:
+                ray.init(address=self.address, log_to_driver=False)
+            else:
+                ray.init(num_cpus=self.num_cpus, include_dashboard=False, log_to_driver=False)
+            self._started = True
+        remote = ray.remote(num_cpus=1, max_retries=0)(run_job)
+        window = self.max_in_flight or max(2, 2 * int(ray.cluster_resources().get("CPU", 1)))
+        pending: dict[int, Any] = {}
+        nxt = 0
+        for i in range(len(jobs)):
+            while nxt < len(jobs) and len(pending) < window:
+                pending[nxt] = remote.remote(jobs[nxt])
+                nxt += 1
+            yield ray.get(pending.pop(i))
+
+    def close(self) -> None:
+        if self._started:
+            import ray
+
+            ray.shutdown()
+            self._started = False
+
+
+def run_all(executor: Executor, jobs: Iterable[BenchJob]) -> Iterator[dict[str, Any]]:
+    """Convenience: rows of `jobs` through `executor` (closing it at the end or on error)."""
+    try:
+        yield from executor.map(list(jobs))
+    finally:
+        executor.close()

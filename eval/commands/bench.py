@@ -1,0 +1,217 @@
+"""`vvplan bench`: the paper's §5.2 random-scenario benchmark (issue 4).
+
+Draws `--scenarios` random scenarios per object count (500 m × 500 m, non-overlapping regular
+16-gons of circumradius 0.5–2 m, random free start and goal; eval/bench/scenarios.py), plans each
+one (anytime or batch, optionally under a time budget) and writes into --out DIR:
+
+- results.jsonl: one JSON row per scenario, written and flushed as it completes (Ctrl-C keeps the
+  rows already written), with the per-scenario figures (status, found, cost, first_path_s,
+  optimal_s, total_s, wall_s, overshoot_ms, objects_added m̃, nodes, edges, iterations) and the
+  run metadata (seed, scenario seed, params, git SHA, package versions, CPU model, hostname);
+- summary.json: per count n / solved / median, p90, p99, max, mean of the times, mean m̃; the
+  quadratic fits with r²; overshoot of interrupted runs; peak RSS; the paper's figures;
+- fig10_mean_times.png, fig11_worst_case.png (cf. the paper's Fig. 10 / 11).
+
+A table (median, p90, p99, max per count, in ms) goes to stdout; a progress bar to stderr when it
+is a terminal. Exit 0; 1 when a scenario raised an error or failed --check; 2 bad input; 130 on
+Ctrl-C (after writing the summary of the rows done).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+from eval.errors import InputError
+
+HELP = "Run the paper's §5.2 random-scenario benchmark (timings, summary, Fig. 10/11 plots)."
+
+DEFAULT_COUNTS = (0, 25, 50, 100, 200, 250, 300, 400, 500)
+QUICK_COUNTS = (0, 5, 25, 50)
+QUICK_SCENARIOS = 2
+
+
+def _counts(text: str) -> tuple[int, ...]:
+    try:
+        vals = tuple(int(v) for v in text.replace(" ", "").split(",") if v != "")
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"--counts: expected comma-separated integers like 0,25,50, got {text!r}"
+        ) from None
+    if not vals or any(v < 0 for v in vals):
+        raise argparse.ArgumentTypeError(f"--counts: need one or more integers >= 0, got {text!r}")
+    return vals
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--counts", type=_counts, default=None,
+                   help="object counts, comma-separated (default 0,25,50,100,200,250,300,400,500)")
+    p.add_argument("--scenarios", type=int, default=None, metavar="N",
+                   help="scenarios per count (default 1000)")
+    p.add_argument("--seed", type=int, default=0, help="base seed (default 0)")
+    p.add_argument("--budget-ms", type=float, default=None, metavar="MS",
+                   help="time budget per plan (default: none = run to completion)")
+    p.add_argument("--cap-s", type=float, default=None, metavar="S",
+                   help="safety cap per plan in seconds (default none); rows that hit it are "
+                        "marked capped and count as interrupted, not as optimal")
+    p.add_argument("--mode", choices=("anytime", "batch"), default="anytime",
+                   help="planner mode (default anytime)")
+    p.add_argument("--workers", type=int, default=1, metavar="N",
+                   help="parallel worker processes (local) or Ray CPUs (local Ray); default 1")
+    p.add_argument("--executor", choices=("local", "ray"), default="local",
+                   help="local processes (default) or Ray tasks")
+    p.add_argument("--address", default=None, metavar="ADDR",
+                   help="Ray cluster address for --executor ray (default: start a local Ray)")
+    p.add_argument("--out", type=Path, default=Path("runs/bench"), metavar="DIR",
+                   help="output directory (default runs/bench); results.jsonl is overwritten")
+    p.add_argument("--scenario-file", type=Path, action="append", default=None, metavar="FILE",
+                   help="plan these scenario JSON files instead of random ones (repeatable)")
+    p.add_argument("--quick", action="store_true",
+                   help=f"smoke-test preset: counts {','.join(map(str, QUICK_COUNTS))}, "
+                        f"{QUICK_SCENARIOS} scenarios each (explicit flags win)")
+    p.add_argument("--check", action="store_true",
+                   help="also certify every plan with the independent checker (not timed)")
+    p.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
+    p.add_argument("--d-min", type=float, default=None, metavar="M", help="d_min (default 1.5)")
+    p.add_argument("--d-safe", type=float, default=None, metavar="M", help="d_safe (default 5)")
+    p.add_argument("--turn-radius", type=float, default=None, metavar="M",
+                   help="minimum turn radius r (default 2.5)")
+
+
+def _params(args: argparse.Namespace):  # -> PlannerParams
+    from planner.types import PlannerParams
+
+    kw: dict[str, Any] = {}
+    for flag, name in (("d_min", "d_min_m"), ("d_safe", "d_safe_m"),
+                       ("turn_radius", "turn_radius_m")):
+        v = getattr(args, flag)
+        if v is not None:
+            kw[name] = v
+    try:
+        return PlannerParams(**kw)
+    except ValueError as exc:
+        raise InputError(f"{exc}; fix --d-min/--d-safe/--turn-radius", field="params") from None
+
+
+def _jobs(args: argparse.Namespace):  # -> list[BenchJob]
+    from eval.bench.runner import BenchJob, make_jobs
+
+    params = _params(args)
+    if args.scenario_file:
+        from eval.formats import load_scenario
+
+        jobs = []
+        for i, path in enumerate(args.scenario_file):
+            scen = load_scenario(path)  # validates early: bad file -> InputError, exit 2
+            jobs.append(BenchJob(count=len(scen.obstacles), index=i, seed=args.seed,
+                                 mode=args.mode, budget_ms=args.budget_ms, params=scen.params,
+                                 scenario_path=str(path), check=args.check,
+                                 cap_s=args.cap_s))
+        return jobs
+    counts = args.counts if args.counts is not None else (
+        QUICK_COUNTS if args.quick else DEFAULT_COUNTS)
+    n = args.scenarios if args.scenarios is not None else (
+        QUICK_SCENARIOS if args.quick else 1000)
+    return make_jobs(counts, n, seed=args.seed, mode=args.mode, budget_ms=args.budget_ms,
+                     params=params, check=args.check, cap_s=args.cap_s)
+
+
+def _validate(args: argparse.Namespace) -> None:
+    if args.scenarios is not None and args.scenarios < 1:
+        raise InputError(f"must be >= 1, got {args.scenarios}", field="--scenarios")
+    if args.workers < 1:
+        raise InputError(f"must be >= 1, got {args.workers}", field="--workers")
+    if args.budget_ms is not None and not args.budget_ms > 0:
+        raise InputError(f"must be > 0 ms, got {args.budget_ms}", field="--budget-ms")
+    if args.cap_s is not None and not args.cap_s > 0:
+        raise InputError(f"must be > 0 s, got {args.cap_s}", field="--cap-s")
+    if args.address and args.executor != "ray":
+        raise InputError("--address needs --executor ray", field="--address")
+    if args.out.exists() and not args.out.is_dir():
+        raise InputError("exists and is not a directory; pick another --out", path=str(args.out))
+
+
+def _peak_rss_mb(rows: list[dict[str, Any]]) -> dict[str, float | None]:
+    import resource
+
+    worker = [r["worker_peak_rss_mb"] for r in rows if r.get("worker_peak_rss_mb") is not None]
+    return {
+        "main_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
+        "children_mb": resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024.0,
+        "worker_max_mb": max(worker) if worker else None,
+    }
+
+
+def run(args: argparse.Namespace) -> int:
+    from dataclasses import asdict
+
+    from tqdm import tqdm
+
+    from eval.bench.report import format_table, plot_figures, summarize
+    from eval.bench.runner import LocalExecutor, RayExecutor, environment_info, run_all
+
+    _validate(args)
+    jobs = _jobs(args)
+    env = environment_info()
+    args.out.mkdir(parents=True, exist_ok=True)
+    executor = (RayExecutor(args.address, num_cpus=None if args.address else args.workers)
+                if args.executor == "ray" else LocalExecutor(args.workers))
+    config = {
+        "counts": sorted({j.count for j in jobs}),
+        "scenarios_per_count": max(
+            (sum(j.count == c for j in jobs) for c in {j.count for j in jobs}), default=0),
+        "seed": args.seed,
+        "mode": args.mode,
+        "budget_ms": args.budget_ms,
+        "cap_s": args.cap_s,
+        "workers": args.workers,
+        "executor": args.executor,
+        "address": args.address,
+        "scenario_files": [str(p) for p in args.scenario_file] if args.scenario_file else None,
+        "check": args.check,
+        "argv": sys.argv,
+    }
+    rows: list[dict[str, Any]] = []
+    interrupted = False
+    bar = tqdm(total=len(jobs), desc="bench", unit="scen", disable=not sys.stderr.isatty(),
+               file=sys.stderr, dynamic_ncols=True)
+    results_path = args.out / "results.jsonl"
+    try:
+        with results_path.open("w", encoding="utf-8") as fh:
+            for row in run_all(executor, jobs):
+                row.update(
+                    seed=args.seed,
+                    params=asdict(jobs[len(rows)].params),
+                    git_sha=env["git_sha"],
+                    versions=env["versions"],
+                    cpu_model=env["cpu_model"],
+                    hostname=env["hostname"],
+                )
+                fh.write(json.dumps(row) + "\n")
+                fh.flush()
+                rows.append(row)
+                bar.update(1)
+                bar.set_postfix_str(f"count={row['count']} {row['status']}", refresh=False)
+    except KeyboardInterrupt:
+        interrupted = True
+    finally:
+        bar.close()
+    summary = summarize(rows)
+    summary.update(config=config, environment=env, peak_rss=_peak_rss_mb(rows),
+                   complete=not interrupted, rows=len(rows), jobs=len(jobs))
+    (args.out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
+    print(format_table(summary))
+    figs = [] if args.no_plots or not rows else plot_figures(summary, args.out)
+    print(f"wrote {results_path} ({len(rows)}/{len(jobs)} rows), {args.out / 'summary.json'}"
+          + "".join(f", {p}" for p in figs))
+    if interrupted:
+        raise KeyboardInterrupt
+    bad = [r for r in rows if r.get("status") == "error" or r.get("check_ok") is False]
+    for r in bad[:10]:
+        what = r.get("error") or f"check failed: {', '.join(r.get('check_violations', []))}"
+        print(f"scenario count={r['count']} index={r['index']} "
+              f"seed={r.get('scenario_seed')}: {what}", file=sys.stderr)
+    return 1 if bad else 0
