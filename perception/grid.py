@@ -8,7 +8,13 @@ Each cell keeps
   - hits (uint32): lidar returns counted in the cell since it was last cleared;
   - first_ns / last_ns (int64): stamps of the first and last scan that hit it;
   - view_x / view_y (float32): sum of the unit sensor→return directions of its hits (how
-    one-sided the views were: |sum| / hits is 1 when seen from one direction only).
+    one-sided the views were: |sum| / hits is 1 when seen from one direction only);
+  - lo_x / hi_x / lo_y / hi_y (float32): the bounding box of its returns, as offsets in metres
+    from the cell's lower-left corner (in [0, cell_size_m]); used to place the outline inside
+    boundary cells at the returns instead of at the cell edge (sub-cell edge placement);
+  - support (float32, (8, 2) per cell): for each of 8 directions at 45° steps the return that
+    lies farthest in that direction (offsets from the cell corner): the convex hull of these
+    is the hull of the cell's returns to within a few mm for the straight faces seen here.
 `prune` clears decayed cells and frees empty tiles and tiles beyond keep_radius_m of the vessel,
 so memory depends on the area around the vessel, never on the log length.
 """
@@ -23,10 +29,18 @@ from numpy.typing import NDArray
 from perception.params import PerceptionParams
 
 _OFF = np.int64(1 << 31)
+N_SUPPORT = 8
+SUPPORT_DIRS = np.stack(
+    [np.cos(np.arange(N_SUPPORT) * np.pi / 4), np.sin(np.arange(N_SUPPORT) * np.pi / 4)], axis=1
+)
+"""(8, 2) unit directions of the per-cell support points (0°, 45°, …, 315°)."""
 
 
 class _Tile:
-    __slots__ = ("evidence", "hits", "first_ns", "last_ns", "view_x", "view_y", "stamp_ns")
+    __slots__ = (
+        "evidence", "hits", "first_ns", "last_ns", "view_x", "view_y",
+        "lo_x", "hi_x", "lo_y", "hi_y", "support", "stamp_ns",
+    )
 
     def __init__(self, n: int, stamp_ns: int):
         self.evidence = np.zeros((n, n), np.float32)
@@ -35,6 +49,11 @@ class _Tile:
         self.last_ns = np.zeros((n, n), np.int64)
         self.view_x = np.zeros((n, n), np.float32)
         self.view_y = np.zeros((n, n), np.float32)
+        self.lo_x = np.zeros((n, n), np.float32)
+        self.hi_x = np.zeros((n, n), np.float32)
+        self.lo_y = np.zeros((n, n), np.float32)
+        self.hi_y = np.zeros((n, n), np.float32)
+        self.support = np.zeros((N_SUPPORT, 2, n, n), np.float32)
         self.stamp_ns = stamp_ns
 
     @property
@@ -54,6 +73,12 @@ class OccupiedCells:
     last_ns: NDArray[np.int64]
     view_x: NDArray[np.float32]
     view_y: NDArray[np.float32]
+    lo_x: NDArray[np.float32]
+    hi_x: NDArray[np.float32]
+    lo_y: NDArray[np.float32]
+    hi_y: NDArray[np.float32]
+    support: NDArray[np.float32]
+    """(K, 8, 2) support points (offsets from each cell's corner, see the module docstring)."""
 
     def __len__(self) -> int:
         return int(self.ix.shape[0])
@@ -62,6 +87,8 @@ class OccupiedCells:
         return OccupiedCells(
             self.ix[mask], self.iy[mask], self.evidence[mask], self.hits[mask],
             self.first_ns[mask], self.last_ns[mask], self.view_x[mask], self.view_y[mask],
+            self.lo_x[mask], self.hi_x[mask], self.lo_y[mask], self.hi_y[mask],
+            self.support[mask],
         )
 
 
@@ -119,6 +146,22 @@ class EvidenceGrid:
             vx = np.bincount(inv, weights=view_xy[:, 0], minlength=keys.shape[0]).astype(np.float32)
             vy = np.bincount(inv, weights=view_xy[:, 1], minlength=keys.shape[0]).astype(np.float32)
         ix, iy = split_keys(keys)
+        # Per-cell bounding box of this scan's returns (offsets from the cell corner).
+        off = xy - ixy * self.cell_m
+        porder = np.argsort(inv, kind="stable")
+        pstart = np.concatenate([[0], np.cumsum(counts)[:-1]])
+        offs = off[porder]
+        blo = np.minimum.reduceat(offs, pstart, axis=0).astype(np.float32)
+        bhi = np.maximum.reduceat(offs, pstart, axis=0).astype(np.float32)
+        np.clip(blo, 0.0, self.cell_m, out=blo)
+        np.clip(bhi, 0.0, self.cell_m, out=bhi)
+        # Support points: per cell and direction the (last) return of largest projection.
+        proj = offs @ SUPPORT_DIRS.T  # (M, 8)
+        pmax = np.maximum.reduceat(proj, pstart, axis=0)  # (K, 8)
+        cell_of = inv[porder]
+        idx = np.where(proj == pmax[cell_of], np.arange(offs.shape[0])[:, None], -1)
+        arg = np.maximum.reduceat(idx, pstart, axis=0)  # (K, 8) row into offs
+        bsup = np.clip(offs[arg], 0.0, self.cell_m).astype(np.float32)  # (K, 8, 2)
         n = self.n
         tx, ty = ix // n, iy // n
         lx, ly = ix - tx * n, iy - ty * n
@@ -144,6 +187,17 @@ class EvidenceGrid:
             fx, fy = cx[fresh], cy[fresh]
             tile.first_ns[fx, fy] = stamp_ns
             tile.last_ns[cx, cy] = np.maximum(tile.last_ns[cx, cy], stamp_ns)
+            for arr, new, fn in (
+                (tile.lo_x, blo[sel, 0], np.minimum), (tile.lo_y, blo[sel, 1], np.minimum),
+                (tile.hi_x, bhi[sel, 0], np.maximum), (tile.hi_y, bhi[sel, 1], np.maximum),
+            ):
+                arr[cx, cy] = np.where(fresh, new, fn(arr[cx, cy], new))
+            old = np.moveaxis(tile.support[:, :, cx, cy], -1, 0)  # (k, 8, 2)
+            new_s = bsup[sel]
+            better = fresh[:, None] | (
+                np.einsum("kdj,dj->kd", new_s, SUPPORT_DIRS) > np.einsum("kdj,dj->kd", old, SUPPORT_DIRS)
+            )
+            tile.support[:, :, cx, cy] = np.moveaxis(np.where(better[:, :, None], new_s, old), 0, -1)
             if view_xy is not None:
                 tile.view_x[cx, cy] += vx[sel]
                 tile.view_y[cx, cy] += vy[sel]
@@ -205,11 +259,17 @@ class EvidenceGrid:
                     tile.last_ns[lx, ly],
                     tile.view_x[lx, ly],
                     tile.view_y[lx, ly],
+                    tile.lo_x[lx, ly],
+                    tile.hi_x[lx, ly],
+                    tile.lo_y[lx, ly],
+                    tile.hi_y[lx, ly],
+                    np.moveaxis(tile.support[:, :, lx, ly], -1, 0),
                 )
             )
         if not parts:
             e = np.zeros(0, np.int64)
             f = np.zeros(0, np.float32)
-            return OccupiedCells(e, e, f, np.zeros(0, np.uint32), e, e, f, f)
-        cols = [np.concatenate([p[i] for p in parts]) for i in range(8)]
+            sup = np.zeros((0, N_SUPPORT, 2), np.float32)
+            return OccupiedCells(e, e, f, np.zeros(0, np.uint32), e, e, f, f, f, f, f, f, sup)
+        cols = [np.concatenate([p[i] for p in parts]) for i in range(13)]
         return OccupiedCells(*cols)

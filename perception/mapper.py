@@ -19,12 +19,15 @@ from collections.abc import Mapping
 
 import numpy as np
 from numpy.typing import NDArray
+from shapely.geometry import Polygon
 
 from perception.grid import EvidenceGrid
 from perception.params import PerceptionParams
 from perception.segment import (
+    Segment,
     cells_polygon,
     complete_occlusion,
+    fitted_cells_polygon,
     persistent_cells,
     segment_cells,
     simplify,
@@ -182,6 +185,16 @@ class ObstacleMapper:
             self.peak_grid_bytes = self.grid.nbytes
         return stats, pts
 
+    def _outline(self, seg: Segment) -> Polygon:
+        p = self.params
+        if p.edge_fit:
+            return fitted_cells_polygon(
+                seg, p.cell_size_m, margin_m=p.edge_margin_m,
+                hidden_margin_m=p.edge_hidden_margin_m, guard_m=p.edge_guard_m,
+                hidden_extension_m=p.edge_hidden_extension_m,
+            )
+        return cells_polygon(seg.cells_ix, seg.cells_iy, p.cell_size_m)
+
     # -- maps ----------------------------------------------------------------------------------------
     def obstacle_map(self, stamp_ns: int | None = None) -> ObstacleMap:
         """Obstacles from every scan added so far, evidence decayed to stamp_ns (default: the
@@ -192,10 +205,7 @@ class ObstacleMapper:
         p = self.params
         cells = persistent_cells(self.grid.live(t), p)
         segments = segment_cells(cells, p)
-        raws = [
-            complete_occlusion(cells_polygon(s.cells_ix, s.cells_iy, p.cell_size_m), s, p)
-            for s in segments
-        ]
+        raws = [complete_occlusion(self._outline(s), s, p) for s in segments]
         ids, firsts = self._tracker.assign(raws, [s.first_ns for s in segments], t)
         obstacles = [
             Obstacle(

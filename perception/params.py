@@ -94,10 +94,34 @@ class PerceptionParams:
     small_object_max_m: float = 3.0
     """Objects whose outline's bounding box is at most this long are completed for occlusion
     (buoys, cans, the Ø 1.5 m light buoy, whose ring of returns spans 2.0 m; never the dock)."""
-    simplify_tolerance_m: float = 0.1
+    edge_fit: bool = True
+    """Sub-cell edge placement (perception.segment.fitted_cells_polygon): on an object's
+    boundary the outline is cut back from the cell edge to the returns inside the cell
+    (axis-aligned box of the returns, diagonal corner cuts from per-cell support points, the
+    hull of the neighbours' returns for cells the closing filled). Without it the cell union
+    overshoots the returns by up to one cell (0.2 m), more than the dock's 0.1 m budget
+    (measured, dock seeds 0-2 at t = 60 s: goal clearance 1.35-1.38 m without, 1.48-1.51 m
+    with; scripts/bench_perception.py --dock-accuracy)."""
+    edge_margin_m: float = 0.02
+    """Margin kept around the returns on cut sides: about the lidar's range σ (0.015 m). The
+    outermost return already lies 0.03-0.09 m outside the true surface at the dock's 60-80 m
+    range (INS heading error × range), so a larger margin only costs clearance (0.05 m: -0.03 m)."""
+    edge_hidden_margin_m: float = 0.2
+    """Margin on cell sides facing away from the sensor (the mean view direction of the cell's
+    returns within 60° of the side's outward normal: the edge itself was not seen). 0.2 m = one
+    cell = not cut. Measured: 0.1 m let a far dock corner poke 0.22 m out (containment fails)."""
+    edge_hidden_extension_m: float = 0.0
+    """Boundary sides facing away from the sensor are extended this far past the cell edge."""
+    edge_guard_m: float = 0.15
+    """Edge fitting never moves the outline more than this inside the cell union (the union
+    with the cell outline eroded by it): the corner of a face seen at 60-80 m may lie between
+    sample rays, outside the returns' box (measured: without it a dock corner poked 0.2 m out
+    of the fitted outline on a fresh seed)."""
+    simplify_tolerance_m: float = 0.05
     """Douglas–Peucker tolerance: the simplified polygon lies within this Hausdorff distance of
-    the raw cell outline (shapely simplify, preserve_topology=True). 0.1 m removes most of the
-    0.2 m grid staircase (measured: 45–65 % fewer vertices on the shipped logs)."""
+    the raw outline (shapely simplify, preserve_topology=True). 0.05 m: the conservative
+    simplification then adds ≤ 0.05 m outside the raw outline, half of the dock's 0.1 m budget
+    (0.1 m cost 0.05 m of goal clearance); vertex reduction falls from ~60 % to ~20 %."""
     simplify_outward: bool = True
     """Conservative simplification: DP at half the tolerance, then grown to contain the raw
     outline (perception.segment.simplify). A planner never cuts into what was measured. False:
@@ -133,6 +157,10 @@ class PerceptionParams:
             "merge_gap_m",
             "support_radius_m",
             "small_object_max_m",
+            "edge_margin_m",
+            "edge_guard_m",
+            "edge_hidden_margin_m",
+            "edge_hidden_extension_m",
             "simplify_tolerance_m",
             "match_distance_m",
             "track_memory_s",

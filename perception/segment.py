@@ -25,10 +25,13 @@ from numpy.typing import NDArray
 from scipy import ndimage
 from shapely.geometry import Polygon
 
-from perception.grid import OccupiedCells
+from perception.grid import OccupiedCells, cell_keys
 from perception.params import PerceptionParams
 
 _EIGHT = np.ones((3, 3), bool)
+_HIDDEN_COS = 0.5
+"""A cell side counts as facing away from the sensor when the mean view direction of the
+cell's returns is within 60° of the side's outward normal."""
 
 
 @dataclass(frozen=True)
@@ -43,6 +46,13 @@ class Segment:
     last_ns: int
     view_x: float = 0.0
     view_y: float = 0.0
+    extent: NDArray[np.float32] | None = None
+    """(M, 6) per filled cell: lo_x, hi_x, lo_y, hi_y of its returns as offsets (m) from the
+    cell's lower-left corner, and the sums of its returns' unit view directions (x, y); NaN for
+    cells filled by the closing (no returns of their own)."""
+    support: NDArray[np.float32] | None = None
+    """(M, 8, 2) per filled cell: its support points (perception.grid), offsets from the
+    cell's corner; NaN for cells filled by the closing."""
 
 
 def persistent_cells(cells: OccupiedCells, params: PerceptionParams) -> OccupiedCells:
@@ -91,6 +101,22 @@ def segment_cells(cells: OccupiedCells, params: PerceptionParams) -> list[Segmen
     shape = (int(cells.ix.max()) - x0 + pad + 1, int(cells.iy.max()) - y0 + pad + 1)
     cx = cells.ix - x0
     cy = cells.iy - y0
+    occ_keys = cell_keys(cells.ix, cells.iy)
+    occ_order = np.argsort(occ_keys)
+    occ_sorted = occ_keys[occ_order]
+    occ_ext = np.column_stack(
+        [cells.lo_x, cells.hi_x, cells.lo_y, cells.hi_y, cells.view_x, cells.view_y]
+    ).astype(np.float32)
+
+    def records(ix: NDArray[np.int64], iy: NDArray[np.int64]) -> tuple[NDArray, NDArray]:
+        """Per-cell extent (M, 6) and support (M, 8, 2) records, NaN where not occupied."""
+        k = cell_keys(ix, iy)
+        pos = np.minimum(np.searchsorted(occ_sorted, k), occ_sorted.shape[0] - 1)
+        found = occ_sorted[pos] == k
+        j = occ_order[pos]
+        ext = np.where(found[:, None], occ_ext[j], np.nan).astype(np.float32)
+        sup = np.where(found[:, None, None], cells.support[j], np.nan).astype(np.float32)
+        return ext, sup
     segments: list[Segment] = []
     if labels_occ is None:
         mask = np.zeros(shape, bool)
@@ -130,6 +156,7 @@ def segment_cells(cells: OccupiedCells, params: PerceptionParams) -> list[Segmen
             n_hits = int(cells.hits[osel].sum())
             if n_hits < params.min_object_hits:
                 continue
+            ext, sup = records(fx[fsel].astype(np.int64) + x0, fy[fsel].astype(np.int64) + y0)
             segments.append(
                 Segment(
                     cells_ix=fx[fsel].astype(np.int64) + x0,
@@ -140,6 +167,8 @@ def segment_cells(cells: OccupiedCells, params: PerceptionParams) -> list[Segmen
                     last_ns=int(cells.last_ns[osel].max()),
                     view_x=float(cells.view_x[osel].sum()),
                     view_y=float(cells.view_y[osel].sum()),
+                    extent=ext,
+                    support=sup,
                 )
             )
     segments.sort(key=lambda s: (int(s.cells_ix.min()), int(s.cells_iy.min())))
@@ -183,13 +212,215 @@ def cells_polygon(ix: NDArray[np.int64], iy: NDArray[np.int64], cell_size_m: flo
     return Polygon(union.exterior)
 
 
+def fitted_cells_polygon(
+    seg: Segment,
+    cell_size_m: float,
+    *,
+    margin_m: float,
+    hidden_margin_m: float | None = None,
+    guard_m: float = 0.0,
+    diagonal_cuts: bool = True,
+    hidden_extension_m: float = 0.0,
+) -> Polygon:
+    """Outline of a segment's cells with sub-cell edge placement ("edge fitting").
+
+    Every filled cell is a box; on each of its four sides whose 4-neighbour is not filled (a
+    boundary side) the box is cut back from the cell edge to the bounding box of the cell's
+    returns grown by margin_m (never beyond the cell) unless the side faces away from the
+    sensor (the mean view direction of the cell's returns within 60° of the side's outward
+    normal: the returns are on the top near an edge that was not seen, so the true edge may lie
+    beyond them); such sides are grown by hidden_margin_m (default one cell: not cut). Interior sides stay at the cell edge,
+    so neighbouring boxes still meet. A cell filled by the closing (no returns of its own) takes
+    the outermost extent of the cells with returns in its 3 × 3 neighbourhood (full cell if
+    none) in absolute coordinates, and is left out when that lies beyond it. The outline therefore follows the returns to within margin_m (+ the slant of a wall
+    across one cell) instead of overshooting them by up to one cell, and it still contains every
+    return kept in the grid, grown by margin_m. Falls back to cells_polygon when the cut boxes
+    do not form one polygon (a chain of cells touching only at cut corners), holes dropped."""
+    if seg.extent is None:
+        return cells_polygon(seg.cells_ix, seg.cells_iy, cell_size_m)
+    c = float(cell_size_m)
+    ix, iy = seg.cells_ix, seg.cells_iy
+    x0, y0 = int(ix.min()) - 2, int(iy.min()) - 2
+    shape = (int(ix.max()) - x0 + 3, int(iy.max()) - y0 + 3)
+    cx, cy = ix - x0, iy - y0
+    filled = np.zeros(shape, bool)
+    filled[cx, cy] = True
+    e = seg.extent
+    have = np.isfinite(e[:, 0])
+    m = float(margin_m)
+    hm = float(c if hidden_margin_m is None else hidden_margin_m)
+    corner = np.stack([ix * c, iy * c]).astype(np.float64)  # (2, M) lower-left corners
+    # Returns' box in absolute coordinates, grown by hidden_margin_m on sides facing away from
+    # the sensor (the mean unit view direction leaves through the side: its component along the
+    # side's outward normal > _HIDDEN_COS) and by margin_m on the others (seen or grazed).
+    v = e[:, 4:6].T / np.maximum(np.hypot(e[:, 4], e[:, 5]), 1e-9)
+    lo_a = corner + e[:, [0, 2]].T - np.where(-v < _HIDDEN_COS, m, hm)
+    hi_a = corner + e[:, [1, 3]].T + np.where(v < _HIDDEN_COS, m, hm)
+    # Cells without returns (filled by the closing): the outermost box of their neighbours
+    # with returns, in absolute coordinates (3 x 3 neighbourhood).
+    lo = np.full((2, *shape), np.inf)
+    hi = np.full((2, *shape), -np.inf)
+    lo[:, cx[have], cy[have]] = lo_a[:, have]
+    hi[:, cx[have], cy[have]] = hi_a[:, have]
+    lo_n = ndimage.minimum_filter(lo, size=(1, 3, 3), mode="constant", cval=np.inf)[:, cx, cy]
+    hi_n = ndimage.maximum_filter(hi, size=(1, 3, 3), mode="constant", cval=-np.inf)[:, cx, cy]
+    lo_a = np.where(have, lo_a, np.where(np.isfinite(lo_n), lo_n, -np.inf))
+    hi_a = np.where(have, hi_a, np.where(np.isfinite(hi_n), hi_n, np.inf))
+    left = ~filled[cx - 1, cy]
+    right = ~filled[cx + 1, cy]
+    down = ~filled[cx, cy - 1]
+    up = ~filled[cx, cy + 1]
+    eps = 1e-4 * c
+    bx0 = np.where(left, np.maximum(lo_a[0], corner[0]), corner[0]) - eps
+    bx1 = np.where(right, np.minimum(hi_a[0], corner[0] + c), corner[0] + c) + eps
+    by0 = np.where(down, np.maximum(lo_a[1], corner[1]), corner[1]) - eps
+    by1 = np.where(up, np.minimum(hi_a[1], corner[1] + c), corner[1] + c) + eps
+    if hidden_extension_m > 0:
+        # Boundary sides of cells with returns that face away from the sensor: the true edge
+        # was not seen and may lie beyond the cell (the far edge of a dock top at grazing
+        # incidence); extend the box past the cell edge.
+        hx = np.where(have, hidden_extension_m, 0.0)
+        bx0 = np.where(left & (-v[0] > _HIDDEN_COS), bx0 - hx, bx0)
+        bx1 = np.where(right & (v[0] > _HIDDEN_COS), bx1 + hx, bx1)
+        by0 = np.where(down & (-v[1] > _HIDDEN_COS), by0 - hx, by0)
+        by1 = np.where(up & (v[1] > _HIDDEN_COS), by1 + hx, by1)
+    # A closing-filled cell beyond its neighbours' returns on a boundary side is left out.
+    keep = (bx1 > bx0 + 2 * eps) & (by1 > by0 + 2 * eps)
+    boxes = shapely.box(bx0, by0, bx1, by1)
+    if seg.support is not None:
+        boxes = _neighbour_hull_cut(boxes, seg, cx, cy, shape, have, left | right | down | up,
+                                    corner, margin_m=m)
+    union = shapely.union_all(boxes[keep])
+    if seg.support is not None and diagonal_cuts and union.geom_type == "Polygon":
+        cut_boxes = _diagonal_cuts(
+            boxes, seg.support, corner, v, have, (left, right, down, up), margin_m=m, cell_size_m=c
+        )[keep]
+        plain = boxes[keep]
+        # The corner cuts may split off thin parts (sparse returns on a dock top): give the
+        # cells touching every piece but the largest their uncut box back (up to 4 rounds);
+        # a piece still apart is joined to the largest by a 1 cm wide bridge (nothing that
+        # was kept is dropped).
+        for _ in range(4):
+            cut = shapely.union_all(cut_boxes)
+            if cut.geom_type == "Polygon":
+                break
+            parts = sorted(shapely.get_parts(cut), key=lambda g: -g.area)
+            stray = shapely.union_all(parts[1:]).buffer(1e-3 * c)
+            cut_boxes = np.where(shapely.intersects(cut_boxes, stray), plain, cut_boxes)
+        else:
+            cut = _bridge(cut)
+        if cut.geom_type == "Polygon":
+            union = cut
+    full = cells_polygon(ix, iy, c)
+    if guard_m > 0:
+        # Never more than guard_m inside the cell union: returns between sample rays (corners
+        # of a face seen at long range) may lie in a cut-away part of a cell.
+        union = shapely.union(union, full.buffer(-guard_m, join_style="mitre"))
+    if union.geom_type != "Polygon":
+        union = _bridge(union)
+    if union.geom_type != "Polygon":  # pragma: no cover - bridged parts form one polygon
+        return full
+    return Polygon(union.exterior)
+
+
+def _bridge(geom: object) -> object:
+    """Join every part of a multi-part geometry to its largest part by a 1 cm wide bridge
+    along the shortest line between them (nothing that was kept is dropped)."""
+    parts = sorted(shapely.get_parts(geom), key=lambda g: -g.area)
+    bridges = shapely.buffer(shapely.shortest_line(parts[1:], parts[0]), 0.005, cap_style="square")
+    return shapely.union_all([*parts, *bridges])
+
+
+def _neighbour_hull_cut(
+    boxes: NDArray,
+    seg: Segment,
+    cx: NDArray[np.int64],
+    cy: NDArray[np.int64],
+    shape: tuple[int, int],
+    have: NDArray[np.bool_],
+    boundary: NDArray[np.bool_],
+    corner: NDArray[np.float64],
+    *,
+    margin_m: float,
+) -> NDArray:
+    """A boundary cell filled by the closing (no returns of its own: a step of the staircase
+    a slanted face makes in the grid) keeps only the part of its box inside the convex hull of
+    its 8 neighbours' support points grown by margin_m: the face runs between those returns."""
+    sel = np.flatnonzero(~have & boundary)
+    if sel.size == 0:
+        return boxes
+    assert seg.support is not None
+    sup = np.full((*shape, seg.support.shape[1], 2), np.nan)
+    sup[cx[have], cy[have]] = seg.support[have] + corner[:, have].T[:, None, :]
+    offs = [(dx, dy) for dx in (-1, 0, 1) for dy in (-1, 0, 1) if dx or dy]
+    pts = np.stack([sup[cx[sel] + dx, cy[sel] + dy] for dx, dy in offs], axis=1)  # (k, 8, 8, 2)
+    pts = pts.reshape(sel.size, -1, 2)
+    ok = np.isfinite(pts[:, :, 0])
+    rows = np.flatnonzero(ok.sum(axis=1) >= 3)
+    if rows.size == 0:
+        return boxes
+    owner, which = np.nonzero(ok[rows])
+    hulls = shapely.convex_hull(shapely.multipoints(pts[rows][owner, which], indices=owner))
+    region = shapely.buffer(hulls, margin_m + 1e-6, quad_segs=2)
+    out = boxes.copy()
+    out[sel[rows]] = shapely.intersection(boxes[sel[rows]], region)
+    return out
+
+
+def _diagonal_cuts(
+    boxes: NDArray,
+    support: NDArray[np.float32],
+    corner: NDArray[np.float64],
+    view: NDArray[np.float64],
+    have: NDArray[np.bool_],
+    sides: tuple[NDArray[np.bool_], ...],
+    *,
+    margin_m: float,
+    cell_size_m: float,
+) -> NDArray:
+    """Cut the corners of cell boxes along the four diagonals (45°, 135°, 225°, 315°): the box
+    keeps {p : n·p ≤ max over the cell's returns of n·r + margin_m} for every diagonal n that
+    leaves through a boundary side of the cell and neither points away from the sensor nor
+    leaves through a boundary side that faces away from it (its edge was not seen). A straight face slanted across a cell is then followed to within a few cm instead
+    of the cell's axis-aligned box (0.06 m over at the dock's 17° slant in 0.2 m cells)."""
+    from perception.grid import SUPPORT_DIRS
+
+    left, right, down, up = sides
+    c = cell_size_m
+    out = boxes.copy()
+    for d in (1, 3, 5, 7):  # diagonal directions of SUPPORT_DIRS
+        n = SUPPORT_DIRS[d]
+        through = ((n[0] > 0) & right) | ((n[0] < 0) & left) | ((n[1] > 0) & up) | ((n[1] < 0) & down)
+        hidden = (view[0] * n[0] + view[1] * n[1]) > _HIDDEN_COS
+        # ... nor through a boundary side that faces away from the sensor (unseen edge).
+        hidden |= ((n[0] > 0) & right & (view[0] > _HIDDEN_COS)) | (
+            (n[0] < 0) & left & (-view[0] > _HIDDEN_COS)
+        )
+        hidden |= ((n[1] > 0) & up & (view[1] > _HIDDEN_COS)) | (
+            (n[1] < 0) & down & (-view[1] > _HIDDEN_COS)
+        )
+        sel = np.flatnonzero(have & through & ~hidden)
+        if sel.size == 0:
+            continue
+        h = np.einsum("kj,j->k", support[sel, d].astype(np.float64) + corner[:, sel].T, n) + margin_m
+        # Half-plane n·p ≤ h as a square of side 4c whose outer edge lies on the line.
+        t = np.array([-n[1], n[0]])
+        base = h[:, None] * n  # (k, 2) point on the line
+        mid = (corner[:, sel].T + 0.5 * c)
+        base = base + ((mid - base) @ t)[:, None] * t  # foot of the cell centre on the line
+        q = np.stack([base + 2 * c * t, base - 2 * c * t, base - 2 * c * t - 4 * c * n,
+                      base + 2 * c * t - 4 * c * n], axis=1)
+        out[sel] = shapely.intersection(out[sel], shapely.polygons(q))
+    return out
+
+
 def complete_occlusion(poly: Polygon, seg: Segment, params: PerceptionParams) -> Polygon:
     """Occlusion completion of a small object (longest side of its bounding box ≤
     small_object_max_m). A lidar sees only the near surface of an object, and small maritime
     objects (buoys, cans, markers) are round. The outline is swept away from the sensor along
     the mean view direction u of its returns so that it becomes as deep as the circle through
-    what was seen: with w the width across u and d the depth along u, both less one cell (the
-    half-cell growth on each side), a visible arc narrower than a half-circle (d < w/2) has
+    what was seen: with w the width across u and d the depth along u, both less g (the
+    growth of the outline beyond the returns), a visible arc narrower than a half-circle (d < w/2) has
     radius r = (w²/4 + d²) / 2d (chord and sagitta) and the sweep is 2r − d; otherwise the sweep
     is w − d (as deep as wide). The sweep is capped at the measured width + one cell. A
     half-disc swept by r covers its whole disc; an object seen all round (d ≈ w) is left alone.
@@ -207,8 +438,11 @@ def complete_occlusion(poly: Polygon, seg: Segment, params: PerceptionParams) ->
     ux, uy = vx / norm, vy / norm
     ring = np.asarray(poly.exterior.coords)
     c = params.cell_size_m
-    w = max(float(np.ptp(ring[:, 0] * -uy + ring[:, 1] * ux)) - c, 0.0)
-    d = max(float(np.ptp(ring[:, 0] * ux + ring[:, 1] * uy)) - c, 0.0)
+    # Growth of the outline beyond the returns, both sides together: one cell for the cell
+    # union (half a cell each side), 2 · edge_margin_m for a fitted outline.
+    g = 2.0 * params.edge_margin_m if params.edge_fit else c
+    w = max(float(np.ptp(ring[:, 0] * -uy + ring[:, 1] * ux)) - g, 0.0)
+    d = max(float(np.ptp(ring[:, 0] * ux + ring[:, 1] * uy)) - g, 0.0)
     if d < w / 2 and d > 0.25 * c:
         shift = 2.0 * (w * w / 4 + d * d) / (2 * d) - d
     else:
@@ -243,12 +477,27 @@ def simplify(poly: Polygon, tolerance_m: float, *, outward: bool = True) -> Poly
         return simp
     for join in ("mitre", "bevel"):
         grown = simp.buffer(delta + 1e-6, join_style=join, mitre_limit=2.0)
-        if grown.geom_type == "Polygon" and (
-            join == "bevel"
-            or shapely.hausdorff_distance(grown, poly, densify=0.05) <= 0.98 * tolerance_m
-        ):
+        if grown.geom_type == "Polygon" and _boundary_hausdorff(grown, poly) <= 0.95 * tolerance_m:
             return Polygon(grown.exterior)
-    return poly  # pragma: no cover - a buffer of a polygon is a polygon
+    # Growing overshoots (thin spikes of a fitted outline): the DP outline united with the raw
+    # one contains it and stays within tolerance_m / 2 of it (keeps more vertices).
+    merged = shapely.union(simp, poly)
+    if merged.geom_type == "Polygon":
+        return Polygon(merged.exterior)
+    return poly  # pragma: no cover - the union of two overlapping polygons is a polygon
+
+
+def _boundary_hausdorff(a: Polygon, b: Polygon) -> float:
+    """Hausdorff distance between the boundaries of a and b, both densified to 0.02 m
+    (vectorised point-to-line distances against prepared boundaries; much faster than
+    shapely.hausdorff_distance with densify on outlines of ~10³ vertices)."""
+    worst = 0.0
+    for src, dst in ((a, b), (b, a)):
+        pts = shapely.get_coordinates(shapely.segmentize(src.exterior, 0.02))
+        line = dst.exterior
+        shapely.prepare(line)
+        worst = max(worst, float(np.max(shapely.distance(shapely.points(pts), line))))
+    return worst
 
 
 def _dp(poly: Polygon, tolerance_m: float) -> Polygon:

@@ -12,6 +12,7 @@ perceive_log pass (reading + decoding + pose lookup + perception) is timed as we
     .venv/bin/python scripts/bench_perception.py LOG ... --repeats 7 --param cell_size_m=0.15
     .venv/bin/python scripts/bench_perception.py --compare-segmentation
     .venv/bin/python scripts/bench_perception.py --memory short.mcap long.mcap
+    .venv/bin/python scripts/bench_perception.py --dock-accuracy [DOCK_LOG ...]   # levers, F2
 
 Appends one JSON line per log and mode to --out (git SHA, versions, params, machine) when given.
 """
@@ -222,6 +223,42 @@ def bench_memory(logs: list[Path], param_items: list[str]) -> list[dict[str, Any
     return rows
 
 
+DOCK_GOAL = (68.25, -342.5, 1.2740903539558606)
+ACCURACY_VARIANTS: dict[str, dict[str, Any]] = {
+    "cells, DP 0.1 (before F2)": {"edge_fit": False, "simplify_tolerance_m": 0.1},
+    "cells, DP 0.05": {"edge_fit": False, "simplify_tolerance_m": 0.05},
+    "edge fit, DP 0.1": {"simplify_tolerance_m": 0.1},
+    "edge fit, margin 0.05": {"edge_margin_m": 0.05},
+    "edge fit, hidden sides cut 0.1": {"edge_hidden_margin_m": 0.1},
+    "edge fit, DP 0.05 (default)": {},
+}
+
+
+def dock_accuracy(log: Path, base: dict[str, Any]) -> list[dict[str, Any]]:
+    """Perceived clearance at the docking goal (true 1.6 m) and its minimum along the bay axis
+    over the last 5 m, with the issue-6 metrics, for each lever in ACCURACY_VARIANTS."""
+    import shapely
+
+    from eval.perception_eval import evaluate_log
+
+    gx, gy, gh = DOCK_GOAL
+    back = np.linspace(0.0, 5.0, 51)
+    pts = shapely.points(gx - back * np.cos(gh), gy - back * np.sin(gh))
+    rows = []
+    for name, kw in ACCURACY_VARIANTS.items():
+        params = PerceptionParams.from_dict({**base, **kw})
+        e = evaluate_log(log, params=params, at_s=60.0)
+        d = shapely.distance(pts, shapely.union_all(e.run.snapshots[0].polygons()))
+        m = e.metrics
+        rows.append({"log": log.name, "variant": name, "goal_clearance_m": float(d[0]),
+                     "axis_min_clearance_m": float(d.min()), "recall": m.recall,
+                     "precision": m.precision, "median_centroid_error_m": m.median_centroid_error_m,
+                     "containment_rate": m.containment_rate, "max_excess_m": m.max_excess_m,
+                     "vertex_reduction": m.vertex_reduction,
+                     "max_simplify_hausdorff_m": m.max_simplify_hausdorff_m})
+    return rows
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("logs", nargs="*", type=Path, help="logs (default: the shipped ones)")
@@ -231,6 +268,8 @@ def main(argv: list[str] | None = None) -> int:
                     help="connected components vs open3d DBSCAN: map time and quality")
     ap.add_argument("--memory", action="store_true",
                     help="peak RSS of a perceive_log pass per log (fresh process each); ratio to the first")
+    ap.add_argument("--dock-accuracy", action="store_true",
+                    help="dock logs: goal / bay-axis clearance and metrics per accuracy lever")
     ap.add_argument("--child-rss", type=Path, help=argparse.SUPPRESS)
     ap.add_argument("--out", type=Path, help="append JSON lines here")
     args = ap.parse_args(argv)
@@ -241,7 +280,17 @@ def main(argv: list[str] | None = None) -> int:
     logs = args.logs or DEFAULT_LOGS
     env = _env()
     rows: list[dict[str, Any]] = []
-    if args.memory:
+    if args.dock_accuracy:
+        base = params.to_dict()
+        for log in args.logs or DEFAULT_LOGS[:1]:
+            rows += dock_accuracy(log, base)
+        for r in rows:
+            print(f"{r['log']:24s} {r['variant']:32s} goal {r['goal_clearance_m']:.3f} m  axis min "
+                  f"{r['axis_min_clearance_m']:.3f} m  R {r['recall']:.2f} P {r['precision']:.2f} "
+                  f"med {r['median_centroid_error_m']:.3f}  cont {r['containment_rate']:.2f} "
+                  f"(excess {r['max_excess_m']:.3f})  vtx -{100 * r['vertex_reduction']:.0f}% "
+                  f"H {r['max_simplify_hausdorff_m']:.3f}")
+    elif args.memory:
         rows = bench_memory(logs, args.param)
         for r in rows:
             print(f"{r['log']:28s} {r['log_s']:7.1f} s log  peak RSS {r['peak_rss_mb']:7.1f} MB "

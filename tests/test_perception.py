@@ -235,14 +235,17 @@ def test_gps_dropout_scans_are_skipped_not_smeared() -> None:
 
 def test_simulated_scene_against_truth(mapped) -> None:
     m, maps = mapped
-    met = evaluate_map(maps[-1], TRUTH, track_xy=_track_xy(), simplify_tolerance_m=0.1)
+    tol = PerceptionParams().simplify_tolerance_m
+    met = evaluate_map(maps[-1], TRUTH, track_xy=_track_xy(), simplify_tolerance_m=tol)
     assert met.n_truth_considered == len(TRUTH)
     assert met.recall == 1.0, met.missed_truth_ids
     assert met.precision == 1.0, met.false_positive_ids  # no spray or hull objects
     assert met.median_centroid_error_m is not None and met.median_centroid_error_m <= 0.15
     assert met.containment_rate == 1.0, [o for o in met.objects if not o.contained]
-    assert met.max_simplify_hausdorff_m <= 0.1 + 1e-9
-    assert met.vertex_reduction > 0.3
+    assert met.max_simplify_hausdorff_m <= tol + 1e-9
+    # Fitted outlines keep sub-cell detail the 0.05 m conservative DP cannot drop: ~10-25 %
+    # fewer vertices (was ~60 % on the cell staircase at 0.1 m).
+    assert met.vertex_reduction > 0.05
 
 
 def test_dock_bays_stay_open(mapped) -> None:

@@ -7,9 +7,17 @@ time order, so memory does not grow with the duration.
 
 Topics and rates: /lidar/{front,rear,port,starboard}/points PointCloud2 10 Hz (stamps staggered
 0/25/50/75 ms), /gps/fix NavSatFix 10 Hz (status 2 = GBAS/RTK-like fix, sigma 2 cm horizontal /
-4 cm vertical), /imu/data Imu 50 Hz (orientation in ENU, noise sigma 0.05 deg roll/pitch,
-0.1 deg yaw; gyro 0.002 rad/s; accel 0.02 m/s^2), /tf_static once at t = 0 (base_link ->
-lidar_*, gps, imu). With ins_noise=False, fixes and orientations are exact. The GPS/INS reports
+4 cm vertical), /imu/data Imu 50 Hz (orientation in ENU; gyro white noise 0.002 rad/s, accel
+0.02 m/s^2), /tf_static once at t = 0 (base_link -> lidar_*, gps, imu). With ins_noise=False,
+fixes and orientations are exact.
+
+INS orientation error (a high-grade dual-antenna RTK GNSS/INS, as the paper's vessel carries):
+a first-order Gauss-Markov process per axis, stationary sigma 0.02 deg roll/pitch and 0.03 deg
+yaw, correlation time 10 s (INS_CORRELATION_S). Such units are specified at a few hundredths
+of a degree RMS (heading ~0.02-0.03 deg with a 2-4 m antenna baseline, roll/pitch ~0.01-0.02
+deg), and their error is low-frequency (the Kalman filter's estimate wanders slowly), not white
+per sample. (Until 2026-12 the model was white noise of 0.05 deg roll/pitch, 0.1 deg yaw per
+50 Hz sample - pessimistic; at the dock's 60-80 m range it scattered wall returns 0.3 m.) The GPS/INS reports
 the position of the base_link origin (lever arm compensated in the INS), so the gps frame
 coincides with base_link. Header stamps equal log times.
 
@@ -50,8 +58,9 @@ IMU_RATE_HZ = 50
 TRUTH_RATE_HZ = 10
 GPS_SIGMA_H_M = 0.02
 GPS_SIGMA_V_M = 0.04
-IMU_SIGMA_RP_RAD = float(np.radians(0.05))
-IMU_SIGMA_YAW_RAD = float(np.radians(0.1))
+IMU_SIGMA_RP_RAD = float(np.radians(0.02))
+IMU_SIGMA_YAW_RAD = float(np.radians(0.03))
+INS_CORRELATION_S = 10.0
 GYRO_SIGMA_RAD_S = 0.002
 ACCEL_SIGMA_M_S2 = 0.02
 IMU_TRANSLATION_M = (0.0, 0.0, 0.3)
@@ -131,17 +140,48 @@ _GYRO_COV = tuple(float(v) for v in np.diag([GYRO_SIGMA_RAD_S**2] * 3).reshape(-
 _ACC_COV = tuple(float(v) for v in np.diag([ACCEL_SIGMA_M_S2**2] * 3).reshape(-1))
 
 
+class OrientationError:
+    """The INS orientation error (roll, pitch, yaw) as a first-order Gauss-Markov process:
+    e_k = a e_(k-1) + sigma sqrt(1 - a^2) w_k, a = exp(-dt / INS_CORRELATION_S), w_k ~ N(0, 1),
+    started in its stationary distribution (e_0 ~ N(0, sigma^2)) and carried across windows.
+    Exact for the fixed IMU step dt; vectorised with scipy.signal.lfilter."""
+
+    def __init__(self, rng: np.random.Generator, *, step_s: float):
+        self.sigma_rad = np.array([IMU_SIGMA_RP_RAD, IMU_SIGMA_RP_RAD, IMU_SIGMA_YAW_RAD])
+        self.a = float(np.exp(-step_s / INS_CORRELATION_S))
+        self.state_rad = rng.normal(size=3) * self.sigma_rad
+
+    def step(self, w: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Errors (n, 3) for the next n samples driven by unit normals w (n, 3)."""
+        from scipy.signal import lfilter
+
+        if w.shape[0] == 0:
+            return np.zeros((0, 3))
+        b = self.sigma_rad * np.sqrt(1.0 - self.a**2)
+        out = np.empty_like(w)
+        for j in range(3):  # three axes
+            out[:, j], _ = lfilter([b[j]], [1.0, -self.a], w[:, j], zi=[self.a * self.state_rad[j]])
+        self.state_rad = out[-1].copy()
+        return out
+
+
 def _imu_events(
-    w: LogWriter, t_ns: NDArray[np.int64], st: VesselState, rng: np.random.Generator | None
+    w: LogWriter,
+    t_ns: NDArray[np.int64],
+    st: VesselState,
+    rng: np.random.Generator | None,
+    ori_error: OrientationError | None = None,
 ) -> list[Event]:
     """Imu messages at t_ns (relative to the log start): orientation, body rates and specific
-    force of the true state, plus white noise when rng is given (one (n, 9) normal draw)."""
+    force of the true state, plus noise when rng is given (one (n, 9) normal draw: columns 0-2
+    drive the Gauss-Markov orientation error `ori_error`, 3-8 are white gyro/accel noise)."""
     n = len(t_ns)
     noise = rng.normal(size=(n, 9)) if rng is not None else np.zeros((n, 9))
+    ori = ori_error.step(noise[:, :3]) if (rng is not None and ori_error is not None) else np.zeros((n, 3))
     q = rpy_quaternion(
-        st.roll_rad + noise[:, 0] * IMU_SIGMA_RP_RAD,
-        st.pitch_rad + noise[:, 1] * IMU_SIGMA_RP_RAD,
-        st.yaw_rad + noise[:, 2] * IMU_SIGMA_YAW_RAD,
+        st.roll_rad + ori[:, 0],
+        st.pitch_rad + ori[:, 1],
+        st.yaw_rad + ori[:, 2],
     )
     gyro = st.body_rate_rad_s + noise[:, 3:6] * GYRO_SIGMA_RAD_S
     acc = st.body_accel_m_s2 + noise[:, 6:9] * ACCEL_SIGMA_M_S2
@@ -227,6 +267,7 @@ def synthesize(
     _, ss_lidar, ss_ins = np.random.SeedSequence(seed).spawn(3)
     rng_lidar = np.random.default_rng(ss_lidar)
     rng_ins = np.random.default_rng(ss_ins)
+    ori_error = OrientationError(rng_ins, step_s=1.0 / IMU_RATE_HZ) if ins_noise else None
     motion = true_motion(scene, seed)
     sim = LidarSimulator(scene.objects, pattern=pattern)
     period_ns = int(round(1e9 / pattern.rate_hz))
@@ -264,7 +305,8 @@ def synthesize(
                     scans += 1
                     points += len(so.points)
 
-            events += _imu_events(w, imu_t, motion.state(imu_t / 1e9), rng_ins if ins_noise else None)
+            events += _imu_events(w, imu_t, motion.state(imu_t / 1e9), rng_ins if ins_noise else None,
+                                  ori_error)
             events += _gps_events(w, gps_t, motion.state(gps_t / 1e9), rng_ins if ins_noise else None,
                                   scene.datum)
             events.sort(key=lambda e: (e[0], e[1]))
