@@ -13,7 +13,8 @@
               {"name": "field", "t_s": 30.0, "start": [0, 0, 0], "waypoints": [[x, y, h], ...]}]}
 ```
 Poses are [x_m, y_m, heading_rad] in local ENU about the datum. `t_s` is seconds after the first
-message of the log. Unknown top-level keys are kept in `TaskSpec.extra`. Every problem raises
+message of the log. A request may carry its own `"params"` (same keys), which override the task's
+for that request only (e.g. a docking d_min). Unknown top-level keys are kept in `TaskSpec.extra`. Every problem raises
 TaskFileError naming the file, the field and what to do.
 """
 
@@ -63,6 +64,7 @@ class Request:
     goal: Pose3 | None = None
     start: Pose3 | None = None
     waypoints: tuple[Pose3, ...] | None = None
+    params: dict[str, float] = field(default_factory=dict)   # overrides the task's params
 
     def stamp_ns(self, log_start_ns: int) -> int:
         """The log time of this request: t_s after the log's first message."""
@@ -208,15 +210,15 @@ def _datum(ctx: _Ctx, v: Any) -> Datum | None:
     return Datum(lat, lon, alt)
 
 
-def _params(ctx: _Ctx, v: Any) -> dict[str, float]:
+def _params(ctx: _Ctx, v: Any, where: str = "params") -> dict[str, float]:
     if v is None:
         return {}
     if not isinstance(v, dict):
-        raise ctx.fail("params", 'expected an object of numbers, e.g. {"d_min": 1.5}')
+        raise ctx.fail(where, 'expected an object of numbers, e.g. {"d_min": 1.5}')
     out: dict[str, float] = {}
     for k, x in v.items():
         positive = k in ("d_min", "d_safe", "turn_radius", "budget_ms")
-        out[str(k)] = _number(ctx, f"params.{k}", x, positive=positive)
+        out[str(k)] = _number(ctx, f"{where}.{k}", x, positive=positive)
     return out
 
 
@@ -257,7 +259,10 @@ def _requests(ctx: _Ctx, v: Any) -> tuple[Request, ...]:
             )
         if goal is None and wps is None:
             raise ctx.fail(where, 'needs a "goal" [x_m, y_m, heading_rad] or "waypoints"')
-        out.append(Request(name=name, t_s=t_s, goal=goal, start=start, waypoints=wps))
+        rparams = _params(ctx, r.get("params"), f"{where}.params")
+        out.append(
+            Request(name=name, t_s=t_s, goal=goal, start=start, waypoints=wps, params=rparams)
+        )
     return tuple(out)
 
 

@@ -244,3 +244,30 @@ def test_static_tf_for_task(tmp_path: Path) -> None:
         )
         with pytest.raises(LogError, match="extrinsics"):
             StaticTf.for_task(reader, none)
+
+
+def test_request_params_override(tmp_path) -> None:
+    import json
+
+    from replay.errors import TaskFileError
+    from replay.tasks import load_tasks
+
+    doc = {
+        "topics": "vvplan",
+        "params": {"d_min": 1.5, "d_safe": 5.0},
+        "requests": [
+            {"name": "dock", "t_s": 1.0, "goal": [0, 0, 0], "params": {"d_min": 1.4}},
+            {"name": "plain", "t_s": 2.0, "goal": [1, 0, 0]},
+        ],
+    }
+    p = tmp_path / "t.tasks.json"
+    p.write_text(json.dumps(doc))
+    spec = load_tasks(p)
+    assert spec.requests[0].params == {"d_min": 1.4}
+    assert spec.requests[1].params == {}
+    doc["requests"][0]["params"] = {"d_min": -1}
+    p.write_text(json.dumps(doc))
+    import pytest
+
+    with pytest.raises(TaskFileError, match=r"requests\[0\]\.params\.d_min"):
+        load_tasks(p)
