@@ -80,7 +80,7 @@ class ReplayConfig:
     budget_ms: float | None = None
     record: bool = True
     recording: RecordingOptions = RecordingOptions()
-    map_period_s: float = 2.0
+    map_period_s: float = 10.0
     truth_margin_m: float = 0.3
     bounds_margin_m: float = 30.0
     progress: bool | None = None

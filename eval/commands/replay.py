@@ -48,9 +48,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--map-period-s",
         type=float,
-        default=2.0,
+        default=10.0,
         metavar="S",
-        help="bag-time period of obstacle maps in the recording (default 2 s)",
+        help="bag-time period of obstacle maps in the recording (default 10 s; each map costs "
+        "a full polygon extraction, ~0.4 s on the dock log)",
     )
     parser.add_argument(
         "--json", action="store_true", help="print the outcomes as JSON instead of a table"
