@@ -291,7 +291,8 @@ def _dumps(obj: dict[str, Any], one_per_line: tuple[str, ...]) -> str:
     return "{\n" + ",\n".join(lines) + "\n}\n"
 
 
-def _atomic_write(path: str | Path, text: str) -> None:
+def atomic_write_text(path: str | Path, text: str) -> None:
+    """Write `text` to `path` atomically (temporary file in the same directory + os.replace)."""
     p = Path(path)
     p.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=p.parent)
@@ -315,7 +316,7 @@ def _atomic_write(path: str | Path, text: str) -> None:
 
 def save_scenario(scenario: Scenario, path: str | Path) -> None:
     """Write a scenario file (deterministic bytes, atomic)."""
-    _atomic_write(path, _dumps(scenario.to_json(), ("obstacles",)))
+    atomic_write_text(path, _dumps(scenario.to_json(), ("obstacles",)))
 
 
 def _check_optional_number(v: Any, *, source: str, fld: str) -> None:
@@ -402,4 +403,4 @@ def write_plan(path: str | Path, plan: dict[str, Any]) -> None:
 
     numpy arrays / scalars are written as plain JSON; NaN or infinity raise ValueError.
     """
-    _atomic_write(path, _dumps(plan, ("poses", "iterations")))
+    atomic_write_text(path, _dumps(plan, ("poses", "iterations")))
