@@ -13,9 +13,15 @@ shrink of the collision polygons. A point outside a K polygon is therefore more 
 every obstacle; the final path is still re-checked with exact distances to the ORIGINAL
 obstacles (planner/smoothing.py).
 
-Groups: objects whose d_safe buffers (polygons) intersect form one group, and one b ∈ B is the
-union of the group's buffers (union-find over an STRtree query, computed once up front). B
-polygons of different groups never overlap. Unions may have holes; every ring (exterior and
+Groups: objects whose d_safe buffers (polygons) intersect — or leave between them a free
+channel narrower than `channel_width_m` (1 m) — form one group, and one b ∈ B is the union of the
+group's buffers (connected components over an STRtree `dwithin` query, computed once up front;
+b may then be a MultiPolygon). B polygons of different groups never overlap. Why the channel
+rule: in a field of objects ~2·d_safe apart (RobotX 2018) neighbouring buffers miss each other
+by centimetres, leaving slivers of free water in which no Dubins curve (turn radius r) can turn
+from one group's V′ port into the next one's; with the groups joined, the medial axis through
+the sliver is part of the group's Voronoi diagram (voronoi.py keeps such "bridges"), so the path
+follows it, as the paper's Fig. 9 path does. Unions may have holes; every ring (exterior and
 interior) is an obstacle boundary. Rings are oriented with the obstacle material on the LEFT
 (exterior counter-clockwise, holes clockwise), so travel direction +1 along a ring keeps the
 obstacle to port, −1 to starboard.
@@ -51,6 +57,45 @@ _SG_QUAD_SEGS = 16       # relief discs: inscribed 64-gon (removes slightly LESS
 def buffer_distance(d_m: float, quad_segs: int, margin_m: float = _MARGIN_M) -> float:
     """Buffer distance whose polygon contains the true d-offset (see module docstring)."""
     return d_m / math.cos(math.pi / (4 * quad_segs)) + margin_m
+
+
+_CHANNEL_M = 1.0         # free slivers narrower than this between two b's join their groups
+
+
+def channel_width_m(params: PlannerParams) -> float:
+    """Free channels narrower than this between two b's join their groups: `_CHANNEL_M` = 1 m,
+    capped at r (measured: joining up to r = 2.5 m made V′ ~30 % slower at 500 random objects
+    for no gain on the RobotX field, whose slivers are 0.3–0.45 m wide at their narrowest)."""
+    return min(_CHANNEL_M, params.turn_radius_m)
+
+
+def relief_region(params: PlannerParams, start: Pose2D, goal: Pose2D) -> shapely.Geometry:
+    """SG of §3.4 for the Dubins motion model: at n_s and at n_g the disc of diameter d_SG
+    (inscribed 64-gon: removes slightly LESS than the disc) united with the vessel's two
+    turning discs (radius r, tangent to the pose, i.e. centred r to port and r to starboard).
+
+    Our reading sizes SG as a disc of diameter max(4r, d_safe) (PlannerParams.d_sg_m; the
+    paper's formula is lost in our copy) and the paper notes that SG "should be
+    dependent on the chosen motion curve". Every Dubins curve leaving n_s (arriving at n_g)
+    starts (ends) with an arc on one of the two turning circles, which reach 2r from the pose —
+    outside a 1.5r disc. With a start deep inside b (docking, the lawn-mower waypoints of the
+    RobotX field) the only feasible first manoeuvre can be such a turn, which the bare disc
+    forbids although it never comes near K. The turning discs are CIRCUMSCRIBED polygons
+    (radius r / cos(π/64) + 1 mm) so that an arc on the turning circle lies inside them. K is
+    never relieved: B′ = (B − SG) ∪ K keeps the d_min guarantee."""
+    r_sg = params.d_sg_m / 2.0
+    r = params.turn_radius_m
+    r_turn = r / math.cos(math.pi / (4 * _SG_QUAD_SEGS)) + _TOUCH_EPS_M
+    parts = []
+    for p in (start, goal):
+        if r_sg > 0:
+            parts.append(shapely.Point(p.x, p.y).buffer(r_sg, quad_segs=_SG_QUAD_SEGS))
+        if r > 0:
+            nx, ny = -math.sin(p.heading_rad), math.cos(p.heading_rad)
+            for side in (1.0, -1.0):
+                parts.append(shapely.Point(p.x + side * r * nx, p.y + side * r * ny)
+                             .buffer(r_turn, quad_segs=_SG_QUAD_SEGS))
+    return shapely.union_all(parts) if parts else shapely.Polygon()
 
 
 def collision_step_m(turn_radius_m: float, sagitta_m: float = 0.01) -> float:
@@ -126,6 +171,7 @@ class Obstacles:
         q = params.buffer_quad_segs
         self.dk = buffer_distance(params.d_min_m, q)
         self.db = buffer_distance(params.d_safe_m, q)
+        self.channel_m = channel_width_m(params)
         self.start = start
         self.goal = goal
         if base is not None:
@@ -143,7 +189,9 @@ class Obstacles:
     def _static(self, q: int) -> None:
         if self.n:
             self.b_each = shapely.buffer(self.polys, self.db, quad_segs=q)
-            pairs = shapely.STRtree(self.b_each).query(self.b_each, predicate="intersects")
+            # one group per connected set of b's closer than `channel_m` (module docstring)
+            pairs = shapely.STRtree(self.b_each).query(self.b_each, predicate="dwithin",
+                                                        distance=self.channel_m)
             adj = coo_matrix((np.ones(pairs.shape[1]), (pairs[0], pairs[1])),
                              shape=(self.n, self.n))
             _, labels = connected_components(adj, directed=False)
@@ -169,11 +217,11 @@ class Obstacles:
 
     def _query_parts(self, params: PlannerParams, start: Pose2D, goal: Pose2D) -> None:
         self._groups: dict[int, Group] = {}
-        # Relief discs SG (inscribed polygons: remove slightly less than the true discs).
-        r_sg = params.d_sg_m / 2.0
-        self.sg = shapely.union_all([
-            shapely.Point(p.x, p.y).buffer(r_sg, quad_segs=_SG_QUAD_SEGS) for p in (start, goal)
-        ]) if r_sg > 0 else shapely.Polygon()
+        self.sg = relief_region(params, start, goal)
+        # V′ is split into relief ports on the boundary of SG shrunk by 2·_TOUCH_EPS_M, so a
+        # port lies strictly inside SG (a curve ending there from inside SG misses b − SG).
+        self.sg_ports = (self.sg.buffer(-2.0 * _TOUCH_EPS_M, quad_segs=_SG_QUAD_SEGS)
+                         if not self.sg.is_empty else self.sg)
         # Exact-safe discs around start/goal removed from K: every point of such a disc is more
         # than d_min from every obstacle (triangle inequality), so K there is only the polygon's
         # inscribed-chord over-approximation.

@@ -2,9 +2,12 @@
 
 Nodes carry (x, y, ψ). Node 0 is n_s, node 1 is n_g. Boundary nodes n_B: every vertex of every
 ring of b, in both travel directions (+1: obstacle to port, heading = the ring's tangent, i.e.
-the bisector of the two adjacent edge directions; −1: the reverse). V′ points are position-only
-nodes (their edges are straight V′ pieces); ports (entry points n_{B,V′} on ∂b and relief-circle
-crossings) get directed nodes whose heading follows the Voronoi edge.
+the bisector of the two adjacent edge directions; −1: the reverse). V′ is a DIRECTED graph:
+one node per directed V′ segment u → v, at v with the heading of u → v, continuing only to
+v → w with w ≠ u (no reversal on the spot — a position-only V′ node let A* turn back on V′, a
+motion no vessel can make, and the smoother then rejected the path). Ports (entry points
+n_{B,V′} on ∂b, relief-boundary crossings) are such directed nodes; V′ nodes inside the relief
+region SG are joined to n_s and n_g by Dubins curves (§3.4: a start inside b joins V′ there).
 
 Edges (directed; cost = length in metres; every edge is validity-checked before it enters R):
 - case 1: along ∂b between adjacent vertices, in the travel direction (these lie ON ∂b: only the
@@ -23,7 +26,8 @@ Edges (directed; cost = length in metres; every edge is validity-checked before 
   e_s / e_g to TANGENT boundary nodes (instead of every n_B) follows the visibility-graph
   argument that the last straight piece of an optimal approach to a convex vertex is a
   supporting line; it cuts the Dubins checks by ~30× and is the same rule in batch and anytime;
-- V′ pieces: straight, both directions, checked against K of their group only (they lie in b).
+- V′ pieces: straight, in the direction of travel, checked against K of their group only (they
+  lie in b); V′ bridges outside b (voronoi.py) are checked against B′.
 
 Every edge is a pure function of its two end nodes and the global collision geometry, so the
 anytime roadmap restricted to its added groups equals the batch roadmap restricted to them.
@@ -143,8 +147,6 @@ class Roadmap:
         self.n_port_points = 0
         self.added_groups: list[int] = []
         self.voronoi_strips: list[NDArray[np.float64]] = []
-        self.sg_centres = np.array([[start.x, start.y], [goal.x, goal.y]])
-        self.sg_radius = params.d_sg_m / 2.0
         self.banned: set[int] = set()
         # Edge pruning bound (anytime): an edge whose through-cost lower bound is ≥ the best
         # roadmap cost so far cannot lie on a better path and is not generated.
@@ -152,6 +154,8 @@ class Roadmap:
         self.local_m = params.d_sg_m   # e_s / e_g also to every boundary node this close
         self._direct_done = False
         self.cancelled = lambda: False
+        self._relief_src: list[NDArray[np.int64]] = []   # n_s / n_g ↔ V′ nodes inside SG
+        self._relief_dst: list[NDArray[np.int64]] = []
 
     # -- nodes ------------------------------------------------------------------------------
     def _add_nodes(self, x: NDArray[np.float64], y: NDArray[np.float64],
@@ -362,6 +366,9 @@ class Roadmap:
             near_g = bn[np.hypot(xy[:, 0] - self.goal.x, xy[:, 1] - self.goal.y) <= self.local_m]
             src_l += [np.zeros(len(near_s), np.int64), near_g]
             dst_l += [near_s, np.ones(len(near_g), np.int64)]
+        src_l += self._relief_src
+        dst_l += self._relief_dst
+        self._relief_src, self._relief_dst = [], []
         new_ports = self._port_arrays(start=new_port_start)
         all_ports = self._port_arrays()
         # e_s / e_g to every new port
@@ -498,20 +505,48 @@ class Roadmap:
         return pa["node"][i], pb["node"][j]
 
     def _add_vprime(self, g: int) -> None:
+        """V′ as a DIRECTED graph: one node per directed V′ segment u → v, placed at v with the
+        heading of u → v ("at v, arrived from u"). Node (u → v) continues to (v → w) for every
+        neighbour w ≠ u of v: travel along V′ never reverses on the spot (a reversal at a
+        position-only node is not a motion a vessel with turn radius r can make, and the
+        smoother would then reject the path). Ports are directed nodes too: a ∂b entry point P
+        (one neighbour q) gets an in-node (P, heading P → q) → (P → q) and its out-node is
+        (q → P); a relief-circle crossing P (neighbours q1, q2) offers (q1 → P) and (q2 → P),
+        both usable to enter (continuing past P) and to leave."""
         grp = self.obs.group(g)
-        vp: VPrime = build_vprime(grp, self.obs.polys[grp.objects], self.sg_centres,
-                                  self.sg_radius, cache=self.obs.vprime_cache)
+        vp: VPrime = build_vprime(grp, self.obs.polys[grp.objects], self.obs.sg_ports,
+                                  cache=self.obs.vprime_cache)
         if vp.empty:
             return
         pts = vp.points
-        pid = self._add_nodes(pts[:, 0], pts[:, 1], np.full(len(pts), np.nan))
-        a, b = vp.segments[:, 0], vp.segments[:, 1]
-        seg_src = np.concatenate([pid[a], pid[b]])
-        seg_dst = np.concatenate([pid[b], pid[a]])
         for u, v in vp.segments.tolist():
             self.voronoi_strips.append(pts[[u, v]])
-        self._straight(seg_src, seg_dst, check=False)  # already checked against K
+        ds = np.concatenate([vp.segments, vp.segments[:, ::-1]])        # directed u → v
+        d = pts[ds[:, 1]] - pts[ds[:, 0]]
+        node = self._add_nodes(pts[ds[:, 1], 0], pts[ds[:, 1], 1], np.arctan2(d[:, 1], d[:, 0]))
+        n_pts = len(pts)
+        # transitions (u → v) → (v → w), w ≠ u, vectorised over all (incoming, outgoing) pairs
+        out_order = np.argsort(ds[:, 0], kind="stable")
+        deg = np.bincount(ds[:, 0], minlength=n_pts)
+        first_out = np.concatenate([[0], np.cumsum(deg)[:-1]])
+        k_in = np.repeat(np.arange(len(ds)), deg[ds[:, 1]])
+        j = np.arange(len(k_in)) - np.repeat(np.cumsum(deg[ds[:, 1]]) - deg[ds[:, 1]],
+                                             deg[ds[:, 1]])
+        k_out = out_order[first_out[ds[k_in, 1]] + j]
+        keep = ds[k_out, 1] != ds[k_in, 0]
+        # V′ inside b was checked against K; bridge pieces (outside b, voronoi.py) against B′
+        br = np.concatenate([vp.bridge, vp.bridge])[k_out] if len(vp.bridge) else \
+            np.zeros(len(k_out), dtype=bool)
+        self._straight(node[k_in[keep & ~br]], node[k_out[keep & ~br]], check=False)
+        self._straight(node[k_in[keep & br]], node[k_out[keep & br]], check=True)
         # ports
+        dkey = ds[:, 0] * n_pts + ds[:, 1]
+        dorder = np.argsort(dkey)
+
+        def dnode(u: int, v: int) -> int:
+            """The directed V′ node (u → v)."""
+            return int(node[dorder[np.searchsorted(dkey[dorder], u * n_pts + v)]])
+
         src_l, dst_l = [], []
         for p, nbrs in vp.ports:
             key = self.n_port_points
@@ -520,24 +555,25 @@ class Roadmap:
             if len(nbrs) == 1:
                 q = nbrs[0]
                 h_in = math.atan2(pts[q, 1] - P[1], pts[q, 0] - P[0])
-                n_in, n_out = self._add_nodes(np.array([P[0], P[0]]), np.array([P[1], P[1]]),
-                                              np.array([h_in, h_in + math.pi]))
+                n_in = self._add_nodes(np.array([P[0]]), np.array([P[1]]), np.array([h_in]))[0]
+                n_out = dnode(q, p)
                 self._register_port(int(n_in), key, can_in=True, can_out=False)
-                self._register_port(int(n_out), key, can_in=False, can_out=True)
-                src_l += [n_in, pid[q]]
-                dst_l += [pid[q], n_out]
+                self._register_port(n_out, key, can_in=False, can_out=True)
+                src_l.append(n_in)
+                dst_l.append(dnode(p, q))
             else:
-                q1, q2 = nbrs[0], nbrs[1]
-                h12 = math.atan2(pts[q2, 1] - pts[q1, 1], pts[q2, 0] - pts[q1, 0])
-                n12, n21 = self._add_nodes(np.array([P[0], P[0]]), np.array([P[1], P[1]]),
-                                           np.array([h12, h12 + math.pi]))
-                self._register_port(int(n12), key, can_in=True, can_out=True)
-                self._register_port(int(n21), key, can_in=True, can_out=True)
-                src_l += [pid[q1], n12, pid[q2], n21]
-                dst_l += [n12, pid[q2], n21, pid[q1]]
+                for q in nbrs:
+                    self._register_port(dnode(q, p), key, can_in=True,
+                                        can_out=True)
         if src_l:
             self._straight(np.array(src_l, dtype=np.int64), np.array(dst_l, dtype=np.int64),
                            check=False)
+        # §3.4 relief: inside SG the vessel may join / leave V′ anywhere, so every directed V′
+        # node at a point inside SG (V′ there is subdivided to 0.5 m) is joined to n_s and n_g
+        if len(vp.relief_points):
+            rel = node[np.isin(ds[:, 1], vp.relief_points)]
+            self._relief_src += [np.zeros(len(rel), np.int64), rel]
+            self._relief_dst += [rel, np.ones(len(rel), np.int64)]
 
     def _register_port(self, node: int, key: int, *, can_in: bool, can_out: bool) -> None:
         self.port_node.append(node)

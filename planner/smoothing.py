@@ -37,6 +37,8 @@ _CAND_STEP_M = 0.5
 _TIERS_M = (0.05, 0.5, math.inf)
 _HARD_MARGIN_M = 0.015    # coarse-sample chord error (≤ 0.01 m) + slack
 _FINAL_MARGIN_M = 1e-6
+_LOCAL_STEP_M = 0.5       # pointwise clearance tier: sample spacing of a connection (m)
+_LOCAL_WIN_M = 1.0        # ... compared with the roadmap clearance within ± this arc length (m)
 _PIECE_M = 10.0           # clearance queries cut curves into pieces this long (tight envelopes)
 
 
@@ -60,6 +62,8 @@ class Smoother:
         self.r = params.turn_radius_m
         self.step = collision_step_m(self.r)
         self.in_bounds = in_bounds
+        self._loc_key = None
+        self._loc = np.empty(0)
 
     # -- clearance ------------------------------------------------------------------------
     def _clear_points(self, xy: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -178,6 +182,7 @@ class Smoother:
         if not inb.all():
             badp = np.repeat(np.arange(len(idx)), np.diff(off))[~inb]
             ok[idx[np.unique(badp)]] = False
+        # run-wide requirement (necessary for the pointwise one below, and cheap)
         run_min = np.minimum.accumulate(clear[i:])
         raw_min = run_min[js[idx] - i]
         req = np.maximum(self.p.d_min_m + _HARD_MARGIN_M,
@@ -186,7 +191,62 @@ class Smoother:
             pieces, owner = split_pieces(pts, off, _PIECE_M)
             near = self.tree.query(pieces, predicate="dwithin", distance=req[owner])
             ok[idx[np.unique(owner[near[0]])]] = False
+        # pointwise requirement, where the run's clearance varies (below d_safe somewhere)
+        if self.tree is not None and math.isfinite(tol):
+            varies = np.zeros(len(ok), dtype=bool)
+            varies[idx] = raw_min < self.p.d_safe_m
+            sub = ok & varies
+            if sub.any():
+                self._local_clearance(cand, s, clear, i, js, tol, sub, length, word, segs)
+                ok &= sub | ~varies
         return ok, length, word, segs
+
+    def _local_clearance(self, cand, s, clear, i: int, js, tol: float, ok, length, word,  # type: ignore[no-untyped-def]
+                         segs) -> None:
+        """Pointwise clearance tier: every sample of a connection i → j (every
+        `_LOCAL_STEP_M`) must keep min(d_safe, the roadmap's clearance within ±`_LOCAL_WIN_M`
+        of the matching arc position) − tol. A run-wide minimum would let a long shortcut drop
+        to the lowest clearance of the run everywhere (e.g. off a gap's centreline)."""
+        idx = np.flatnonzero(ok)
+        if not len(idx):
+            return
+        a = np.broadcast_to(cand[i], (len(idx), 3))
+        pts, off = dubins.sample_batch(a, word[idx], segs[idx], turn_radius_m=self.r,
+                                       step_m=_LOCAL_STEP_M)
+        cnt = np.diff(off)
+        owner = np.repeat(np.arange(len(idx)), cnt)
+        k = np.arange(len(pts)) - np.repeat(off[:-1], cnt)
+        frac = k / np.maximum(cnt[owner] - 1, 1)
+        s_pt = s[i] + frac * (s[js[idx]][owner] - s[i])
+        loc = self._clear_local(s, clear)
+        req = np.maximum(self.p.d_min_m + _HARD_MARGIN_M,
+                         np.minimum(self.p.d_safe_m, np.interp(s_pt, s, loc)) - tol)
+        near = self.tree.query(shapely.points(pts[:, :2]), predicate="dwithin", distance=req)
+        ok[idx[np.unique(owner[near[0]])]] = False
+
+    def _clear_local(self, s, clear):  # type: ignore[no-untyped-def]
+        """min of the roadmap clearance within ±_LOCAL_WIN_M of arc length (cached per path)."""
+        if self._loc_key is not clear:
+            lo = np.searchsorted(s, s - _LOCAL_WIN_M, side="left")
+            hi = np.searchsorted(s, s + _LOCAL_WIN_M, side="right")
+            # sparse table range-minimum (vectorised)
+            table = [clear]
+            w = 1
+            while 2 * w <= len(clear):
+                prev = table[-1]
+                table.append(np.minimum(prev[:-w], prev[w:]))
+                w *= 2
+            length = np.maximum(hi - lo, 1)
+            lev = np.floor(np.log2(length)).astype(np.int64)
+            out = np.empty(len(clear))
+            for L in np.unique(lev).tolist():
+                m = lev == L
+                t = table[L]
+                span = 1 << L
+                out[m] = np.minimum(t[lo[m]], t[np.maximum(hi[m] - span, lo[m])])
+            self._loc = out
+            self._loc_key = clear
+        return self._loc
 
     def _best_from(self, cand, s, clear, i: int, tol: float):  # type: ignore[no-untyped-def]
         m = len(cand)

@@ -44,7 +44,11 @@ class PlannerParams:
     turn_radius_m:   minimum turn radius r of the Dubins motion model.
     buffer_quad_segs: shapely quad_segs used for every buffer (4 -> a disc is a 16-gon).
     sample_step_m:   spacing of the poses in the emitted path (<= 0.1 m by the plan format).
-    sg_diameter_m:   diameter of the start/goal relief discs SG (None = max(3 r, d_safe), §3.4).
+    sg_diameter_m:   diameter of the start/goal relief discs SG (None = max(4 r, d_safe), §3.4;
+                     the paper's formula is lost in our copy of the text. 4 r is the smallest disc
+                     that holds both turning circles of the pose, i.e. room for any Dubins
+                     approach; with 3 r a waypoint beside a V′ edge, heading 38° off it, had no
+                     approach — RobotX field leg 5).
     """
 
     d_min_m: float = 1.5
@@ -70,10 +74,10 @@ class PlannerParams:
 
     @property
     def d_sg_m(self) -> float:
-        """Start/goal relief diameter d_SG = max(3 r, d_safe) unless set explicitly."""
+        """Start/goal relief diameter d_SG = max(4 r, d_safe) unless set explicitly."""
         if self.sg_diameter_m is not None:
             return self.sg_diameter_m
-        return max(3.0 * self.turn_radius_m, self.d_safe_m)
+        return max(4.0 * self.turn_radius_m, self.d_safe_m)
 
 
 class PlanStatus(str, enum.Enum):

@@ -183,10 +183,12 @@ def test_no_obstacles_cost_is_dubins_distance(sx, sy, sh, gx, gy, gh, r) -> None
         assert res.cost == pytest.approx(expect, rel=1e-6, abs=1e-6)
 
 
-def test_unreachable_goal_stops_early_regression() -> None:
-    """Bench seed 0, count 500, index 1: the goal (2 m from a buoy, 6 m from the area's edge,
-    heading into it) is unreachable. The planner used to add all 500 objects (≈ 2 min) before
-    saying no_path; it must prove it from the objects near the goal. Structural, not timed."""
+def test_goal_near_a_buoy_and_the_edge_regression() -> None:
+    """Bench seed 0, count 500, index 1: the goal is 2 m from a buoy, 6 m from the area's edge,
+    heading into it. The planner once added all 500 objects (≈ 2 min) before saying no_path.
+    With the relief SG holding the goal's turning circles (PlannerParams.d_sg_m = max(4r,
+    d_safe)) it is reachable: the plan must be optimal, certified, and not need the whole
+    field. Structural, not timed."""
     from pathlib import Path
 
     from eval.formats import load_scenario
@@ -195,6 +197,7 @@ def test_unreachable_goal_stops_early_regression() -> None:
     scen = load_scenario(path)
     res = plan(list(scen.obstacles), scen.start, scen.goal, params=scen.params,
                bounds=scen.bounds)
-    assert res.status is PlanStatus.NO_PATH
-    assert res.stats["objects_added"] < len(scen.obstacles) // 4
+    assert res.status is PlanStatus.OPTIMAL
+    assert res.stats["objects_added"] < len(scen.obstacles)
+    assert res.cost >= scen.start.distance_to(scen.goal)
     _certify(scen, res)

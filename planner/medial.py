@@ -1,0 +1,43 @@
+"""Medial-axis pruning for V′ inside one object's concavities (the bays of a dock).
+
+The paper builds V′ between *different* objects; a bay that is a dent in ONE obstacle (an
+H-shaped dock perceived as a single polygon) then has no V′ and cannot be entered. We keep a
+Voronoi edge between two sites of the same object when it is a genuine gap, by the object-angle
+criterion of the θ-medial axis (after Foskey, Lin & Manocha 2003): seen from the edge's midpoint
+m, the closest points of the two sites subtend an angle ≥ `min_angle_deg`. Between two facing
+walls the angle is ~180°; the spokes of a convex corner (closest points coincide) have 0°. The
+default of 20° keeps the bay's axis out through the mouth until it leaves b (a 3.2 m mouth
+subtends 20° up to ~9 m away; b reaches d_safe = 5 m out), so the bay gets an entry port.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+MIN_GAP_ANGLE_DEG = 20.0
+
+
+def closest_on_sites(m: NDArray[np.float64], seg: NDArray[np.float64], point_end: NDArray[np.int64]
+                     ) -> NDArray[np.float64]:
+    """Closest point to m (n, 2) of each site: seg (n, 2, 2) with point_end (n,) = -1 for the
+    segment itself, 0 / 1 for its start / end point."""
+    a, b = seg[:, 0], seg[:, 1]
+    ab = b - a
+    den = np.einsum("ij,ij->i", ab, ab)
+    t = np.where(den > 0, np.einsum("ij,ij->i", m - a, ab) / np.where(den > 0, den, 1.0), 0.0)
+    proj = a + np.clip(t, 0.0, 1.0)[:, None] * ab
+    return np.where((point_end == 0)[:, None], a, np.where((point_end == 1)[:, None], b, proj))
+
+
+def opposite_sites(m: NDArray[np.float64], seg1: NDArray[np.float64], end1: NDArray[np.int64],
+                   seg2: NDArray[np.float64], end2: NDArray[np.int64], *,
+                   min_angle_deg: float = MIN_GAP_ANGLE_DEG) -> NDArray[np.bool_]:
+    """True where the two sites' closest points, seen from m, subtend ≥ min_angle_deg."""
+    v1 = closest_on_sites(m, seg1, end1) - m
+    v2 = closest_on_sites(m, seg2, end2) - m
+    n1 = np.linalg.norm(v1, axis=1)
+    n2 = np.linalg.norm(v2, axis=1)
+    ok = (n1 > 1e-9) & (n2 > 1e-9)
+    cos = np.einsum("ij,ij->i", v1, v2) / np.where(ok, n1 * n2, 1.0)
+    return ok & (cos <= np.cos(np.radians(min_angle_deg)))
