@@ -10,6 +10,7 @@ its loop and reports *why* it stopped via `reason()`.
 
 from __future__ import annotations
 
+import abc
 import threading
 import time
 from collections.abc import Callable
@@ -17,20 +18,21 @@ from collections.abc import Callable
 from planner.types import TerminationReason
 
 
-class TerminationCondition:
+class TerminationCondition(abc.ABC):
     """Base class: `__call__()` is True when planning must stop."""
 
+    @abc.abstractmethod
     def __call__(self) -> bool:
-        raise NotImplementedError(f"{type(self).__name__} must implement __call__")
+        """True when the planner must stop."""
 
     def reason(self) -> TerminationReason | None:
         """Why the condition fired (None if it has not)."""
         return None
 
-    def start(self) -> None:
+    def start(self) -> None:  # noqa: B027 - optional hook, a no-op by default
         """Called once by the planner when solve() begins (deadlines start counting here)."""
 
-    def on_iteration(self) -> None:
+    def on_iteration(self) -> None:  # noqa: B027 - optional hook, a no-op by default
         """Called by the planner after each completed iteration."""
 
 
@@ -51,7 +53,7 @@ class Deadline(TerminationCondition):
         self._clock = clock
         self._t0: float | None = None
 
-    def start(self) -> None:
+    def start(self) -> None:  # noqa: B027 - optional hook, a no-op by default
         self._t0 = self._clock()
 
     def remaining_s(self) -> float:
@@ -77,10 +79,10 @@ class MaxIterations(TerminationCondition):
         self.n = int(n)
         self.count = 0
 
-    def start(self) -> None:
+    def start(self) -> None:  # noqa: B027 - optional hook, a no-op by default
         self.count = 0
 
-    def on_iteration(self) -> None:
+    def on_iteration(self) -> None:  # noqa: B027 - optional hook, a no-op by default
         self.count += 1
 
     def __call__(self) -> bool:
@@ -112,11 +114,11 @@ class AnyOf(TerminationCondition):
     def __init__(self, *conds: TerminationCondition):
         self.conds = tuple(conds)
 
-    def start(self) -> None:
+    def start(self) -> None:  # noqa: B027 - optional hook, a no-op by default
         for c in self.conds:
             c.start()
 
-    def on_iteration(self) -> None:
+    def on_iteration(self) -> None:  # noqa: B027 - optional hook, a no-op by default
         for c in self.conds:
             c.on_iteration()
 
