@@ -53,7 +53,7 @@ class Deadline(TerminationCondition):
         self._clock = clock
         self._t0: float | None = None
 
-    def start(self) -> None:  # noqa: B027 - optional hook, a no-op by default
+    def start(self) -> None:
         self._t0 = self._clock()
 
     def remaining_s(self) -> float:
@@ -79,10 +79,10 @@ class MaxIterations(TerminationCondition):
         self.n = int(n)
         self.count = 0
 
-    def start(self) -> None:  # noqa: B027 - optional hook, a no-op by default
+    def start(self) -> None:
         self.count = 0
 
-    def on_iteration(self) -> None:  # noqa: B027 - optional hook, a no-op by default
+    def on_iteration(self) -> None:
         self.count += 1
 
     def __call__(self) -> bool:
@@ -114,11 +114,11 @@ class AnyOf(TerminationCondition):
     def __init__(self, *conds: TerminationCondition):
         self.conds = tuple(conds)
 
-    def start(self) -> None:  # noqa: B027 - optional hook, a no-op by default
+    def start(self) -> None:
         for c in self.conds:
             c.start()
 
-    def on_iteration(self) -> None:  # noqa: B027 - optional hook, a no-op by default
+    def on_iteration(self) -> None:
         for c in self.conds:
             c.on_iteration()
 
