@@ -168,21 +168,27 @@ def _clipped_pieces(group: Group, polys: NDArray[np.object_]
         chords = shapely.linestrings(np.stack([a_xy[out], b_xy[out]], axis=1))
         inside[out] = shapely.intersects(chords, region)
     cand = cand[inside]
-    lines: list[NDArray[np.float64]] = []
-    for i in cand.tolist():
-        pts = vxy[ed[i, [0, 1]]]
-        if not ed[i, 5]:
-            p1, p2 = ed[i, 4], ed[ed[i, 3], 4]
-            pc, sc = (p1, p2) if cd[p1, 1] else (p2, p1)
-            if cd[pc, 1] and not cd[sc, 1]:
-                ps = isegs[cd[pc, 0]]
-                focus = ps[0] if cd[pc, 2] == 1 else ps[1]
-                pts = _parabola(focus.astype(np.float64), isegs[cd[sc, 0]].astype(np.float64),
-                                pts[0], pts[1], _CURVE_MAX_DIST_M * _SCALE)
-        lines.append(pts / _SCALE + origin)
-    if not lines:
+    if not len(cand):
         return _NO_SEGMENTS
-    mid = np.array([ln[len(ln) // 2] if len(ln) > 2 else ln.mean(axis=0) for ln in lines])
+    # Straight chords for every candidate at once; only the parabolic edges (a point site
+    # facing a segment site) are sampled one by one.
+    ends = vxy[ed[cand][:, [0, 1]]]                       # (n, 2, 2) in the integer frame
+    chords_xy = ends / _SCALE + origin
+    lines: list[NDArray[np.float64]] = list(chords_xy)
+    mid = chords_xy.mean(axis=1)
+    p1, p2 = ed[cand, 4], ed[ed[cand, 3], 4]
+    p1_point = cd[p1, 1] == 1
+    pc = np.where(p1_point, p1, p2)
+    sc = np.where(p1_point, p2, p1)
+    curved = (ed[cand, 5] == 0) & (cd[pc, 1] == 1) & (cd[sc, 1] == 0)
+    for j in np.flatnonzero(curved).tolist():
+        ps = isegs[cd[pc[j], 0]]
+        focus = ps[0] if cd[pc[j], 2] == 1 else ps[1]
+        pts = _parabola(focus.astype(np.float64), isegs[cd[sc[j], 0]].astype(np.float64),
+                        ends[j, 0], ends[j, 1], _CURVE_MAX_DIST_M * _SCALE)
+        ln = pts / _SCALE + origin
+        lines[j] = ln
+        mid[j] = ln[len(ln) // 2] if len(ln) > 2 else ln.mean(axis=0)
     outside = ~shapely.contains_xy(group.k, mid[:, 0], mid[:, 1])
     lines = [ln for ln, ok in zip(lines, outside, strict=True) if ok]
     if not lines:
