@@ -61,21 +61,26 @@ class LogReader(ABC):
         self.warnings: list[str] = []
         self._warned: set[Any] = set()
         self._emit_warnings = True  # False for helper readers whose warnings another reader relays
+        # set by the backend when it opens the log
+        self._infos: dict[str, TopicInfo] | None = None
+        self._span: tuple[int, int] | None = None
 
-    # --- backend hooks -------------------------------------------------------------------
-    @abstractmethod
+    # --- metadata (backends fill _infos and _span) -------------------------------------
     def topics(self) -> dict[str, TopicInfo]:
         """Topics by name (cheap: from the log's index/summary where there is one)."""
+        return dict(self._infos or {})
 
     @property
-    @abstractmethod
     def start_ns(self) -> int:
-        """Log time of the first message (ns)."""
+        """Log time of the first message (ns); 0 for a log without messages."""
+        return self._span[0] if self._span else 0
 
     @property
-    @abstractmethod
     def end_ns(self) -> int:
-        """Log time of the last message (ns)."""
+        """Log time of the last message (ns); 0 for a log without messages."""
+        return self._span[1] if self._span else 0
+
+    # --- backend hooks -------------------------------------------------------------------
 
     @abstractmethod
     def _raw(

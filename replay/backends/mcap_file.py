@@ -192,8 +192,6 @@ class McapLog(LogReader):
         self._schemas: dict[int, Schema] = {}
         self._channels: dict[int, Channel] = {}
         self._topic_deser: dict[tuple[str, str], Callable[[Any, str], Any]] = {}
-        self._infos: dict[str, TopicInfo] | None = None
-        self._span: tuple[int, int] | None = None
         self._t0_seen: int | None = None  # first message time met before the span is known
         self._chunk_counts: dict[int, int] = {}  # chunk offset -> messages its index lists
         self._summary = None
@@ -242,18 +240,6 @@ class McapLog(LogReader):
                 )
 
     # --- metadata ----------------------------------------------------------------------
-    def topics(self) -> dict[str, TopicInfo]:
-        assert self._infos is not None
-        return dict(self._infos)
-
-    @property
-    def start_ns(self) -> int:
-        return self._span[0] if self._span else 0
-
-    @property
-    def end_ns(self) -> int:
-        return self._span[1] if self._span else 0
-
     def _msgtype(self, channel: Channel) -> str:
         schema = self._schemas.get(channel.schema_id)
         return normalize_msgtype(schema.name) if schema is not None else ""

@@ -108,7 +108,7 @@ class Ros1SalvageLog(LogReader):
         if resume_after_ns is not None:
             self._emit_warnings = False  # the RosbagsLog that resumes with us relays them
             self._span = (resume_after_ns, resume_after_ns)
-            self._infos: dict[str, TopicInfo] = {}
+            self._infos = {}
             return
         self._warn(f"{path}: bag index unreadable ({reason}): reading the bag sequentially")
         counts: dict[int, int] = {}
@@ -137,17 +137,6 @@ class Ros1SalvageLog(LogReader):
             )
             for topic, cids in sorted(by_topic.items())
         }
-
-    def topics(self) -> dict[str, TopicInfo]:
-        return dict(self._infos)
-
-    @property
-    def start_ns(self) -> int:
-        return self._span[0]
-
-    @property
-    def end_ns(self) -> int:
-        return self._span[1]
 
     def _rel(self, t_ns: int) -> str:
         """Seconds after the log start (or after the first message met, while scanning)."""

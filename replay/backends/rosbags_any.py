@@ -131,17 +131,6 @@ class RosbagsLog(LogReader):
             )
         return infos
 
-    def topics(self) -> dict[str, TopicInfo]:
-        return dict(self._infos)
-
-    @property
-    def start_ns(self) -> int:
-        return self._span[0]
-
-    @property
-    def end_ns(self) -> int:
-        return self._span[1]
-
     def _raw(
         self, topics: set[str] | None, start_ns: int | None, stop_ns: int | None
     ) -> Iterator[tuple[str, int, str, Any]]:
