@@ -146,6 +146,7 @@ class Roadmap:
         self.port_can_out: list[bool] = []
         self.n_port_points = 0
         self.added_groups: list[int] = []
+        self.vprime_groups: set[int] = set()    # groups whose V′ is in R
         self.voronoi_strips: list[NDArray[np.float64]] = []
         self.banned: set[int] = set()
         # Edge pruning bound (anytime): an edge whose through-cost lower bound is ≥ the best
@@ -283,10 +284,14 @@ class Roadmap:
             self._direct_done = True
             self._dubins(np.array([0]), np.array([1]))
 
-    def add_groups(self, gids: list[int], cancelled=lambda: False) -> bool:  # type: ignore[no-untyped-def]
+    def add_groups(self, gids: list[int], cancelled=lambda: False, *,  # type: ignore[no-untyped-def]
+                   vprime: bool | set[int] = True) -> bool:
         """Add groups (their nodes and every edge to what is in R already). Returns False if
         `cancelled()` fired between stages (the roadmap is then partially extended but every
-        edge in it is still valid)."""
+        edge in it is still valid).
+
+        `vprime`: build the V′ of every added group (True), of none (False) or of the groups in
+        the set; a group's V′ can be added later with `add_vprime` (same edges in the end)."""
         self.cancelled = cancelled
         t0 = self.clock()
         old_v = self.verts.arrays()
@@ -323,7 +328,9 @@ class Roadmap:
                 new_v.ring_len.append(np.full(len(cv), n, dtype=np.int64))
         t0 = self._tick("edges", t0)
         for g in gids:
-            self._add_vprime(g)
+            if vprime is True or (vprime is not False and g in vprime):
+                self._add_vprime(g)
+                self.vprime_groups.add(g)
         t0 = self._tick("voronoi", t0)
         if cancelled():
             return False
@@ -369,23 +376,9 @@ class Roadmap:
         src_l += self._relief_src
         dst_l += self._relief_dst
         self._relief_src, self._relief_dst = [], []
-        new_ports = self._port_arrays(start=new_port_start)
-        all_ports = self._port_arrays()
-        # e_s / e_g to every new port
-        src_l += [np.zeros(int(new_ports["can_in"].sum()), np.int64),
-                  new_ports["node"][new_ports["can_out"]]]
-        dst_l += [new_ports["node"][new_ports["can_in"]],
-                  np.ones(int(new_ports["can_out"].sum()), np.int64)]
-        # case 4: new ports × all vertices, old ports × new vertices
-        for ports, verts in ((new_ports, all_v), (old_ports, nv)):
-            s, d = self._port_vertex_pairs(ports, verts)
-            src_l += s
-            dst_l += d
-        # case 3: port → port (different points), new × all and old × new
-        for pa, pb in ((new_ports, all_ports), (old_ports, new_ports)):
-            s, d = self._port_port_pairs(pa, pb)
-            src_l.append(s)
-            dst_l.append(d)
+        s, d = self._port_edges(old_ports, new_port_start, all_v, nv)
+        src_l += s
+        dst_l += d
         self._tick("edges", t0)
         if cancelled():
             return False
@@ -394,6 +387,64 @@ class Roadmap:
         self._dubins(src, dst)
         self.added_groups.extend(gids)
         return True
+
+    def add_vprime(self, gids: list[int], cancelled=lambda: False) -> bool:  # type: ignore[no-untyped-def]
+        """Add the V′ of groups already in R (added with vprime=False): its nodes and pieces,
+        its ports with their e_s / e_g, case-3 and case-4 edges, and the relief edges. Together
+        with the earlier add_groups call this gives the same edges as adding the group with
+        its V′ at once (a pair of nodes is generated when the later of the two is added)."""
+        self.cancelled = cancelled
+        t0 = self.clock()
+        old_ports = self._port_arrays()
+        new_port_start = len(self.port_node)
+        for g in gids:
+            if g not in self.vprime_groups:
+                self._add_vprime(g)
+                self.vprime_groups.add(g)
+        t0 = self._tick("voronoi", t0)
+        if cancelled():
+            return False
+        empty_v = _Vertices().arrays()
+        src_l: list[NDArray[np.int64]] = list(self._relief_src)
+        dst_l: list[NDArray[np.int64]] = list(self._relief_dst)
+        self._relief_src, self._relief_dst = [], []
+        s, d = self._port_edges(old_ports, new_port_start, self.verts.arrays(), empty_v)
+        src_l += s
+        dst_l += d
+        self._tick("edges", t0)
+        if cancelled():
+            return False
+        src = np.concatenate(src_l) if src_l else np.empty(0, np.int64)
+        dst = np.concatenate(dst_l) if dst_l else np.empty(0, np.int64)
+        self._dubins(src, dst)
+        return True
+
+    def _port_edges(self, old_ports: dict[str, NDArray], new_port_start: int,
+                    all_v: dict[str, NDArray], new_v: dict[str, NDArray]
+                    ) -> tuple[list[NDArray[np.int64]], list[NDArray[np.int64]]]:
+        """Dubins candidate pairs of the ports registered since `new_port_start`: e_s / e_g,
+        case 4 (new ports × all vertices, old ports × new vertices) and case 3 (new ports ×
+        all ports, old ports × new ports)."""
+        src_l: list[NDArray[np.int64]] = []
+        dst_l: list[NDArray[np.int64]] = []
+        new_ports = self._port_arrays(start=new_port_start)
+        all_ports = self._port_arrays()
+        # e_s / e_g to every new port
+        src_l += [np.zeros(int(new_ports["can_in"].sum()), np.int64),
+                  new_ports["node"][new_ports["can_out"]]]
+        dst_l += [new_ports["node"][new_ports["can_in"]],
+                  np.ones(int(new_ports["can_out"].sum()), np.int64)]
+        # case 4: new ports × all vertices, old ports × new vertices
+        for ports, verts in ((new_ports, all_v), (old_ports, new_v)):
+            s, d = self._port_vertex_pairs(ports, verts)
+            src_l += s
+            dst_l += d
+        # case 3: port → port (different points), new × all and old × new
+        for pa, pb in ((new_ports, all_ports), (old_ports, new_ports)):
+            s, d = self._port_port_pairs(pa, pb)
+            src_l.append(s)
+            dst_l.append(d)
+        return src_l, dst_l
 
     def _useful(self, v: dict[str, NDArray]) -> dict[str, NDArray]:
         """Vertices through which a path could still beat the bound: |n_s v| + |v n_g| < c."""
