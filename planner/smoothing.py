@@ -4,7 +4,8 @@ The A* path has heading jumps at polygon vertices and V′ corners. We resample 
 `_CAND_STEP_M` = 0.5 m into candidate waypoints with local tangent headings (bisector headings at
 kinks) and join waypoints by shortest Dubins curves, greedily from the start: from the current
 waypoint i we try candidates j = i+1, i+2, i+4, … and the goal, refine between the farthest
-valid one and the next, and keep the farthest valid j. A connection i → j is valid when
+valid one and the next (8 targets spread over the gap), and keep the farthest valid j. A
+connection i → j is valid when
 
 - its Dubins length is ≤ the roadmap arc length from i to j (a shortcut never lengthens),
 - every sample lies inside the operating area,
@@ -18,10 +19,22 @@ the ∞ tier also accepts connections up to 2πr longer than the roadmap arc). T
 re-checked with exact distances on the final 0.05 m samples; failure is reported (with the
 roadmap edge where it happened) so the planner can fall back to the next-best path.
 Deterministic: no randomness, fixed candidate order.
+
+Cost: every check is a batch over the targets of one waypoint (`_Fan`), so the price is a fixed
+number of numpy / GEOS calls per waypoint, not per target. One `shortest_lengths` call gives the
+Dubins curves to the coarse targets AND to the refinement targets of every gap (which gap gets
+refined is only known after the coarse check); the collision polylines
+(planner.geometry.dubins_polylines) of every target that passes the length test are built in one
+batch at the first check and kept across the tiers. The run-wide clearance is one STRtree
+`dwithin` query with each curve as one LineString (measured cheaper than cutting curves into
+10 m pieces, whose construction costs more than the tighter envelopes save); the final check
+cuts the 0.05 m samples into chunks of `_FINAL_CHUNK` steps. The roadmap clearance of the
+candidates is the exact GEOS distance over the (point, polygon) pairs of one `dwithin` query.
 """
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -30,7 +43,7 @@ import shapely
 from numpy.typing import NDArray
 
 from planner import dubins
-from planner.geometry import collision_step_m, dubins_polylines, split_pieces
+from planner.geometry import collision_step_m, dubins_polylines
 from planner.types import PlannerParams
 
 _CAND_STEP_M = 0.5
@@ -39,7 +52,8 @@ _HARD_MARGIN_M = 0.015    # coarse-sample chord error (≤ 0.01 m) + slack
 _FINAL_MARGIN_M = 1e-6
 _LOCAL_STEP_M = 0.5       # pointwise clearance tier: sample spacing of a connection (m)
 _LOCAL_WIN_M = 1.0        # ... compared with the roadmap clearance within ± this arc length (m)
-_PIECE_M = 10.0           # clearance queries cut curves into pieces this long (tight envelopes)
+_FINAL_CHUNK = 200        # final check: LineStrings of ≤ 200 sample steps (10 m at 0.05 m)
+_REFINE_N = 10            # a gap (lo, hi) is refined at round(linspace(lo, hi, 10))[1:-1]
 
 
 @dataclass(frozen=True)
@@ -52,6 +66,104 @@ class SmoothResult:
 
 def _wrap(a: NDArray[np.float64]) -> NDArray[np.float64]:
     return (a + np.pi) % (2 * np.pi) - np.pi
+
+
+def _lines(points_xy: NDArray[np.float64], offsets: NDArray[np.int64]
+           ) -> tuple[NDArray[np.object_], NDArray[np.int64]]:
+    """One LineString per polyline points[offsets[k]:offsets[k+1]] that has ≥ 2 points, and the
+    index k of each (a one-point polyline has no segment, so nothing to be near)."""
+    cnt = np.diff(offsets)
+    has = np.flatnonzero(cnt >= 2)
+    if len(has) == len(cnt):
+        return shapely.linestrings(points_xy, indices=np.repeat(np.arange(len(cnt)), cnt)), has
+    keep = np.repeat(cnt >= 2, cnt)
+    ids = np.repeat(np.arange(len(has)), cnt[has])
+    return shapely.linestrings(points_xy[keep], indices=ids), has
+
+
+@functools.lru_cache(maxsize=8192)
+def _gap_offsets(gap: int) -> tuple[int, ...]:
+    """Refinement targets of a gap (lo, lo + gap) relative to lo: round(linspace(lo, lo + gap,
+    `_REFINE_N`))[1:-1], unique, strictly inside the gap. numpy's linspace computes
+    k · (gap / (N − 1)) + lo; that value is never within rounding error of a half-integer
+    (k · gap / 9 is an integer or ≥ 1/18 away from one ± 1/2), so rounding it equals lo +
+    round(k · (gap / (N − 1))) and the offsets depend on the gap only (cached)."""
+    k = np.arange(1, _REFINE_N - 1, dtype=np.float64)
+    y = np.rint(k * (float(gap) / (_REFINE_N - 1))).astype(np.int64).tolist()
+    return tuple(sorted({v for v in y if 0 < v < gap}))
+
+
+def _chunks(points_xy: NDArray[np.float64], offsets: NDArray[np.int64], per: int
+            ) -> tuple[NDArray[np.object_], NDArray[np.int64]]:
+    """Polylines points[offsets[k]:offsets[k+1]] cut into LineStrings of ≤ `per` segments
+    (consecutive chunks share their end point), and the polyline index k of each chunk."""
+    cnt = np.diff(offsets)
+    nch = (np.maximum(cnt - 1, 0) + per - 1) // per
+    owner = np.repeat(np.arange(len(cnt)), nch)
+    c_in = np.arange(len(owner)) - np.repeat(np.cumsum(nch) - nch, nch)
+    start = offsets[owner] + c_in * per
+    size = np.minimum(start + per, offsets[owner + 1] - 1) - start + 1
+    rows = np.repeat(start - np.cumsum(size) + size, size) + np.arange(int(size.sum()))
+    lines = shapely.linestrings(points_xy[rows], indices=np.repeat(np.arange(len(size)), size))
+    return lines, owner
+
+
+def _targets(i: int, m: int) -> tuple[NDArray[np.int64], int, NDArray[np.int64]]:
+    """Targets of waypoint i among m candidates: the coarse ones i + 2^k (< m − 1) and m − 1,
+    then for every gap q between coarse targets c_q < c_{q+1} its refinement targets
+    (`_gap_offsets`). Returns (targets, number of coarse targets, mid_off) with the refinement
+    targets of gap q at targets[n_coarse + mid_off[q] : n_coarse + mid_off[q + 1]]."""
+    js = [i + (1 << k) for k in range(m.bit_length() + 1) if i + (1 << k) < m - 1]
+    js.append(m - 1)
+    nc = len(js)
+    mid_off = [0]
+    for q in range(nc - 1):
+        lo = js[q]
+        js.extend(lo + d for d in _gap_offsets(js[q + 1] - lo))
+        mid_off.append(len(js) - nc)
+    return np.array(js, dtype=np.int64), nc, np.array(mid_off, dtype=np.int64)
+
+
+class _Fan:
+    """Every connection the greedy step may try from waypoint i (see `_targets`): the shortest
+    Dubins curves of all of them (one batched call) and their collision polylines (arcs sampled
+    every ≤ `collision_step_m`, chord sagitta ≤ 0.01 m; straights exact), kept across the
+    tolerance tiers. The polylines are built at the first check for every target that passes
+    the length test without slack (one batch: which gap gets refined is only known after the
+    coarse check), and later on demand for the ∞ tier's longer connections."""
+
+    def __init__(self, sm: Smoother, cand: NDArray[np.float64], s: NDArray[np.float64],
+                 clear: NDArray[np.float64], i: int) -> None:
+        self.i = i
+        self.js, self.n_coarse, self.mid_off = _targets(i, len(cand))
+        n = len(self.js)
+        self.a = np.broadcast_to(cand[i], (n, 3))          # start pose of every connection
+        self.length, self.word, self.segs = dubins.shortest_lengths(
+            cand[i], cand[self.js], turn_radius_m=sm.r)
+        self.arc = s[self.js] - s[i]
+        self.short = self.length <= self.arc * (1 + 1e-6) + 1e-6    # never lengthens
+        # run-wide roadmap clearance min(clear[i..j])
+        self.raw_min = np.minimum.accumulate(clear[i:])[self.js - i]
+        self.built = np.zeros(n, dtype=bool)
+        self.inb = np.zeros(n, dtype=bool)
+        self.has_line = np.zeros(n, dtype=bool)
+        self.lines = np.empty(n, dtype=object)
+
+    def build(self, sm: Smoother, pos: NDArray[np.int64]) -> None:
+        """Collision polylines (in_bounds flag, LineString) of the targets at positions pos
+        (and, at the first call, of every target that passes the length test)."""
+        if not self.built.any():
+            pos = np.union1d(pos, np.flatnonzero(self.short))
+        need = pos[~self.built[pos]]
+        if not len(need):
+            return
+        pts, off = dubins_polylines(self.a[need], self.word[need], self.segs[need],
+                                    turn_radius_m=sm.r, step_m=sm.step)
+        self.inb[need] = np.logical_and.reduceat(sm.in_bounds(pts), off[:-1])
+        lines, has = _lines(pts, off)
+        self.lines[need[has]] = lines
+        self.has_line[need[has]] = True
+        self.built[need] = True
 
 
 class Smoother:
@@ -67,12 +179,15 @@ class Smoother:
 
     # -- clearance ------------------------------------------------------------------------
     def _clear_points(self, xy: NDArray[np.float64]) -> NDArray[np.float64]:
-        out = np.full(len(xy), np.inf)
+        """Distance (m) of each point to the nearest obstacle, d_safe where none is within
+        d_safe: exact GEOS distances over the (point, polygon) pairs of one `dwithin` query."""
+        out = np.full(len(xy), self.p.d_safe_m)
         if self.tree is None or not len(xy):
             return out
-        idx, dist = self.tree.query_nearest(shapely.points(xy), max_distance=self.p.d_safe_m,
-                                            return_distance=True, all_matches=False)
-        out[idx[0]] = dist
+        pts = shapely.points(xy)
+        pt, poly = self.tree.query(pts, predicate="dwithin", distance=self.p.d_safe_m)
+        if len(pt):
+            np.minimum.at(out, pt, shapely.distance(pts[pt], self.polys[poly]))
         return out
 
     # -- main -----------------------------------------------------------------------------
@@ -82,32 +197,31 @@ class Smoother:
         if m < 2:                      # start == goal: the empty motion
             first, last = raw[0][0], raw[-1][-1]
             return SmoothResult(True, np.stack([first, last]), 0.0, -1)
-        clear = np.minimum(self._clear_points(cand[:, :2]), self.p.d_safe_m)
-        way = [0]
+        clear = self._clear_points(cand[:, :2])
         pieces: list[tuple[int, int, float, int, NDArray[np.float64]]] = []
         i = 0
         while i < m - 1:
+            fan = _Fan(self, cand, s, clear, i)
             best = None
             for tol in _TIERS_M:
-                best = self._best_from(cand, s, clear, i, tol)
+                best = self._best_from(fan, cand, s, clear, tol)
                 if best is not None:
                     break
             if best is None:
                 return SmoothResult(False, np.empty((0, 3)), None, int(edge_of[i]))
             j, length, word, segs = best
             pieces.append((i, j, length, word, segs))
-            way.append(j)
             i = j
         starts = cand[[p[0] for p in pieces]]
         words = np.array([p[3] for p in pieces], dtype=np.int8)
         segs = np.array([p[4] for p in pieces], dtype=np.float64).reshape(-1, 3)
         pts, off = dubins.sample_batch(starts, words, segs, turn_radius_m=self.r,
                                        step_m=self.p.sample_step_m)
-        # exact clearance of the final samples, piece by piece (> d_min + 1e-6 m)
+        # exact clearance of the final samples, connection by connection (> d_min + 1e-6 m)
         bad = np.empty(0, dtype=np.int64)
         if self.tree is not None:
-            bits, owner = split_pieces(pts[:, :2], off, _PIECE_M)
-            near = self.tree.query(bits, predicate="dwithin",
+            lines, owner = _chunks(pts[:, :2], off, _FINAL_CHUNK)
+            near = self.tree.query(lines, predicate="dwithin",
                                    distance=self.p.d_min_m + _FINAL_MARGIN_M)
             bad = np.unique(owner[near[0]])
         if len(bad):
@@ -129,34 +243,65 @@ class Smoother:
                     ) -> tuple[NDArray[np.float64], NDArray[np.int64], NDArray[np.float64]]:
         """Candidate waypoints, the raw edge of each, and their roadmap arc length s (m).
 
-        Arc length per sample step: chord · (Δψ/2) / sin(Δψ/2), exact on straights and arcs."""
-        parts, eidx, arcs = [], [], []
-        prev_end_h = None
-        for k, g in enumerate(raw):
-            g = g.copy()
-            if len(g) >= 2:
-                L = np.linalg.norm(np.diff(g[:, :2], axis=0), axis=1).sum()
-                n = max(1, int(math.ceil(L / _CAND_STEP_M)))
-                take = np.unique(np.linspace(0, len(g) - 1, min(len(g), n + 1)).round()
-                                 ).astype(np.int64)
-                g = g[take]
-            chord = np.linalg.norm(np.diff(g[:, :2], axis=0), axis=1)
-            half = np.abs(_wrap(np.diff(g[:, 2]))) / 2.0
-            fac = np.where(half > 1e-9, half / np.maximum(np.sin(half), 1e-300), 1.0)
-            ds = chord * fac
-            arcs.append(ds if k == len(raw) - 1 else ds)
-            if prev_end_h is not None:
-                d = float(_wrap(np.array(g[0, 2] - prev_end_h)))
-                if abs(d) > 1e-9:
-                    g[0, 2] = prev_end_h + d / 2.0
-            prev_end_h = g[-1, 2]
-            body = g if k == len(raw) - 1 else g[:-1]
-            parts.append(body)
-            eidx.append(np.full(len(body), k, dtype=np.int64))
-        cand = np.concatenate(parts)
-        edge_of = np.concatenate(eidx)
-        # every edge contributes all its steps: body of edge k ends where edge k+1 starts
-        s = np.concatenate([[0.0], np.cumsum(np.concatenate(arcs))])
+        Each raw edge of polyline length L is thinned to min(n, ⌈L / 0.5 m⌉ + 1) of its n
+        samples (round(linspace(0, n − 1, ·)), unique); where an edge starts with a heading
+        different from where the previous one ended, its first heading becomes the bisector.
+        Arc length per sample step: chord · (Δψ/2) / sin(Δψ/2), exact on straights and arcs.
+        All edges are processed in one batch."""
+        n_e = len(raw)
+        n = np.array([len(g) for g in raw], dtype=np.int64)
+        g_all = np.concatenate(raw)
+        o = np.zeros(n_e + 1, dtype=np.int64)
+        np.cumsum(n, out=o[1:])
+        chord_all = np.linalg.norm(np.diff(g_all[:, :2], axis=0), axis=1)
+        # samples kept per edge: c = min(n, N + 1), N = max(1, ceil(L / step))
+        c = n.copy()
+        for k in np.flatnonzero(n >= 2).tolist():
+            L = chord_all[o[k]:o[k + 1] - 1].sum()
+            c[k] = min(int(n[k]), max(1, int(math.ceil(L / _CAND_STEP_M))) + 1)
+        # take = round(linspace(0, n − 1, c)), unique (numpy's formula: t · (n − 1)/(c − 1),
+        # last = n − 1 exactly); an edge of one sample keeps it
+        rep = np.repeat(np.arange(n_e), c)
+        first_of = np.zeros(n_e + 1, dtype=np.int64)
+        np.cumsum(c, out=first_of[1:])
+        t = np.arange(len(rep)) - first_of[rep]
+        step = (n - 1) / np.maximum(c - 1, 1)
+        y = t * step[rep]
+        last = first_of[1:] - 1
+        y[last] = (n - 1).astype(np.float64)
+        take = np.rint(y).astype(np.int64)
+        new = np.ones(len(take), dtype=bool)
+        new[1:] = take[1:] != take[:-1]
+        new[first_of[:-1]] = True
+        g = g_all[o[rep[new]] + take[new]]
+        e_g = rep[new]
+        # arc length of each step inside an edge (steps across edges are dropped)
+        inside = e_g[1:] == e_g[:-1]
+        chord = np.linalg.norm(np.diff(g[:, :2], axis=0), axis=1)[inside]
+        half = np.abs(_wrap(np.diff(g[:, 2])))[inside] / 2.0
+        fac = np.where(half > 1e-9, half / np.maximum(np.sin(half), 1e-300), 1.0)
+        ds = chord * fac
+        # bisector heading where an edge starts with another heading than the previous ended
+        start_at = np.flatnonzero(np.r_[True, ~inside])          # first sample of each edge
+        end_at = np.r_[start_at[1:] - 1, len(g) - 1]               # last sample of each edge
+        if len(start_at) > 1:
+            if np.all(end_at[:-1] > start_at[:-1]):
+                prev = g[end_at[:-1], 2]
+                d = _wrap(g[start_at[1:], 2] - prev)
+                fix = np.abs(d) > 1e-9
+                g[start_at[1:][fix], 2] = prev[fix] + d[fix] / 2.0
+            else:                      # an edge of one sample: its end is its (fixed) start
+                for k in range(1, len(start_at)):
+                    prev_h = g[end_at[k - 1], 2]
+                    d1 = float(_wrap(np.array(g[start_at[k], 2] - prev_h)))
+                    if abs(d1) > 1e-9:
+                        g[start_at[k], 2] = prev_h + d1 / 2.0
+        # bodies: every edge without its last sample, the last edge whole
+        body = np.ones(len(g), dtype=bool)
+        body[end_at[:-1]] = False
+        cand = g[body]
+        edge_of = e_g[body]
+        s = np.concatenate([[0.0], np.cumsum(ds)])
         # drop consecutive duplicates (zero-length pieces), keeping the final goal pose
         dup = np.zeros(len(cand), dtype=bool)
         dup[1:] = np.linalg.norm(np.diff(cand[:, :2], axis=0), axis=1) < 1e-9
@@ -166,63 +311,58 @@ class Smoother:
         dup[0] = False
         return cand[~dup], edge_of[~dup], s[~dup]
 
-    def _evaluate(self, cand, s, clear, i: int, js: NDArray[np.int64], tol: float):  # type: ignore[no-untyped-def]
-        a = np.broadcast_to(cand[i], (len(js), 3))
-        b = cand[js]
-        length, word, segs = dubins.shortest_lengths(a, b, turn_radius_m=self.r)
-        arc = s[js] - s[i]
-        slack = 2 * math.pi * self.r if math.isinf(tol) else 0.0
-        ok = length <= arc * (1 + 1e-6) + 1e-6 + slack
+    def _evaluate(self, fan: _Fan, cand, s, clear, pos: NDArray[np.int64], tol: float  # type: ignore[no-untyped-def]
+                  ) -> NDArray[np.bool_]:
+        """Validity of the connections fan.i → fan.js[pos] at tolerance tier tol."""
+        if math.isinf(tol):            # the ∞ tier: up to 2πr longer than the roadmap arc
+            slack = 2 * math.pi * self.r
+            ok = fan.length[pos] <= fan.arc[pos] * (1 + 1e-6) + 1e-6 + slack
+        else:
+            ok = fan.short[pos]
         if not ok.any():
-            return ok, length, word, segs
-        idx = np.flatnonzero(ok)
-        pts, off = dubins_polylines(a[idx], word[idx], segs[idx], turn_radius_m=self.r,
-                                    step_m=self.step)
-        inb = self.in_bounds(pts)
-        if not inb.all():
-            badp = np.repeat(np.arange(len(idx)), np.diff(off))[~inb]
-            ok[idx[np.unique(badp)]] = False
-        # run-wide requirement (necessary for the pointwise one below, and cheap)
-        run_min = np.minimum.accumulate(clear[i:])
-        raw_min = run_min[js[idx] - i]
-        req = np.maximum(self.p.d_min_m + _HARD_MARGIN_M,
-                         np.minimum(self.p.d_safe_m, raw_min) - tol)
+            return ok
+        idx = pos[ok]
+        fan.build(self, idx)
+        good = fan.inb[idx].copy()
+        raw_min = fan.raw_min[idx]
         if self.tree is not None:
-            pieces, owner = split_pieces(pts, off, _PIECE_M)
-            near = self.tree.query(pieces, predicate="dwithin", distance=req[owner])
-            ok[idx[np.unique(owner[near[0]])]] = False
-        # pointwise requirement, where the run's clearance varies (below d_safe somewhere)
-        if self.tree is not None and math.isfinite(tol):
-            varies = np.zeros(len(ok), dtype=bool)
-            varies[idx] = raw_min < self.p.d_safe_m
-            sub = ok & varies
-            if sub.any():
-                self._local_clearance(cand, s, clear, i, js, tol, sub, length, word, segs)
-                ok &= sub | ~varies
-        return ok, length, word, segs
+            # run-wide requirement (necessary for the pointwise one below, and cheap)
+            req = np.maximum(self.p.d_min_m + _HARD_MARGIN_M,
+                             np.minimum(self.p.d_safe_m, raw_min) - tol)
+            q = np.flatnonzero(good & fan.has_line[idx])
+            if len(q):
+                near = self.tree.query(fan.lines[idx[q]], predicate="dwithin",
+                                       distance=req[q])
+                good[q[near[0]]] = False
+            # pointwise requirement, where the run's clearance varies (below d_safe somewhere)
+            if math.isfinite(tol):
+                sub = np.flatnonzero(good & (raw_min < self.p.d_safe_m))
+                if len(sub):
+                    good[sub[self._local_fails(fan, s, clear, idx[sub], tol)]] = False
+        ok[ok] = good
+        return ok
 
-    def _local_clearance(self, cand, s, clear, i: int, js, tol: float, ok, length, word,  # type: ignore[no-untyped-def]
-                         segs) -> None:
+    def _local_fails(self, fan: _Fan, s, clear, pos: NDArray[np.int64], tol: float  # type: ignore[no-untyped-def]
+                     ) -> NDArray[np.int64]:
         """Pointwise clearance tier: every sample of a connection i → j (every
         `_LOCAL_STEP_M`) must keep min(d_safe, the roadmap's clearance within ±`_LOCAL_WIN_M`
         of the matching arc position) − tol. A run-wide minimum would let a long shortcut drop
-        to the lowest clearance of the run everywhere (e.g. off a gap's centreline)."""
-        idx = np.flatnonzero(ok)
-        if not len(idx):
-            return
-        a = np.broadcast_to(cand[i], (len(idx), 3))
-        pts, off = dubins.sample_batch(a, word[idx], segs[idx], turn_radius_m=self.r,
-                                       step_m=_LOCAL_STEP_M)
+        to the lowest clearance of the run everywhere (e.g. off a gap's centreline). Returns
+        the indices into pos of the connections that fail."""
+        i = fan.i
+        pts, off = dubins.sample_batch(fan.a[pos], fan.word[pos], fan.segs[pos],
+                                       turn_radius_m=self.r, step_m=_LOCAL_STEP_M)
         cnt = np.diff(off)
-        owner = np.repeat(np.arange(len(idx)), cnt)
+        owner = np.repeat(np.arange(len(pos)), cnt)
         k = np.arange(len(pts)) - np.repeat(off[:-1], cnt)
         frac = k / np.maximum(cnt[owner] - 1, 1)
-        s_pt = s[i] + frac * (s[js[idx]][owner] - s[i])
+        s_pt = s[i] + frac * (s[fan.js[pos]][owner] - s[i])
         loc = self._clear_local(s, clear)
         req = np.maximum(self.p.d_min_m + _HARD_MARGIN_M,
                          np.minimum(self.p.d_safe_m, np.interp(s_pt, s, loc)) - tol)
+        assert self.tree is not None           # only called when there are obstacles
         near = self.tree.query(shapely.points(pts[:, :2]), predicate="dwithin", distance=req)
-        ok[idx[np.unique(owner[near[0]])]] = False
+        return np.unique(owner[near[0]])
 
     def _clear_local(self, s, clear):  # type: ignore[no-untyped-def]
         """min of the roadmap clearance within ±_LOCAL_WIN_M of arc length (cached per path)."""
@@ -248,25 +388,19 @@ class Smoother:
             self._loc_key = clear
         return self._loc
 
-    def _best_from(self, cand, s, clear, i: int, tol: float):  # type: ignore[no-untyped-def]
-        m = len(cand)
-        js = [i + (1 << k) for k in range(0, 64) if i + (1 << k) < m - 1]
-        js.append(m - 1)
-        js_a = np.unique(np.array(js, dtype=np.int64))
-        ok, length, word, segs = self._evaluate(cand, s, clear, i, js_a, tol)
+    def _best_from(self, fan: _Fan, cand, s, clear, tol: float):  # type: ignore[no-untyped-def]
+        """The farthest valid coarse target, then the farthest valid refinement target in the
+        gap after it (if any): (j, length, word, segments) or None."""
+        nc = fan.n_coarse
+        ok = self._evaluate(fan, cand, s, clear, np.arange(nc), tol)
         valid = np.flatnonzero(ok)
         if not len(valid):
             return None
         k = int(valid[-1])
-        pick = (int(js_a[k]), float(length[k]), int(word[k]), segs[k])
-        if k + 1 < len(js_a) and js_a[k + 1] - js_a[k] > 1:
-            lo, hi = int(js_a[k]), int(js_a[k + 1])
-            mid = np.unique(np.linspace(lo, hi, 10).round().astype(np.int64)[1:-1])
-            mid = mid[(mid > lo) & (mid < hi)]
-            if len(mid):
-                ok2, l2, w2, s2 = self._evaluate(cand, s, clear, i, mid, tol)
-                v2 = np.flatnonzero(ok2)
+        if k + 1 < nc:
+            mids = np.arange(nc + fan.mid_off[k], nc + fan.mid_off[k + 1])
+            if len(mids):
+                v2 = np.flatnonzero(self._evaluate(fan, cand, s, clear, mids, tol))
                 if len(v2):
-                    q = int(v2[-1])
-                    pick = (int(mid[q]), float(l2[q]), int(w2[q]), s2[q])
-        return pick
+                    k = int(mids[v2[-1]])
+        return int(fan.js[k]), float(fan.length[k]), int(fan.word[k]), fan.segs[k]
