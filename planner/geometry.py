@@ -1,22 +1,29 @@
 """Obstacle geometry for the V–V roadmap: buffers K and B, 2·d_safe groups, boundary vertices,
 tangency tests and the collision checker with AABB refinement (paper §3.2, §3.4, §4).
 
-Buffers are polygons INSCRIBED in the true offset curve: with shapely `quad_segs = q` every arc
-chord of a buffer of distance d has its midpoint at d·cos(π/(4q)) (0.981·d for q = 4). So that
-the polygons CONTAIN the true offset regions, every buffer here uses the distance
+Buffers are polygons INSCRIBED in the true offset curve: with shapely `quad_segs = q` an arc
+chord of a buffer of distance d spans one quantum π/(2q) and has its midpoint at d·cos(π/(4q))
+(0.981·d for q = 4). So that the polygons contain the true offset regions, every buffer here
+uses the distance
 
     d' = d / cos(π/(4q)) + margin_m,
 
 where `margin_m` (default `_MARGIN_M` = 0.015 m) also covers the chord error of sampled Dubins
 curves during collision checks (sagitta ≤ 0.01 m, see `collision_step_m`) and the 1e-3 m
-shrink of the collision polygons. A point outside a K polygon is therefore more than d_min from
-every obstacle; the final path is still re-checked with exact distances to the ORIGINAL
-obstacles (planner/smoothing.py).
+shrink of the collision polygons. A point outside a K polygon is then more than d_min from every
+obstacle — except near corners that turn by more than one quantum but less than 1.5: GEOS
+gives a corner turning by θ round(θ / quantum) chords (at least one), so there one chord spans
+θ and dips to d'·cos(θ/2), down to d'·cos(3π/(8q)) (a regular 12-gon at q = 4: K reaches 1.49 m
+of the 1.5 m d_min). The final path is re-checked with exact distances to the ORIGINAL
+obstacles (planner/smoothing.py), which keeps the d_min guarantee.
 
 Groups: objects whose d_safe buffers (polygons) intersect — or leave between them a free
 channel narrower than `channel_width_m` (1 m) — form one group, and one b ∈ B is the union of the
-group's buffers (connected components over an STRtree `dwithin` query, computed once up front;
-b may then be a MultiPolygon). B polygons of different groups never overlap. Why the channel
+group's buffers (connected components, computed once up front; b may then be a MultiPolygon).
+The pairs are decided from the objects themselves where bounds on the buffers settle them, and
+by the buffer polygons only in a narrow band (`group_labels`), so setup buffers a few objects;
+the others are buffered when their group is refined (`Obstacles.b_of`). B polygons of different
+groups never overlap. Why the channel
 rule: in a field of objects ~2·d_safe apart (RobotX 2018) neighbouring buffers miss each other
 by centimetres, leaving slivers of free water in which no Dubins curve (turn radius r) can turn
 from one group's V′ port into the next one's; with the groups joined, the medial axis through
@@ -28,30 +35,32 @@ obstacle to port, −1 to starboard.
 
 Collision geometry (§3.4): B′_g = (b_g − SG) ∪ K_g with SG the two relief discs of diameter
 d_SG at n_s and n_g, shrunk by `_TOUCH_EPS_M` = 1e-3 m so edges that run along ∂b or touch it at
-their end points do not count as collisions. The anytime checker (Alg. 3) starts from every
-object's AABB grown by the B buffer distance; an edge whose candidate survives the refined
+their end points do not count as collisions. When b_g misses SG, B′_g is b_g shrunk (K ⊂ b), so
+a group refined only for collision checks never builds K. The anytime checker (Alg. 3) starts
+from every object's AABB grown by the B buffer distance; an edge that misses the refined
 polygons but hits an unrefined AABB refines that object's whole group (AABB → B′ polygon) and
-is checked again, so an accepted edge is always free of the TRUE B′ (AABB ⊇ polygon) and the
-accepted edge set equals the batch one.
+is checked against it, so an accepted edge is always free of the TRUE B′ (AABB ⊇ polygon) and
+the accepted edge set equals the batch one.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
-from dataclasses import dataclass, field
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from functools import cached_property
+from typing import TypeVar
 
 import numpy as np
 import shapely
 from numpy.typing import NDArray
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
 
 from planner.types import PlannerParams, Pose2D
 
 _MARGIN_M = 0.015        # extra buffer distance (m): sampled-curve chord error + shrink + slack
 _TOUCH_EPS_M = 1e-3      # collision polygons are shrunk by this (m): touching is not colliding
 _SG_QUAD_SEGS = 16       # relief discs: inscribed 64-gon (removes slightly LESS than the disc)
+_T = TypeVar("_T")
 
 
 def buffer_distance(d_m: float, quad_segs: int, margin_m: float = _MARGIN_M) -> float:
@@ -86,16 +95,22 @@ def relief_region(params: PlannerParams, start: Pose2D, goal: Pose2D) -> shapely
     r_sg = params.d_sg_m / 2.0
     r = params.turn_radius_m
     r_turn = r / math.cos(math.pi / (4 * _SG_QUAD_SEGS)) + _TOUCH_EPS_M
-    parts = []
+    centres: list[tuple[float, float]] = []
+    radii: list[float] = []
     for p in (start, goal):
         if r_sg > 0:
-            parts.append(shapely.Point(p.x, p.y).buffer(r_sg, quad_segs=_SG_QUAD_SEGS))
+            centres.append((p.x, p.y))
+            radii.append(r_sg)
         if r > 0:
             nx, ny = -math.sin(p.heading_rad), math.cos(p.heading_rad)
             for side in (1.0, -1.0):
-                parts.append(shapely.Point(p.x + side * r * nx, p.y + side * r * ny)
-                             .buffer(r_turn, quad_segs=_SG_QUAD_SEGS))
-    return shapely.union_all(parts) if parts else shapely.Polygon()
+                centres.append((p.x + side * r * nx, p.y + side * r * ny))
+                radii.append(r_turn)
+    if not centres:
+        return shapely.Polygon()
+    parts = shapely.buffer(shapely.points(np.array(centres)), np.array(radii),
+                           quad_segs=_SG_QUAD_SEGS)
+    return shapely.union_all(parts)
 
 
 def collision_step_m(turn_radius_m: float, sagitta_m: float = 0.01) -> float:
@@ -120,44 +135,271 @@ class Ring:
     heading_rad: NDArray[np.float64]  # (n,) tangent heading for travel direction +1
 
 
-@dataclass
 class Group:
-    """One b ∈ B: its objects, K and B′ polygons and boundary rings (built on refinement)."""
+    """One b ∈ B: its objects, b and B′ polygons (built on refinement); K, the K check polygon
+    and the boundary rings are built on first use — a group refined only because an edge met
+    its AABB needs B′ alone (see `Obstacles._build_group`). The query-independent parts (b, K,
+    rings, b and K shrunk by ε) are kept in `static`, which Obstacles built with `base=` share:
+    several queries on one map build them once."""
 
-    gid: int
-    objects: NDArray[np.int64]
-    b: shapely.Geometry
-    k: shapely.Geometry              # union of the K buffers (Voronoi sites)
-    k_check: shapely.Geometry        # K shrunk by _TOUCH_EPS_M (for V′ edges, which live in b)
-    b_prime: shapely.Geometry        # ((b − SG) ∪ K) shrunk by _TOUCH_EPS_M
-    rings: list[Ring] = field(default_factory=list)
+    def __init__(self, obs: Obstacles, gid: int, objects: NDArray[np.int64],
+                 static: dict[str, object]):
+        self._obs = obs
+        self._static = static
+        self.gid = gid
+        self.objects = objects
+        self.b_prime: shapely.Geometry = shapely.Polygon()   # ((b − SG) ∪ K) shrunk by ε
+
+    def _get(self, key: str, make: Callable[[], _T]) -> _T:
+        if key not in self._static:
+            self._static[key] = make()
+        return self._static[key]  # type: ignore[return-value]
+
+    @property
+    def b(self) -> shapely.Geometry:
+        """Union of the objects' d_safe buffers."""
+        def make() -> shapely.Geometry:
+            b_each = self._obs.b_of(self.objects)
+            return shapely.union_all(b_each) if len(b_each) > 1 else b_each[0]
+        return self._get("b", make)
+
+    @property
+    def k(self) -> shapely.Geometry:
+        """Union of the K buffers (Voronoi sites)."""
+        obs = self._obs
+        return self._get("k", lambda: shapely.union_all(shapely.buffer(
+            obs.polys[self.objects], obs.dk, quad_segs=obs.params.buffer_quad_segs)))
+
+    @cached_property
+    def k_relieved(self) -> shapely.Geometry:
+        """K minus the exact-safe discs at n_s / n_g (`Obstacles.k_relief`)."""
+        relief = self._obs.k_relief_geom
+        if relief is not None and self.k.intersects(relief):
+            return self.k.difference(relief)
+        return self.k
+
+    @cached_property
+    def k_check(self) -> shapely.Geometry:
+        """K (relieved) shrunk by _TOUCH_EPS_M: for V′ edges, which live in b."""
+        q = self._obs.params.buffer_quad_segs
+        if self.k_relieved is self.k:
+            return self._get("k_shrunk", lambda: self.k.buffer(-_TOUCH_EPS_M, quad_segs=q))
+        return self.k_relieved.buffer(-_TOUCH_EPS_M, quad_segs=q)
+
+    @property
+    def b_shrunk(self) -> shapely.Geometry:
+        """b shrunk by _TOUCH_EPS_M (B′ when b misses SG, see `Obstacles._build_group`)."""
+        q = self._obs.params.buffer_quad_segs
+        return self._get("b_shrunk", lambda: self.b.buffer(-_TOUCH_EPS_M, quad_segs=q))
+
+    @property
+    def rings(self) -> list[Ring]:
+        """The oriented boundary rings of b (material on the left)."""
+        return self._get("rings", lambda: boundary_rings(self.b))
 
 
-def _orient_rings(geom: shapely.Geometry) -> list[NDArray[np.float64]]:
-    out = []
-    for poly in getattr(geom, "geoms", [geom]):
-        if poly.is_empty or poly.geom_type != "Polygon":
-            continue
-        poly = shapely.orient_polygons(poly, exterior_cw=False)
-        for ring in [poly.exterior, *poly.interiors]:
-            c = np.asarray(ring.coords)[:-1, :2]
-            if len(c) >= 3:
-                out.append(c)
-    return out
+def boundary_rings(geom: shapely.Geometry) -> list[Ring]:
+    """Every ring (exterior, then holes) of every polygon of `geom`, oriented with the material
+    on the left and without the closing point, with convexity and tangent headings (see
+    `make_ring`); rings of fewer than 3 points are dropped. Vectorised over all rings."""
+    parts = shapely.get_parts(geom)
+    parts = parts[(shapely.get_type_id(parts) == 3) & ~shapely.is_empty(parts)]
+    if not len(parts):
+        return []
+    rings = shapely.get_rings(shapely.orient_polygons(parts, exterior_cw=False))
+    coords, owner = shapely.get_coordinates(rings, return_index=True)
+    cnt = np.bincount(owner, minlength=len(rings))
+    keep = np.ones(len(coords), dtype=bool)
+    keep[np.cumsum(cnt) - 1] = False                 # the closing point of every ring
+    xy, owner = coords[keep], owner[keep]
+    n = cnt - 1
+    # previous / next vertex within the ring (np.roll by ±1 on each ring)
+    head = np.r_[0, np.cumsum(n)[:-1]]
+    pos = np.arange(len(xy)) - head[owner]
+    size = n[owner]
+    prev = xy[head[owner] + (pos - 1) % size]
+    nxt = xy[head[owner] + (pos + 1) % size]
+    convex, heading = _ring_geometry(xy, prev, nxt)
+    return [Ring(xy=xy[s:s + k], convex=convex[s:s + k], heading_rad=heading[s:s + k])
+            for s, k in zip(head.tolist(), n.tolist(), strict=True) if k >= 3]
 
 
-def make_ring(xy: NDArray[np.float64]) -> Ring:
-    """Convexity and tangent headings of an oriented ring (material on the left)."""
-    prev = np.roll(xy, 1, axis=0)
-    nxt = np.roll(xy, -1, axis=0)
+def _ring_geometry(xy: NDArray[np.float64], prev: NDArray[np.float64], nxt: NDArray[np.float64]
+                   ) -> tuple[NDArray[np.bool_], NDArray[np.float64]]:
     e_in = xy - prev
     e_out = nxt - xy
     cross = e_in[:, 0] * e_out[:, 1] - e_in[:, 1] * e_out[:, 0]
     n_in = e_in / np.maximum(np.linalg.norm(e_in, axis=1), 1e-12)[:, None]
     n_out = e_out / np.maximum(np.linalg.norm(e_out, axis=1), 1e-12)[:, None]
     t = n_in + n_out
-    heading = np.arctan2(t[:, 1], t[:, 0])
-    return Ring(xy=xy, convex=cross > 1e-12, heading_rad=heading)
+    return cross > 1e-12, np.arctan2(t[:, 1], t[:, 0])
+
+
+def make_ring(xy: NDArray[np.float64]) -> Ring:
+    """Convexity and tangent headings of an oriented ring (material on the left)."""
+    convex, heading = _ring_geometry(xy, np.roll(xy, 1, axis=0), np.roll(xy, -1, axis=0))
+    return Ring(xy=xy, convex=convex, heading_rad=heading)
+
+
+_BOUND_SLACK_M = 1e-3    # slack (m) on the buffer containment bounds used by group_labels
+
+
+def group_labels(polys: NDArray[np.object_], aabb: NDArray[np.object_],
+                 aabb_tree: shapely.STRtree, *, db: float, channel_m: float, quad_segs: int,
+                 b_of: Callable[[NDArray[np.int64]], NDArray[np.object_]]
+                 ) -> NDArray[np.int64]:
+    """Groups of the channel rule (module docstring): i and j are joined when their buffer
+    POLYGONS b_i = buffer(o_i, db) come within `channel_m` (GEOS prepared distance-within,
+    either way round: the predicate of an STRtree `dwithin` query over the b's). Returns per
+    object the smallest object index of its connected component.
+
+    Same partition as buffering every object and running that query, but most pairs are
+    decided from the objects themselves. The bounds (s = `_BOUND_SLACK_M`):
+    - every b_i ⊂ buffer(hull(o_i), db + s): GEOS only fills shallow concavities of its input
+      before offsetting, and arc vertices lie on the circle of radius db. So the AABBs (grown
+      by db) of a joined pair come within `channel_m` (+ 2s): candidate pairs come from the
+      AABB tree; and with R_i the radius of a disc about c_i holding o_i,
+      d(b_i, b_j) ≥ |c_i c_j| − R_i − R_j − 2·(db + s): farther than `channel_m`, never joined;
+    - for a convex polygon, b_i ⊃ buffer(o_i, r_in,i), r_in,i = db·cos(w_i / 2) − s with w_i
+      the widest chord angle at its corners (`_discs`: under 1.5 quanta π/(2·quad_segs)). With
+      ρ_i the radius of a disc about c_i inside o_i, d(b_i, b_j) ≤ max(0, d(o_i, o_j) − r_in,i −
+      r_in,j) ≤ |c_i c_j| − ρ_i − ρ_j − r_in,i − r_in,j: within `channel_m`, joined;
+    - two convex polygons that the discs leave open get their exact distance d(o_i, o_j)
+      against the same two thresholds; a pair still between them (for 16-gons at the
+      defaults a band ~0.2 m wide) or with a non-convex object gets the buffer test itself,
+      buffering only those objects.
+    The buffer bounds are checked over a catalogue of shapes in
+    tests/test_planner_geometry_groups.py.
+    """
+    n = len(polys)
+    empty = shapely.is_empty(polys)
+    reach_out = 2.0 * (db + _BOUND_SLACK_M) + channel_m
+    # candidates: AABBs (grown by db) closer than channel_m (+ slack)
+    grow = channel_m + 2.0 * _BOUND_SLACK_M
+    bb = shapely.bounds(aabb)
+    near = aabb_tree.query(shapely.box(bb[:, 0] - grow, bb[:, 1] - grow,
+                                       bb[:, 2] + grow, bb[:, 3] + grow))
+    i, j = near[:, near[0] < near[1]]
+    keep = ~(empty[i] | empty[j])
+    i, j = i[keep], j[keep]
+    if len(i):
+        need = np.unique(np.concatenate([i, j]))
+        cen, r_out, r_inner, chord = (np.empty((n, 2)), np.empty(n), np.empty(n), np.empty(n))
+        cen[need], r_out[need], r_inner[need], chord[need] = _discs(polys[need], quad_segs)
+        # inner buffer radius of each convex polygon (nan otherwise: never "surely joined")
+        r_in = np.where(np.isfinite(r_inner), db * np.cos(np.minimum(chord, math.pi) / 2.0)
+                        - _BOUND_SLACK_M, np.nan)
+        dc = np.hypot(cen[i, 0] - cen[j, 0], cen[i, 1] - cen[j, 1])
+        keep = dc - r_out[i] - r_out[j] <= reach_out
+        i, j, dc = i[keep], j[keep], dc[keep]
+        reach_in = r_in[i] + r_in[j] + channel_m                  # nan unless both convex
+        join = dc - r_inner[i] - r_inner[j] <= reach_in
+        test = ~join
+        ex = np.flatnonzero(test & np.isfinite(reach_in))
+        if len(ex):
+            d = shapely.distance(polys[i[ex]], polys[j[ex]])
+            join[ex] = d <= reach_in[ex]
+            test[ex] = (d > reach_in[ex]) & (d <= reach_out)
+        bt = np.flatnonzero(test)
+        if len(bt):
+            bi, bj = b_of(i[bt]), b_of(j[bt])
+            shapely.prepare(bi)
+            shapely.prepare(bj)
+            join[bt] = (shapely.dwithin(bi, bj, channel_m)
+                        | shapely.dwithin(bj, bi, channel_m))
+        i, j = i[join], j[join]
+    return _min_label_components(n, i, j)
+
+
+def _discs(polys: NDArray[np.object_], quad_segs: int
+           ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64],
+                      NDArray[np.float64]]:
+    """Per geometry: centre c (mean of its vertices), radius of the disc about c that holds
+    it, and for convex polygons without holes the radius of the disc about c inside it (min
+    distance to the edge lines; −inf for every other geometry) and an upper bound on the angle
+    (rad) that one GEOS buffer chord spans at its corners (round joins, `quad_segs`). GEOS
+    gives a corner turning by θ max(1, round(θ / quantum)) chords, quantum = π/(2·quad_segs):
+    a corner with θ < 1.5 quanta gets one chord of θ, any other one chords of < 1.25 quanta.
+    Vectorised: polygons in blocks of equal vertex count, any other geometry over its flat
+    vertex list."""
+    n = len(polys)
+    xy = shapely.get_coordinates(polys)
+    cnt = shapely.get_num_coordinates(polys)
+    head = np.cumsum(cnt) - cnt
+    xs, ys = xy[:, 0].copy(), xy[:, 1].copy()
+    cen = np.zeros((n, 2))
+    r_out = np.zeros(n)
+    r_inner = np.full(n, -np.inf)
+    chord = np.full(n, np.inf)
+    quantum = math.pi / (2.0 * quad_segs)
+    cos_one = math.cos(1.5 * quantum + 1e-6)         # corners turning less: a single chord
+    simple = ((shapely.get_type_id(polys) == 3) & (shapely.get_num_interior_rings(polys) == 0)
+              & (cnt >= 4))
+    for k in np.unique(cnt[simple]):
+        rows = np.flatnonzero(simple & (cnt == k))
+        m = k - 1                                   # vertices per ring (k repeats the first)
+        # the ring and its second vertex once more (columns 0..m+1): edge e_i and the next
+        # edge e_{i+1} are plain slices for every vertex i + 1
+        at = head[rows][:, None] + np.r_[0:k, 1]
+        x, y = xs[at], ys[at]
+        c = np.stack([x[:, :m].sum(axis=1), y[:, :m].sum(axis=1)], axis=1) / m
+        x -= c[:, 0, None]
+        y -= c[:, 1, None]
+        ex, ey = x[:, 1:] - x[:, :-1], y[:, 1:] - y[:, :-1]       # (rows, m + 1), e_m = e_0
+        e0x, e0y, e1x, e1y = ex[:, :-1], ey[:, :-1], ex[:, 1:], ey[:, 1:]
+        cross = e0x * e1y - e0y * e1x
+        # convex: every corner turns the same way (strictly: a collinear or repeated vertex or
+        # a reversal makes the polygon "not convex" here, which only costs an exact test), and
+        # the edge direction passes angle 0 once (the ring winds once; with monotone turns the
+        # passes up equal the passes down)
+        left = (cross > 0).all(axis=1)
+        right = (cross < 0).all(axis=1)
+        low = (ey < 0) | ((ey == 0) & (ex < 0))
+        convex = (left | right) & ((low[:, :-1] & ~low[:, 1:]).sum(axis=1) == 1)
+        l0 = np.sqrt(e0x * e0x + e0y * e0y)
+        l1 = np.concatenate([l0[:, 1:], l0[:, :1]], axis=1)
+        xm, ym = x[:, :m], y[:, :m]
+        # distance of c to each edge line (c − vertex = −(x, y)), positive inside
+        sign = np.where(left, 1.0, -1.0)[:, None]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            rho = (sign * (xm * e0y - ym * e0x) / l0).min(axis=1)
+            cos_t = (e0x * e1x + e0y * e1y) / (l0 * l1)
+        one = cos_t > cos_one
+        widest = np.arccos(np.clip(np.where(one, cos_t, 1.0).min(axis=1), -1.0, 1.0))
+        widest = np.where(one.all(axis=1), widest, np.maximum(widest, 1.25 * quantum)) + 1e-6
+        cen[rows] = c
+        r_out[rows] = np.sqrt((xm * xm + ym * ym).max(axis=1))
+        ok = convex & (rho > 0) & np.isfinite(rho)
+        r_inner[rows[ok]] = rho[ok]
+        chord[rows[ok]] = widest[ok]
+    rest = ~simple & (cnt > 0)
+    if rest.any():
+        owner = np.repeat(np.arange(n), cnt)
+        sel = rest[owner]
+        o, v = owner[sel], xy[sel]
+        k = np.maximum(cnt, 1)
+        cen[rest] = (np.stack([np.bincount(o, v[:, 0], n), np.bincount(o, v[:, 1], n)], axis=1)
+                     / k[:, None])[rest]
+        np.maximum.at(r_out, o, np.hypot(v[:, 0] - cen[o, 0], v[:, 1] - cen[o, 1]))
+    return cen, r_out, r_inner, chord
+
+
+def _min_label_components(n: int, i: NDArray[np.int64], j: NDArray[np.int64]
+                          ) -> NDArray[np.int64]:
+    """Connected components of the graph with edges i–j: per node the smallest node index of
+    its component (min-label propagation with pointer jumping; converges in a few rounds)."""
+    lab = np.arange(n)
+    if not len(i):
+        return lab
+    while True:
+        m = np.minimum(lab[i], lab[j])
+        new = lab.copy()
+        np.minimum.at(new, i, m)
+        np.minimum.at(new, j, m)
+        new = new[new]
+        if np.array_equal(new, lab):
+            return lab
+        lab = new
 
 
 class Obstacles:
@@ -166,54 +408,67 @@ class Obstacles:
     def __init__(self, obstacles: Sequence[shapely.Geometry], params: PlannerParams,
                  start: Pose2D, goal: Pose2D, *, base: Obstacles | None = None):
         """`base`: an Obstacles on the same obstacles and params whose query-independent parts
-        (buffers, groups, AABBs, trees) are reused (several queries on one map)."""
+        (buffers, groups, AABBs, trees, group geometry that does not depend on SG) are reused
+        (several queries on one map)."""
         self.params = params
         q = params.buffer_quad_segs
         self.dk = buffer_distance(params.d_min_m, q)
         self.db = buffer_distance(params.d_safe_m, q)
         self.channel_m = channel_width_m(params)
+        # K ⊂ b for every group: a K buffer lies within ~1.01·dk of its object (GEOS fills
+        # shallow concavities of the input), a b buffer holds the object's offset by
+        # db·cos(3π/(8q)) (widest GEOS chord, see group_labels); with a wide margin
+        self._k_in_b = 1.05 * self.dk + 0.01 < self.db * math.cos(3.0 * math.pi / (8.0 * q))
         self.start = start
         self.goal = goal
         if base is not None:
-            for name in ("polys", "n", "tree", "b_each", "group_of", "n_groups", "aabb",
-                         "members", "vprime_cache"):
+            for name in ("polys", "n", "tree", "_b_each", "group_of", "n_groups", "aabb",
+                         "aabb_tree", "members", "vprime_cache", "_group_static"):
                 setattr(self, name, getattr(base, name))
         else:
             self.polys = np.asarray(list(obstacles), dtype=object)
             self.n = len(self.polys)
             self.tree = shapely.STRtree(self.polys) if self.n else None
             self.vprime_cache: dict = {}     # group id -> V′ pieces clipped to b (voronoi.py)
+            self._group_static: dict[int, dict[str, object]] = {}    # see Group
             self._static(q)
         self._query_parts(params, start, goal)
 
     def _static(self, q: int) -> None:
+        # b_each[i] = buffer(o_i, db), built on demand (`b_of`): only the objects whose group
+        # is refined, or whose grouping the cheap bounds of `group_labels` cannot decide
+        self._b_each = np.full(self.n, None, dtype=object)
         if self.n:
-            self.b_each = shapely.buffer(self.polys, self.db, quad_segs=q)
-            # one group per connected set of b's closer than `channel_m` (module docstring)
-            pairs = shapely.STRtree(self.b_each).query(self.b_each, predicate="dwithin",
-                                                        distance=self.channel_m)
-            adj = coo_matrix((np.ones(pairs.shape[1]), (pairs[0], pairs[1])),
-                             shape=(self.n, self.n))
-            _, labels = connected_components(adj, directed=False)
-            # canonical group ids: ordered by the smallest object index of each group
-            first = np.full(labels.max() + 1, self.n, dtype=np.int64)
-            np.minimum.at(first, labels, np.arange(self.n))
-            order = np.argsort(first, kind="stable")
-            relabel = np.empty_like(order)
-            relabel[order] = np.arange(len(order))
-            self.group_of = relabel[labels].astype(np.int64)
-            self.n_groups = int(len(order))
             bounds = shapely.bounds(self.polys)
             self.aabb = shapely.box(bounds[:, 0] - self.db, bounds[:, 1] - self.db,
                                     bounds[:, 2] + self.db, bounds[:, 3] + self.db)
+            self.aabb_tree: shapely.STRtree | None = shapely.STRtree(self.aabb)
+            first = group_labels(self.polys, self.aabb, self.aabb_tree, db=self.db,
+                                 channel_m=self.channel_m, quad_segs=q, b_of=self.b_of)
+            # canonical group ids: ordered by the smallest object index of each group
+            _, labels = np.unique(first, return_inverse=True)
+            self.group_of = labels.astype(np.int64)
+            self.n_groups = int(labels.max()) + 1
         else:
-            self.b_each = np.empty(0, dtype=object)
             self.group_of = np.empty(0, dtype=np.int64)
             self.n_groups = 0
             self.aabb = np.empty(0, dtype=object)
+            self.aabb_tree = None
         order = np.argsort(self.group_of, kind="stable")
         cuts = np.searchsorted(self.group_of[order], np.arange(self.n_groups + 1))
         self.members = [order[cuts[g]:cuts[g + 1]] for g in range(self.n_groups)]
+
+    def b_of(self, idx: NDArray[np.int64]) -> NDArray[np.object_]:
+        """buffer(o_i, db) for the objects `idx` (built once, shared with `base` users)."""
+        idx = np.asarray(idx, dtype=np.int64)
+        have = self._b_each[idx]
+        miss = np.flatnonzero(shapely.is_missing(have))
+        if len(miss):
+            todo = np.unique(idx[miss])
+            self._b_each[todo] = shapely.buffer(self.polys[todo], self.db,
+                                                quad_segs=self.params.buffer_quad_segs)
+            have = self._b_each[idx]
+        return have
 
     def _query_parts(self, params: PlannerParams, start: Pose2D, goal: Pose2D) -> None:
         self._groups: dict[int, Group] = {}
@@ -226,26 +481,39 @@ class Obstacles:
         # than d_min from every obstacle (triangle inequality), so K there is only the polygon's
         # inscribed-chord over-approximation.
         self.k_relief = []
+        # exact distances of every object to n_s and n_g (also for clearance / lower_bounds)
+        self._dist_to: dict[tuple[float, float], NDArray[np.float64]] = {}
         if self.n:
             for p in (start, goal):
-                d = float(shapely.distance(self.polys, shapely.Point(p.x, p.y)).min())
+                d = float(self.distances(p.x, p.y).min())
                 rad = d - params.d_min_m - 2 * _TOUCH_EPS_M
                 if rad > 0:
                     self.k_relief.append(shapely.Point(p.x, p.y).buffer(rad, quad_segs=16))
         self.k_relief_geom = shapely.union_all(self.k_relief) if self.k_relief else None
 
     # -- distances -------------------------------------------------------------------------
+    def distances(self, x: float, y: float) -> NDArray[np.float64]:
+        """Exact distance (m) of every object to the point (shapely.distance); kept for n_s and
+        n_g, so the array may be shared: do not modify it."""
+        key = (float(x), float(y))
+        d = self._dist_to.get(key)
+        if d is None:
+            d = shapely.distance(self.polys, shapely.Point(x, y))
+            if key in ((self.start.x, self.start.y), (self.goal.x, self.goal.y)):
+                self._dist_to[key] = d
+        return d
+
     def clearance(self, x: float, y: float) -> float:
         """Exact distance (m) from a point to the nearest obstacle (inf without obstacles)."""
         if not self.n:
             return math.inf
-        return float(shapely.distance(self.polys, shapely.Point(x, y)).min())
+        return float(self.distances(x, y).min())
 
     def lower_bounds(self, start: Pose2D, goal: Pose2D) -> NDArray[np.float64]:
         """Admissible per-object bound dist(n_s, b_o) + dist(b_o, n_g) ≤ cost of any path that
         touches the object's buffer (b ⊂ buffer(o, db))."""
-        ds = shapely.distance(self.polys, shapely.Point(start.x, start.y))
-        dg = shapely.distance(self.polys, shapely.Point(goal.x, goal.y))
+        ds = self.distances(start.x, start.y)
+        dg = self.distances(goal.x, goal.y)
         return np.maximum(0.0, ds - self.db) + np.maximum(0.0, dg - self.db)
 
     # -- group geometry (refinement) ------------------------------------------------------
@@ -260,19 +528,17 @@ class Obstacles:
         return g in self._groups
 
     def _build_group(self, g: int) -> Group:
-        q = self.params.buffer_quad_segs
-        idx = self.members[g]
-        polys = self.polys[idx]
-        b = shapely.union_all(self.b_each[idx]) if len(idx) > 1 else self.b_each[idx[0]]
-        k = shapely.union_all(shapely.buffer(polys, self.dk, quad_segs=q))
-        k_rel = k
-        if self.k_relief_geom is not None and k.intersects(self.k_relief_geom):
-            k_rel = k.difference(self.k_relief_geom)
-        b_minus = b.difference(self.sg) if b.intersects(self.sg) else b
-        b_prime = shapely.union_all([b_minus, k_rel]).buffer(-_TOUCH_EPS_M, quad_segs=q)
-        k_check = k_rel.buffer(-_TOUCH_EPS_M, quad_segs=q)
-        rings = [make_ring(c) for c in _orient_rings(b)]
-        return Group(gid=g, objects=idx, b=b, k=k, k_check=k_check, b_prime=b_prime, rings=rings)
+        """b and B′ of group g. B′ = ((b − SG) ∪ K_relieved) shrunk by ε; when b misses SG
+        and K ⊂ b (`_k_in_b`), that is b shrunk by ε, and K is not needed."""
+        grp = Group(self, g, self.members[g], self._group_static.setdefault(g, {}))
+        b = grp.b
+        if self._k_in_b and not b.intersects(self.sg):
+            grp.b_prime = grp.b_shrunk
+        else:
+            b_minus = b.difference(self.sg) if b.intersects(self.sg) else b
+            grp.b_prime = shapely.union_all([b_minus, grp.k_relieved]).buffer(
+                -_TOUCH_EPS_M, quad_segs=self.params.buffer_quad_segs)
+        return grp
 
 
 class CollisionChecker:
@@ -281,86 +547,94 @@ class CollisionChecker:
     `refine_all=True` (batch) refines every group up front; the accepted edge sets are identical
     either way, because an edge is only accepted when it misses every refined B′ polygon and
     every unrefined AABB (which contains its group's polygon).
+
+    An STRtree over the refined B′ polygons gives the candidate (piece, group) pairs for the
+    refined groups, which are tested exactly against the prepared polygons; the pieces of the
+    lines still free then go to the AABB tree, whose hits on unrefined groups (tested exactly:
+    GEOS's rectangle fast path) are the groups to refine, and those pairs are tested against
+    their B′. A piece that meets B′_g meets an AABB of g's objects (b_o and K_o lie inside
+    bounds(o) ± db, and B′ is shrunk by _TOUCH_EPS_M), so no other pair can collide.
     """
 
     def __init__(self, obstacles: Obstacles, *, refine_all: bool,
                  bounds: tuple[float, float, float, float] | None):
         self.obs = obstacles
         self.bounds = bounds
-        self._aabb_tree = shapely.STRtree(obstacles.aabb) if obstacles.n else None
+        if bounds is not None:
+            tol = 1e-9
+            x0, y0, x1, y1 = bounds
+            self._bounds_lo_hi = (np.array([x0 - tol, y0 - tol]), np.array([x1 + tol, y1 + tol]))
+        self._aabb_tree = obstacles.aabb_tree
         self.piece_m = max(10.0, 5.0 * obstacles.db)   # measured best of 10 / 25 / 50 m
-        self._refined: list[int] = []
-        self._refined_set: set[int] = set()
-        self._poly_tree: shapely.STRtree | None = None
-        self._poly_gid = np.empty(0, dtype=np.int64)
+        self._refined = np.zeros(obstacles.n_groups, dtype=bool)
+        self._b_prime = np.full(obstacles.n_groups, None, dtype=object)   # prepared B′
+        self._poly_tree: tuple[shapely.STRtree, NDArray[np.int64]] | None = None
         self.refinements = 0
         if refine_all:
             self.refine(list(range(obstacles.n_groups)))
 
-    def refine(self, gids: Sequence[int]) -> None:
+    def refine(self, gids: Sequence[int] | NDArray[np.int64]) -> None:
         """Replace the AABBs of these groups by their B′ polygons."""
-        new = sorted({int(g) for g in gids} - self._refined_set)
+        new = sorted({int(g) for g in gids if not self._refined[int(g)]})
         if not new:
             return
         for g in new:
-            self.obs.group(g)
-        self._refined.extend(new)
-        self._refined_set.update(new)
+            bp = self.obs.group(g).b_prime
+            shapely.prepare(bp)
+            self._b_prime[g] = bp
+        self._refined[new] = True
+        self._poly_tree = None
         self.refinements += len(new)
-        gids_all = np.array(self._refined, dtype=np.int64)
-        polys = np.array([self.obs.group(int(g)).b_prime for g in gids_all], dtype=object)
-        shapely.prepare(polys)
-        self._polys = polys
-        self._poly_tree = shapely.STRtree(polys)
-        self._poly_gid = gids_all
 
     def in_bounds(self, xy: NDArray[np.float64]) -> NDArray[np.bool_]:
         if self.bounds is None:
             return np.ones(len(xy), dtype=bool)
-        x0, y0, x1, y1 = self.bounds
-        tol = 1e-9
-        return ((xy[:, 0] >= x0 - tol) & (xy[:, 0] <= x1 + tol)
-                & (xy[:, 1] >= y0 - tol) & (xy[:, 1] <= y1 + tol))
-
-    def _blocked_by_polys(self, pieces: NDArray[np.object_], owner: NDArray[np.int64],
-                          n_lines: int) -> NDArray[np.bool_]:
-        blocked = np.zeros(n_lines, dtype=bool)
-        if self._poly_tree is not None and len(pieces):
-            if len(pieces) > 4 * len(self._polys):
-                # many pieces, few (possibly large) polygons: index the pieces and query with
-                # the PREPARED polygons (GEOS prepared intersects is far faster on big unions)
-                hit = shapely.STRtree(pieces).query(self._polys, predicate="intersects")
-                blocked[owner[hit[1]]] = True
-            else:
-                hit = self._poly_tree.query(pieces, predicate="intersects")
-                blocked[owner[hit[0]]] = True
-        return blocked
+        lo, hi = self._bounds_lo_hi
+        return np.asarray(((xy >= lo) & (xy <= hi)).all(axis=1))
 
     def free_polylines(self, points_xy: NDArray[np.float64], offsets: NDArray[np.int64]
                        ) -> NDArray[np.bool_]:
         """True for every polyline (points[offsets[i]:offsets[i+1]]) that misses the true B′
         of every group. Lines are cut into pieces ≤ `piece_m` so that STRtree envelopes stay
-        tight (long bitangents would otherwise meet hundreds of candidate boxes)."""
+        tight (long bitangents would otherwise meet hundreds of candidate boxes).
+
+        Pieces are tested against the refined groups first; the unrefined groups met by lines
+        still free are then refined (only those: the refinements of re-querying after each
+        step) and their pairs tested."""
         n_lines = len(offsets) - 1
-        pieces, owner = split_pieces(points_xy, offsets, self.piece_m)
-        ok = ~self._blocked_by_polys(pieces, owner, n_lines)
+        ok = np.ones(n_lines, dtype=bool)
         if self._aabb_tree is None:
             return ok
-        while True:
-            sel = ok[owner]
-            if not sel.any():
-                return ok
-            hit = self._aabb_tree.query(pieces[sel], predicate="intersects")
-            if not hit.shape[1]:
-                return ok
-            gids = np.unique(self.obs.group_of[hit[1]])
-            unrefined = [int(g) for g in gids if int(g) not in self._refined_set]
-            if not unrefined:
-                return ok
-            self.refine(unrefined)
-            idx = np.flatnonzero(sel)
-            blocked = self._blocked_by_polys(pieces[idx], owner[idx], n_lines)
-            ok &= ~blocked
+        pieces, owner = split_pieces(points_xy, offsets, self.piece_m)
+        if not len(pieces):
+            return ok
+        if self._refined.any():
+            if self._poly_tree is None:
+                gids = np.flatnonzero(self._refined)
+                self._poly_tree = (shapely.STRtree(self._b_prime[gids]), gids)
+            tree, gids = self._poly_tree
+            c = tree.query(pieces)
+            if c.shape[1]:
+                hit = shapely.intersects(self._b_prime[gids[c[1]]], pieces[c[0]])
+                ok[owner[c[0][hit]]] = False
+        sel = np.flatnonzero(ok[owner])
+        if not len(sel):
+            return ok
+        group_of = self.obs.group_of
+        c = self._aabb_tree.query(pieces[sel])
+        c = c[:, ~self._refined[group_of[c[1]]]]
+        # the exact box test (GEOS takes its rectangle fast path: cheaper than the tree's
+        # predicate, which prepares every piece)
+        c = c[:, shapely.intersects(self.obs.aabb[c[1]], pieces[sel[c[0]]])]
+        if not c.shape[1]:
+            return ok
+        n_groups = self.obs.n_groups
+        pair = np.unique(sel[c[0]] * n_groups + group_of[c[1]])     # (piece, group)
+        piece, gid = pair // n_groups, pair % n_groups
+        self.refine(np.unique(gid))
+        hit = shapely.intersects(self._b_prime[gid], pieces[piece])
+        ok[owner[piece[hit]]] = False
+        return ok
 
     def free_segments(self, p: NDArray[np.float64], q: NDArray[np.float64]) -> NDArray[np.bool_]:
         """free_polylines for straight segments p[i] → q[i]."""
@@ -376,38 +650,57 @@ def split_pieces(points_xy: NDArray[np.float64], offsets: NDArray[np.int64], pie
     """Cut polylines into pieces of arc length ≤ ~piece_m (vectorised): long straight segments
     are subdivided, runs of short ones (sampled arcs) stay together in one piece. Returns
     (pieces as shapely LineStrings, index of the owning polyline per piece)."""
-    n_lines = len(offsets) - 1
-    line_of_pt = np.repeat(np.arange(n_lines), np.diff(offsets))
-    same = line_of_pt[:-1] == line_of_pt[1:]
-    a = points_xy[:-1][same]
-    b = points_xy[1:][same]
-    own = line_of_pt[:-1][same]
+    offsets = np.asarray(offsets, dtype=np.int64)
+    n_pts = len(points_xy)
+    # segments: consecutive points of one polyline (drop the pairs across a line boundary)
+    cut = offsets[1:-1] - 1
+    cut = cut[(cut >= 0) & (cut < n_pts - 1)]
+    if len(cut):
+        same = np.ones(max(n_pts - 1, 0), dtype=bool)
+        same[cut] = False
+        a = points_xy[:-1][same]
+        b = points_xy[1:][same]
+    else:
+        a = points_xy[:-1]
+        b = points_xy[1:]
     if not len(a):
         return np.empty(0, dtype=object), np.empty(0, dtype=np.int64)
-    length = np.hypot(b[:, 0] - a[:, 0], b[:, 1] - a[:, 1])
-    k = np.maximum(1, np.ceil(length / piece_m)).astype(np.int64)
-    if (k > 1).any():
+    own = np.repeat(np.arange(len(offsets) - 1), np.maximum(np.diff(offsets) - 1, 0))
+    d = b - a
+    length = np.hypot(d[:, 0], d[:, 1])
+    k = np.ceil(length / piece_m)
+    long = np.flatnonzero(k > 1)
+    if len(long):
+        k = np.maximum(1, k).astype(np.int64)
         rep = np.repeat(np.arange(len(a)), k)
-        first = np.concatenate([[0], np.cumsum(k)[:-1]])
-        j = np.arange(len(rep)) - np.repeat(first, k)
-        t0 = (j / k[rep])[:, None]
-        t1 = ((j + 1) / k[rep])[:, None]
-        d = (b - a)[rep]
-        a, b, own = a[rep] + d * t0, a[rep] + d * t1, own[rep]
-        length = length[rep] / k[rep]
+        first = np.cumsum(k) - k
+        j = np.arange(len(rep)) - first[rep]
+        kr = k[rep]
+        t0 = (j / kr)[:, None]
+        t1 = ((j + 1) / kr)[:, None]
+        d = d[rep]
+        a0 = a[rep]
+        a, b, own = a0 + d * t0, a0 + d * t1, own[rep]
+        length = length[rep] / kr
     # arc position of each segment start within its polyline -> piece index
     cum = np.cumsum(length)
-    line_start = np.r_[True, own[1:] != own[:-1]]
-    base = np.maximum.accumulate(np.where(line_start, cum - length, 0.0))
-    kk = np.floor((cum - length - base) / piece_m).astype(np.int64)
-    new_piece = np.r_[True, (own[1:] != own[:-1]) | (kk[1:] != kk[:-1])]
-    pid = np.cumsum(new_piece) - 1
-    last = np.r_[new_piece[1:], True]
-    cnt = 1 + last.astype(np.int64)
+    start = cum - length
+    line_start = np.empty(len(own), dtype=bool)
+    line_start[0] = True
+    np.not_equal(own[1:], own[:-1], out=line_start[1:])
+    base = np.maximum.accumulate(np.where(line_start, start, 0.0))
+    kk = np.floor((start - base) / piece_m)
+    new_piece = line_start.copy()
+    new_piece[1:] |= kk[1:] != kk[:-1]
+    last = np.empty_like(new_piece)
+    last[:-1] = new_piece[1:]
+    last[-1] = True
+    # coordinates: every segment's start point, and the end point of a piece's last segment
+    cnt = 1 + last
     row = np.repeat(np.arange(len(a)), cnt)
     coords = a[row]
-    pos_b = (np.cumsum(cnt) - cnt)[last] + 1
-    coords[pos_b] = b[last]
+    coords[np.cumsum(cnt)[last] - 1] = b[last]
+    pid = np.cumsum(new_piece) - 1
     pieces = shapely.linestrings(coords, indices=pid[row])
     return pieces, own[new_piece]
 
@@ -456,15 +749,28 @@ def dubins_polylines(starts: NDArray[np.float64], words: NDArray[np.int8],
         first = np.concatenate([[0], np.cumsum(flat_cnt)[:-1]])
         k_in = np.arange(len(rep)) - np.repeat(first, flat_cnt)    # 0..cnt-1 within segment
         path = rep // 3
-        kseg = rep % 3
         frac = (k_in + 1) / flat_cnt[rep]
-        d = seg[path, kseg] * frac
-        p = _advance(seg_start[path, kseg], turns[path, kseg], d, r)
+        d = seg.reshape(-1)[rep] * frac
+        # the samples as in _advance, with the start heading's sin / cos once per segment and
+        # the arc terms for arc samples only
+        s0 = seg_start.reshape(-1, 3)
+        sin0, cos0 = np.sin(s0[:, 2]), np.cos(s0[:, 2])
+        x0, y0 = s0[rep, 0], s0[rep, 1]
+        px = x0 + d * cos0[rep]
+        py = y0 + d * sin0[rep]
+        t_seg = turns.reshape(-1).astype(np.float64)
+        arc = np.flatnonzero(t_seg[rep] != 0)
+        ra = rep[arc]
+        t = t_seg[ra]
+        h2 = s0[ra, 2] + t * d[arc] / r
+        px[arc] = x0[arc] + t * r * (np.sin(h2) - sin0[ra])
+        py[arc] = y0[arc] - t * r * (np.cos(h2) - cos0[ra])
         # destination slots: after the path's start point, in segment order
         before = np.concatenate([np.zeros((n, 1), np.int64), np.cumsum(cnt, axis=1)[:, :-1]],
                                 axis=1).reshape(-1)
         slot = offsets[path] + 1 + before[rep] + k_in
-        pts[slot] = p[:, :2]
+        pts[slot, 0] = px
+        pts[slot, 1] = py
     return pts, offsets
 
 
