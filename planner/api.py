@@ -51,7 +51,7 @@ from typing import Literal
 import numpy as np
 import shapely
 
-from planner.escape import can_escape, near_groups
+from planner.escape import can_escape, manoeuvres, near_groups, turning_circles_blocked
 from planner.geometry import CollisionChecker, Obstacles
 from planner.roadmap import Roadmap
 from planner.search import shortest_path
@@ -147,6 +147,7 @@ class _Query:
         self.first_path_s: float | None = None
         self.iteration = 0
         self.objects_added = 0
+        self.manoeuvre_nodes = 0
         self._escape_done: set[int] = set()
 
     def _elapsed(self) -> float:
@@ -157,7 +158,8 @@ class _Query:
         stats = {"objects_added": self.objects_added,
                  "nodes": 0 if rm is None else rm.n_nodes,
                  "edges": 0 if rm is None else rm.n_edges,
-                 "iterations": self.iteration}
+                 "iterations": self.iteration,
+                 "manoeuvre_nodes": self.manoeuvre_nodes}
         found = self.emitted is not None
         if status in (PlanStatus.OPTIMAL, PlanStatus.NO_PATH):
             status = PlanStatus.OPTIMAL if found else PlanStatus.NO_PATH
@@ -190,6 +192,15 @@ class _Query:
         self.rm = Roadmap(obs, self.checker, p, self.start, self.goal, profile=self.profile,
                           clock=self.clock)
         self.smoother = Smoother(obs.polys, p, self.checker.in_bounds)
+        t = self.clock()
+        for key, pose in ((0, self.start), (1, self.goal)):
+            if turning_circles_blocked(obs, pose, turn_radius_m=p.turn_radius_m,
+                                       bounds=pl.bounds):
+                probe = pose if key == 0 else Pose2D(pose.x, pose.y, pose.heading_rad + math.pi)
+                turn, arc, straight = manoeuvres(obs, probe, turn_radius_m=p.turn_radius_m,
+                                                 bounds=pl.bounds)
+                self.manoeuvre_nodes += self.rm.add_manoeuvres(key, turn, arc, straight)
+        self.profile["manoeuvres"] = self.clock() - t
         self.rm.add_direct()
         if self.mode == "batch":
             return self._run_batch()

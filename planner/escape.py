@@ -18,6 +18,16 @@ edge. Taken literally that can miss edges to FARTHER nodes, so we prove it inste
    then implies "every prefix blocked" for the real B′.
 
 For n_g the same holds for the reversed motion (arrive at n_g = leave (x_g, y_g, ψ_g + π)).
+
+Manoeuvre nodes (our addition, same in batch and anytime): when BOTH turning circles of n_s
+(n_g) meet K or leave the operating area (`turning_circles_blocked`), every Dubins curve from it
+starts with a constrained arc, and the shortest curves to the usual e_s / e_g targets are often
+all blocked (a benchmark goal 1.3 m from the area's edge, facing two buoys, got its first e_g
+edge only after 92 objects). For such a terminal the free prefixes "arc α, then straight out to
+4r" of the test above (5° grid; the middle one of each run of free α, at most 4) become roadmap
+nodes, joined to n_s by that motion (for n_g: the reversed motion "straight, then arc" into
+n_g), re-checked against the true B′; they then take part in e_s / e_g like n_s / n_g. They only
+add edges, so a path cost can only go down; on unconstrained terminals nothing changes.
 """
 
 from __future__ import annotations
@@ -37,7 +47,7 @@ def near_groups(obs: Obstacles, p: Pose2D, radius_m: float) -> np.ndarray:
     """Groups whose b may come within radius_m of p (conservative: object distance − db)."""
     if not obs.n:
         return np.empty(0, dtype=np.int64)
-    d = shapely.distance(obs.polys, shapely.Point(p.x, p.y)) - obs.db
+    d = obs.distances(p.x, p.y) - obs.db
     return np.unique(obs.group_of[d < radius_m])
 
 
@@ -105,3 +115,83 @@ def _free(obs: Obstacles, p: Pose2D, turn_radius_m: float,
             hit = tree.query(pieces, predicate="intersects")
             blocked[np.unique(owner[hit[0]])] = True
     return ~blocked
+
+
+# -- terminal manoeuvre nodes ----------------------------------------------------------------
+
+_MANOEUVRE_GRID_RAD = math.radians(5.0)
+_MANOEUVRE_MAX = 4
+
+
+def turning_circles_blocked(obs: Obstacles, p: Pose2D, *, turn_radius_m: float,
+                            bounds: tuple[float, float, float, float] | None) -> bool:
+    """True when BOTH turning circles of pose p (radius r, tangent at p) meet K or leave the
+    operating area: every Dubins curve from p then starts with a constrained arc, and the
+    shortest curves to far nodes are often all blocked (a goal 1.3 m from the area's edge,
+    facing two buoys, waits for ~90 objects before any e_g is free)."""
+    r = turn_radius_m
+    nx, ny = -math.sin(p.heading_rad), math.cos(p.heading_rad)
+    for side in (1.0, -1.0):
+        cx, cy = p.x + side * r * nx, p.y + side * r * ny
+        blocked = False
+        if bounds is not None:
+            x0, y0, x1, y1 = bounds
+            blocked = cx - r < x0 or cx + r > x1 or cy - r < y0 or cy + r > y1
+        if not blocked and obs.n:
+            ring = shapely.Point(cx, cy).buffer(r, quad_segs=16).exterior
+            # the ring meets K = buffer(O, d_min) iff some object is within d_min of it
+            blocked = bool(len(obs.tree.query(ring, predicate="dwithin",
+                                              distance=obs.params.d_min_m)))
+        if not blocked:
+            return False
+    return True
+
+
+def manoeuvres(obs: Obstacles, p: Pose2D, *, turn_radius_m: float,
+               bounds: tuple[float, float, float, float] | None
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Representative free 'arc α then straight out to radius 4r' motions from pose p (the
+    prefixes of the escape test on a 5° grid): the middle prefix of each run of consecutive
+    free α per turn direction, at most `_MANOEUVRE_MAX` (longest runs first, ties by turn and
+    α). Returns (turn ±1 (k,), arc length r·α (k,), straight length (k,)); the caller
+    re-checks every motion against the true B′ before using it."""
+    n = int(round(2.0 * math.pi / _MANOEUVRE_GRID_RAD))
+    alpha_grid = np.arange(n) * _MANOEUVRE_GRID_RAD
+    turn = np.repeat(np.array([1.0, -1.0]), n)
+    alpha = np.tile(alpha_grid, 2)
+    free = _free(obs, p, turn_radius_m, bounds, 0.0, turn, alpha).reshape(2, n)
+    picks: list[tuple[int, int, int]] = []           # (-run length, side, index)
+    for side in range(2):
+        f = free[side]
+        if not f.any():
+            continue
+        if f.all():
+            picks.append((-n, side, 0))
+            continue
+        start = int(np.flatnonzero(~f)[0]) + 1        # rotate so a run never wraps
+        g = np.roll(f, -start)
+        k = 0
+        while k < n:
+            if g[k]:
+                j = k
+                while j + 1 < n and g[j + 1]:
+                    j += 1
+                picks.append((-(j - k + 1), side, (start + (k + j) // 2) % n))
+                k = j + 1
+            else:
+                k += 1
+    picks.sort()
+    picks = picks[:_MANOEUVRE_MAX]
+    if not picks:
+        return np.empty(0), np.empty(0), np.empty(0)
+    t_sign = np.array([1.0 if s == 0 else -1.0 for _, s, _ in picks])
+    a = np.array([alpha_grid[i] for _, _, i in picks])
+    r = turn_radius_m
+    h0 = p.heading_rad
+    ex = t_sign * r * (np.sin(h0 + t_sign * a) - math.sin(h0))
+    ey = -t_sign * r * (np.cos(h0 + t_sign * a) - math.cos(h0))
+    ux, uy = np.cos(h0 + t_sign * a), np.sin(h0 + t_sign * a)
+    eu = ex * ux + ey * uy
+    rho = 4.0 * r
+    t = -eu + np.sqrt(np.maximum(eu * eu - (ex * ex + ey * ey) + rho * rho, 0.0))
+    return t_sign, r * a, t

@@ -22,7 +22,8 @@ Edges (directed; cost = length in metres; every edge is validity-checked before 
 - e_s / e_g: Dubins curves n_s → tangent boundary nodes (supporting line from n_s), n_s → every
   port, tangent boundary nodes → n_g, every port → n_g, and n_s → n_g directly; plus n_s / n_g
   ↔ EVERY boundary node within d_SG of them (a start inside b has no supporting line to its own
-  b — docking). Restricting
+  b — docking). The manoeuvre nodes of a boxed-in n_s / n_g (planner/escape.py) take part in
+  e_s / e_g (tangent nodes, ports, the direct curves) like n_s / n_g. Restricting
   e_s / e_g to TANGENT boundary nodes (instead of every n_B) follows the visibility-graph
   argument that the last straight piece of an optimal approach to a convex vertex is a
   supporting line; it cuts the Dubins checks by ~30× and is the same rule in batch and anytime;
@@ -146,6 +147,8 @@ class Roadmap:
         self.port_can_out: list[bool] = []
         self.n_port_points = 0
         self.added_groups: list[int] = []
+        self.start_nodes: list[int] = [0]      # n_s and its manoeuvre nodes (add_manoeuvres)
+        self.goal_nodes: list[int] = [1]       # n_g and its manoeuvre nodes
         self.vprime_groups: set[int] = set()    # groups whose V′ is in R
         self.voronoi_strips: list[NDArray[np.float64]] = []
         self.banned: set[int] = set()
@@ -279,10 +282,65 @@ class Roadmap:
 
     # -- building ---------------------------------------------------------------------------
     def add_direct(self) -> None:
-        """Alg. 2/3: the direct Dubins curve n_s → n_g."""
+        """Alg. 2/3: the direct Dubins curve n_s → n_g (and between the manoeuvre nodes)."""
         if not self._direct_done:
             self._direct_done = True
-            self._dubins(np.array([0]), np.array([1]))
+            s = np.array(self.start_nodes, dtype=np.int64)
+            g = np.array(self.goal_nodes, dtype=np.int64)
+            self._dubins(np.repeat(s, len(g)), np.tile(g, len(s)))
+
+    def add_manoeuvres(self, terminal: int, turn: NDArray[np.float64], arc_m: NDArray[np.float64],
+                       straight_m: NDArray[np.float64]) -> int:
+        """Manoeuvre nodes of a constrained terminal (planner/escape.py `manoeuvres`): for n_s
+        the end states of the motions 'arc, then straight' from n_s, joined from n_s by that
+        motion; for n_g (motions computed from the REVERSED goal pose) the states from which
+        'straight, then arc' ends at n_g. They take part in e_s / e_g like n_s / n_g. Motions
+        that are not free of B′ and inside the bounds are dropped. Returns how many were added."""
+        if not len(turn):
+            return 0
+        r = self.r
+        if terminal == 0:
+            base = np.array([[self.start.x, self.start.y, self.start.heading_rad]])
+            words = np.where(turn > 0, 0, 1).astype(np.int8)          # LSL / RSR
+            segs = np.stack([arc_m, straight_m, np.zeros_like(arc_m)], axis=1)
+            pts, off = dubins.sample_batch(np.repeat(base, len(turn), axis=0), words, segs,
+                                           turn_radius_m=r, step_m=1.0)
+            ends = pts[off[1:] - 1]
+            starts = np.repeat(base, len(turn), axis=0)
+        else:
+            probe = np.array([[self.goal.x, self.goal.y, self.goal.heading_rad + math.pi]])
+            pw = np.where(turn > 0, 0, 1).astype(np.int8)
+            ps = np.stack([arc_m, straight_m, np.zeros_like(arc_m)], axis=1)
+            pts, off = dubins.sample_batch(np.repeat(probe, len(turn), axis=0), pw, ps,
+                                           turn_radius_m=r, step_m=1.0)
+            e = pts[off[1:] - 1]
+            starts = np.column_stack([e[:, 0], e[:, 1], e[:, 2] + math.pi])
+            ends = starts
+            words = np.where(turn > 0, 1, 0).astype(np.int8)          # reversed: RSR / LSL
+            segs = np.stack([np.zeros_like(arc_m), straight_m, arc_m], axis=1)
+        pl, po = dubins_polylines(starts, words, segs, turn_radius_m=r, step_m=self.step)
+        ok = np.ones(len(turn), dtype=bool)
+        inb = self.checker.in_bounds(pl)
+        if not inb.all():
+            ok[np.repeat(np.arange(len(turn)), np.diff(po))[~inb]] = False
+        idx = np.flatnonzero(ok)
+        if len(idx):
+            sel = np.repeat(ok, np.diff(po))
+            sub = np.concatenate([[0], np.cumsum(np.diff(po)[idx])])
+            ok[idx] = self.checker.free_polylines(pl[sel], sub)
+        if not ok.any():
+            return 0
+        nodes = self._add_nodes(ends[ok, 0], ends[ok, 1], ends[ok, 2])
+        length = segs[ok].sum(axis=1)
+        if terminal == 0:
+            self._push(np.zeros(len(nodes), np.int64), nodes, length, KIND_DUBINS, words[ok],
+                       segs[ok])
+            self.start_nodes.extend(nodes.tolist())
+        else:
+            self._push(nodes, np.ones(len(nodes), np.int64), length, KIND_DUBINS, words[ok],
+                       segs[ok])
+            self.goal_nodes.extend(nodes.tolist())
+        return len(nodes)
 
     def add_groups(self, gids: list[int], cancelled=lambda: False, *,  # type: ignore[no-untyped-def]
                    vprime: bool | set[int] = True) -> bool:
@@ -350,21 +408,23 @@ class Roadmap:
         # e_s / e_g to tangent boundary nodes of the new groups
         t0 = self.clock()
         self._sync()
-        s_xy = np.array([[self.start.x, self.start.y]])
-        g_xy = np.array([[self.goal.x, self.goal.y]])
         src_l: list[NDArray[np.int64]] = []
         dst_l: list[NDArray[np.int64]] = []
         if len(nv["xy"]):
+            s_nodes = np.array(self.start_nodes, dtype=np.int64)
+            g_nodes = np.array(self.goal_nodes, dtype=np.int64)
+            s_xy = np.stack([self.nx[s_nodes], self.ny[s_nodes]], axis=1)
+            g_xy = np.stack([self.nx[g_nodes], self.ny[g_nodes]], axis=1)
             sup, side = tangency(nv["xy"], nv["prev"], nv["nxt"], s_xy)
-            i = np.flatnonzero(sup[:, 0])
-            arr = np.where(-side[i, 0] > 0, nv["node_plus"][i], nv["node_minus"][i])
-            src_l.append(np.zeros(len(i), dtype=np.int64))
+            i, k = np.nonzero(sup.T)          # grouped by start-like node, then vertex
+            arr = np.where(-side[k, i] > 0, nv["node_plus"][k], nv["node_minus"][k])
+            src_l.append(s_nodes[i])
             dst_l.append(arr)
             sup, side = tangency(nv["xy"], nv["prev"], nv["nxt"], g_xy)
-            i = np.flatnonzero(sup[:, 0])
-            dep = np.where(side[i, 0] > 0, nv["node_plus"][i], nv["node_minus"][i])
+            i, k = np.nonzero(sup.T)
+            dep = np.where(side[k, i] > 0, nv["node_plus"][k], nv["node_minus"][k])
             src_l.append(dep)
-            dst_l.append(np.ones(len(i), dtype=np.int64))
+            dst_l.append(g_nodes[i])
         # ... and to EVERY boundary node (both directions) within d_SG of n_s / n_g: a start or
         # goal inside b (docking) has no supporting line to its own b.
         for bn in new_bn:
@@ -429,11 +489,15 @@ class Roadmap:
         dst_l: list[NDArray[np.int64]] = []
         new_ports = self._port_arrays(start=new_port_start)
         all_ports = self._port_arrays()
-        # e_s / e_g to every new port
-        src_l += [np.zeros(int(new_ports["can_in"].sum()), np.int64),
-                  new_ports["node"][new_ports["can_out"]]]
-        dst_l += [new_ports["node"][new_ports["can_in"]],
-                  np.ones(int(new_ports["can_out"].sum()), np.int64)]
+        # e_s / e_g to every new port (from n_s / to n_g and their manoeuvre nodes)
+        p_in = new_ports["node"][new_ports["can_in"]]
+        p_out = new_ports["node"][new_ports["can_out"]]
+        for sn in self.start_nodes:
+            src_l.append(np.full(len(p_in), sn, np.int64))
+            dst_l.append(p_in)
+        for gn in self.goal_nodes:
+            src_l.append(p_out)
+            dst_l.append(np.full(len(p_out), gn, np.int64))
         # case 4: new ports × all vertices, old ports × new vertices
         for ports, verts in ((new_ports, all_v), (old_ports, new_v)):
             s, d = self._port_vertex_pairs(ports, verts)

@@ -254,3 +254,54 @@ def test_start_facing_a_wall_cannot_turn_is_no_path(mode: str) -> None:
     if mode == "anytime":
         assert res.termination is TerminationReason.NO_PATH_PROVEN
         assert res.stats["objects_added"] < 1 + len(field)
+
+
+# -- manoeuvre nodes of constrained terminals (planner/escape.py) ---------------------------
+def test_boxed_in_goal_gets_manoeuvre_nodes_and_an_early_first_path() -> None:
+    """Benchmark draw (500 objects, seed 0, index 39): the goal is 1.3 m from the area's east
+    edge, facing two buoys 2.3 m and 3.6 m away, so both its turning circles are blocked.
+    Without manoeuvre nodes the first e_g edge appeared only after 92 objects (81 iterations);
+    with them the first path comes within a few iterations."""
+    from eval.bench.scenarios import random_scenario, scenario_seed
+    from eval.check import check_plan
+    from planner.escape import turning_circles_blocked
+    from planner.geometry import Obstacles
+
+    sc = random_scenario(500, seed=scenario_seed(0, 500, 39))
+    obs = Obstacles(list(sc.obstacles), sc.params, sc.start, sc.goal)
+    r = sc.params.turn_radius_m
+    assert turning_circles_blocked(obs, sc.goal, turn_radius_m=r, bounds=sc.bounds)
+    assert not turning_circles_blocked(obs, sc.start, turn_radius_m=r, bounds=sc.bounds)
+    res = plan(list(sc.obstacles), sc.start, sc.goal, params=sc.params, bounds=sc.bounds,
+               termination=MaxIterations(10))
+    assert res.stats["manoeuvre_nodes"] >= 1
+    assert res.cost is not None and len(res.poses)      # a path within 10 iterations
+    assert check_plan(sc, res.to_json()).ok
+
+
+def test_manoeuvre_edges_end_exactly_at_the_terminal() -> None:
+    """The goal's manoeuvre edge 'straight, then arc' (reversed prefix) ends at n_g with n_g's
+    heading; the start's 'arc, then straight' begins at n_s."""
+    from eval.bench.scenarios import random_scenario, scenario_seed
+    from planner.geometry import CollisionChecker, Obstacles
+    from planner.roadmap import Roadmap
+    from planner.escape import manoeuvres
+
+    sc = random_scenario(500, seed=scenario_seed(0, 500, 39))
+    obs = Obstacles(list(sc.obstacles), sc.params, sc.start, sc.goal)
+    chk = CollisionChecker(obs, refine_all=False, bounds=sc.bounds)
+    rm = Roadmap(obs, chk, sc.params, sc.start, sc.goal, profile={}, clock=lambda: 0.0)
+    r = sc.params.turn_radius_m
+    g = sc.goal
+    probe = Pose2D(g.x, g.y, g.heading_rad + math.pi)
+    assert rm.add_manoeuvres(1, *manoeuvres(obs, probe, turn_radius_m=r, bounds=sc.bounds)) >= 1
+    assert rm.add_manoeuvres(0, *manoeuvres(obs, sc.start, turn_radius_m=r, bounds=sc.bounds)) >= 1
+    e = rm.edge_arrays()
+    for i in range(len(e.src)):
+        pts = rm.edge_geometry(i, 0.05)
+        if e.dst[i] == 1:
+            assert np.hypot(pts[-1, 0] - g.x, pts[-1, 1] - g.y) < 1e-9
+            assert abs(math.remainder(pts[-1, 2] - g.heading_rad, 2 * math.pi)) < 1e-9
+        else:
+            assert e.src[i] == 0 and np.allclose(pts[0], sc.start.as_tuple())
+        assert rm.nx[e.src[i]] == pytest.approx(pts[0, 0]) and rm.nx[e.dst[i]] == pytest.approx(pts[-1, 0])

@@ -75,7 +75,10 @@ def test_field_legs_share_one_group_map(lawn_mower) -> None:
     assert obs.n_groups == 1
 
 
-def test_leg5_needs_the_4r_relief_disc() -> None:
+def test_leg5_needs_the_4r_relief_disc_or_manoeuvre_nodes() -> None:
+    """Leg 5's goal is boxed in: with the default 4r relief disc the plan needs no help; with a
+    3r disc (the paper's 1.5r radius) only the goal's manoeuvre nodes (planner/escape.py) reach
+    it — before they existed that leg had no path at 3r."""
     scen = _leg(5)
     assert scen.params.d_sg_m == pytest.approx(10.0)   # the default max(4r, d_safe)
     res = plan(list(scen.obstacles), scen.start, scen.goal, params=scen.params, mode="batch",
@@ -85,7 +88,8 @@ def test_leg5_needs_the_4r_relief_disc() -> None:
     narrow = PlannerParams(d_min_m=1.5, d_safe_m=5.0, turn_radius_m=2.5, sg_diameter_m=7.5)
     res = plan(list(scen.obstacles), scen.start, scen.goal, params=narrow, mode="batch",
                bounds=scen.bounds)
-    assert res.status is PlanStatus.NO_PATH
+    assert res.status is PlanStatus.OPTIMAL and res.stats["manoeuvre_nodes"] > 0
+    _certify(scen, res)
 
 
 # -- a hand-made field --------------------------------------------------------------------

@@ -94,7 +94,7 @@ def test_cli_plan_writes_a_plan_and_exits_0(data_dir, tmp_path, capsys) -> None:
     assert rc == 0
     obj = json.loads(out.read_text())
     assert obj["status"] == "optimal" and obj["cost"] > 0 and len(obj["poses"]) > 100
-    assert set(obj["stats"]) == {"objects_added", "nodes", "edges", "iterations"}
+    assert set(obj["stats"]) == {"objects_added", "nodes", "edges", "iterations", "manoeuvre_nodes"}
     err = capsys.readouterr().err
     assert "smoothing" in err and "optimal" in err
     assert main(["check", str(data_dir / DOCK), str(out)]) == 0
