@@ -19,7 +19,10 @@ inside b needs it). Before the first path a queued V′ is built once the object
 are taken in queue order, and a V′ whose group bound (min over its objects of the bound below)
 is ≥ c is dropped. Most first paths go around groups, so this skips pyvoronoi for groups the
 first path never needs (500 random objects: median time to first path −32 %, same final
-paths). A V′ step is an iteration of its own (it emits an event).
+paths). A V′ step is an iteration of its own (it emits an event); every V′ that is due is built
+in that one step. After the first path an iteration adds up to `_GROUPS_PER_STEP` (6) groups,
+the next unpruned ones in queue order (one A* and one smoothing per step, not per group; the
+groups that pruning would have dropped mid-step only add work, never change the optimum).
 Early no-path stop: the paper stops once the objects within 2r of n_s / n_g are in R and n_s
 (or n_g) still has no edge. Taken literally that is not sound (a farther node can still be
 reachable), so we stop only on a PROOF, which never reports no_path where batch finds a path:
@@ -72,6 +75,11 @@ _CAND_STEP_M = 0.5
 # Deferred V′: before the first path, a group's V′ is added once the queue has reached objects
 # this many d_safe farther from the segment n_s–n_g than the group (after it: in queue order).
 _VPRIME_DEFER_FACTOR: float | None = 2.0
+# After the first path, this many groups (next in queue order, not pruned) are added per step:
+# one A* and at most one smoothing per step instead of per group. 500 random objects: 1 / 6 /
+# 12 on the slowest draws (min of 2 runs): time to optimal 1.00 / 1.13 / 1.22 s, 1.75 / 0.66 /
+# 0.82 s, 0.47 / 0.36 / 0.33 s; total time 20-50 % lower with 6 or 12.
+_GROUPS_PER_STEP = 6
 
 
 def _check_pose(p: Pose2D, name: str) -> None:
@@ -369,26 +377,46 @@ class _Query:
                     self.cond.on_iteration()
                 return self._result(PlanStatus.OPTIMAL, TerminationReason.COMPLETED)
             if key_vp <= key_obj:
-                _, g = heapq.heappop(vq)
-                if not self.rm.add_vprime([g], cancelled=self.cond):
+                # every V′ that is due goes in at once: one search for all of them
+                pen = defer_m if self.emitted is None else 0.0
+                due: list[int] = []
+                while vq and vq[0][0] + pen <= key_obj:
+                    _, g = heapq.heappop(vq)
+                    if vq_lb[g] < self.best_cost:
+                        due.append(g)
+                if not self.rm.add_vprime(due, cancelled=self.cond):
                     return self._interrupted()
                 self._search_and_smooth()
                 self._emit()
                 self.cond.on_iteration()
                 continue
-            g = int(obs.group_of[queue[pos]])              # l.5–6 overlaps(o_best)
-            in_r[g] = True
-            members = obs.members[g]
-            now = self.mode == "anytime" and not self._defer_vprime(g, sg)
-            ok = self.rm.add_groups([g], cancelled=self.cond, vprime=now)
-            self.objects_added += len(members)
+            gs = [int(obs.group_of[queue[pos]])]           # l.5–6 overlaps(o_best)
+            keys = [key_obj]
+            if self.emitted is not None and _GROUPS_PER_STEP > 1:
+                # after the first path: the next few groups in one step (one search)
+                p2 = pos + 1
+                while len(gs) < _GROUPS_PER_STEP and p2 < len(queue):
+                    o = int(queue[p2])
+                    g2 = int(obs.group_of[o])
+                    if not in_r[g2] and g2 not in gs and lb[o] < self.best_cost:
+                        gs.append(g2)
+                        keys.append(float(dist[o]))
+                    p2 += 1
+            now: set[int] = set()
+            for g in gs:
+                in_r[g] = True
+                if not self._defer_vprime(g, sg):
+                    now.add(g)
+            ok = self.rm.add_groups(gs, cancelled=self.cond, vprime=now)
+            self.objects_added += sum(len(obs.members[g]) for g in gs)
             if not ok:
                 return self._interrupted()
-            if not now:
-                heapq.heappush(vq, (key_obj, g))
-                vq_lb[g] = float(lb[members].min())
+            for g, key in zip(gs, keys, strict=True):
+                if g not in now:
+                    heapq.heappush(vq, (key, g))
+                    vq_lb[g] = float(lb[obs.members[g]].min())
             self._search_and_smooth()                      # A*, bound c, smoothing
-            if self._proven_no_path([g]) or self._trapped(in_r):
+            if self._proven_no_path(gs) or self._trapped(in_r):
                 self._emit()
                 return self._result(PlanStatus.NO_PATH, TerminationReason.NO_PATH_PROVEN)
             self._emit()
