@@ -69,14 +69,20 @@ def tangency(p: NDArray[np.float64], a: NDArray[np.float64], c: NDArray[np.float
     Returns (supporting (n, m), side (n, m)): side = +1 when both neighbours are LEFT of the
     directed line p → q (the obstacle is to port when travelling p → q), −1 when right.
     """
-    d = q[None, :, :] - p[:, None, :]
-    ua = (a - p)[:, None, :]
-    uc = (c - p)[:, None, :]
-    sa = d[..., 0] * ua[..., 1] - d[..., 1] * ua[..., 0]
-    sc = d[..., 0] * uc[..., 1] - d[..., 1] * uc[..., 0]
-    tol = _TAN_TOL * (np.abs(d[..., 0]) + np.abs(d[..., 1]) + 1.0)
-    left = (sa >= -tol) & (sc >= -tol) & ((sa > tol) | (sc > tol))
-    right = (sa <= tol) & (sc <= tol) & ((sa < -tol) | (sc < -tol))
+    # same arithmetic as with d = q − p (n, m, 2), without building the 3-D temporaries
+    dx = q[None, :, 0] - p[:, None, 0]
+    dy = q[None, :, 1] - p[:, None, 1]
+    ua = a - p
+    uc = c - p
+    sa = dx * ua[:, 1:2] - dy * ua[:, 0:1]
+    sc = dx * uc[:, 1:2] - dy * uc[:, 0:1]
+    tol = np.abs(dx)
+    tol += np.abs(dy)
+    tol += 1.0
+    tol *= _TAN_TOL
+    ntol = -tol
+    left = (sa >= ntol) & (sc >= ntol) & ((sa > tol) | (sc > tol))
+    right = (sa <= tol) & (sc <= tol) & ((sa < ntol) | (sc < ntol))
     side = np.where(left, 1, -1).astype(np.int8)
     return left | right, side
 
