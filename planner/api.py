@@ -80,6 +80,8 @@ _VPRIME_DEFER_FACTOR: float | None = 2.0
 # 12 on the slowest draws (min of 2 runs): time to optimal 1.00 / 1.13 / 1.22 s, 1.75 / 0.66 /
 # 0.82 s, 0.47 / 0.36 / 0.33 s; total time 20-50 % lower with 6 or 12.
 _GROUPS_PER_STEP = 6
+# A smoothing running when the termination condition fires may finish within this (s).
+_SMOOTH_GRACE_S = 0.010
 
 
 def _check_pose(p: Pose2D, name: str) -> None:
@@ -243,8 +245,10 @@ class _Query:
                 return          # out of time: keep what was emitted before (valid or none)
             t = self.clock()
             raw = [rm.edge_geometry(int(i), _CAND_STEP_M) for i in res.edge_ids]
-            sm = self.smoother.smooth(raw)
+            sm = self.smoother.smooth(raw, self._smoothing_cancel())
             self.profile["smoothing"] = self.profile.get("smoothing", 0.0) + self.clock() - t
+            if sm.interrupted:
+                return          # out of time mid-smoothing: keep what was emitted before
             if sm.ok:
                 self.best_cost = res.cost
                 if self.mode == "anytime":
@@ -255,6 +259,23 @@ class _Query:
                     self.first_path_s = self._elapsed()
                 return
             rm.banned.add(int(res.edge_ids[sm.fail_edge]))
+
+    def _smoothing_cancel(self) -> Callable[[], bool] | None:
+        """Poll for Smoother.smooth (anytime only): once the termination condition fires, a
+        smoothing in progress may still finish within `_SMOOTH_GRACE_S` (a path delivered a few
+        ms late beats none), after that it is abandoned."""
+        if self.mode != "anytime":
+            return None
+        fired: list[float] = []
+
+        def cancelled() -> bool:
+            if not fired:
+                if self.cond():
+                    fired.append(self.clock())
+                return False
+            return self.clock() - fired[0] > _SMOOTH_GRACE_S
+
+        return cancelled
 
     def _proven_no_path(self, gids: list[int]) -> bool:
         """Sound proof: n_s and n_g separated by a hole of some group's K union."""

@@ -59,7 +59,7 @@ KIND_STRAIGHT = 0
 KIND_DUBINS = 1
 
 _TAN_TOL = 1e-9
-_DUBINS_CHUNK = 1500      # Dubins candidates per collision batch (termination checked between)
+_DUBINS_CHUNK = 600       # Dubins candidates per collision batch (termination checked between)
 
 
 def tangency(p: NDArray[np.float64], a: NDArray[np.float64], c: NDArray[np.float64],
@@ -362,8 +362,7 @@ class Roadmap:
         old_ports = self._port_arrays()
         new_v = _Vertices()
         new_port_start = len(self.port_node)
-        for g in gids:
-            self.checker.refine([g])
+        self.checker.refine(gids)
         t0 = self._tick("buffer", t0)
         new_bn: list[NDArray[np.int64]] = []
         case1_src: list[NDArray[np.int64]] = []
@@ -393,6 +392,8 @@ class Roadmap:
         t0 = self._tick("edges", t0)
         for g in gids:
             if vprime is True or (vprime is not False and g in vprime):
+                if cancelled():
+                    return False
                 self._add_vprime(g)
                 self.vprime_groups.add(g)
         t0 = self._tick("voronoi", t0)
@@ -465,6 +466,8 @@ class Roadmap:
         new_port_start = len(self.port_node)
         for g in gids:
             if g not in self.vprime_groups:
+                if cancelled():
+                    return False
                 self._add_vprime(g)
                 self.vprime_groups.add(g)
         t0 = self._tick("voronoi", t0)

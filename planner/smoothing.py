@@ -35,6 +35,7 @@ candidates is the exact GEOS distance over the (point, polygon) pairs of one `dw
 from __future__ import annotations
 
 import functools
+from collections.abc import Callable
 import math
 from dataclasses import dataclass
 
@@ -62,6 +63,7 @@ class SmoothResult:
     poses: NDArray[np.float64]       # (N, 3) final samples (empty if not ok)
     cost: float | None               # sum of the Dubins lengths (m)
     fail_edge: int                   # index into the raw edge list where it failed (-1: none)
+    interrupted: bool = False        # stopped by `cancelled()` between waypoints (not a failure)
 
 
 def _wrap(a: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -191,7 +193,10 @@ class Smoother:
         return out
 
     # -- main -----------------------------------------------------------------------------
-    def smooth(self, raw: list[NDArray[np.float64]]) -> SmoothResult:
+    def smooth(self, raw: list[NDArray[np.float64]],
+               cancelled: Callable[[], bool] | None = None) -> SmoothResult:
+        """Smooth the roadmap path given as sampled edges. `cancelled` is polled between
+        waypoints; when it fires the result has ok=False, interrupted=True."""
         cand, edge_of, s = self._candidates(raw)
         m = len(cand)
         if m < 2:                      # start == goal: the empty motion
@@ -201,6 +206,8 @@ class Smoother:
         pieces: list[tuple[int, int, float, int, NDArray[np.float64]]] = []
         i = 0
         while i < m - 1:
+            if cancelled is not None and i and cancelled():
+                return SmoothResult(False, np.empty((0, 3)), None, -1, interrupted=True)
             fan = _Fan(self, cand, s, clear, i)
             best = None
             for tol in _TIERS_M:
