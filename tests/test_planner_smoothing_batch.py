@@ -231,3 +231,15 @@ def test_smooth_is_repeatable_and_keeps_d_min() -> None:
     d = shapely.distance(shapely.points(r1.poses[:, :2])[:, None], polys[None, :]).min()
     assert d > P.d_min_m
     assert r1.cost <= (float(np.sum(seg)) + float(np.sum(seg2))) * (1 + 1e-6) + 1e-6
+    # a poll that fires stops between waypoints: interrupted, not a failure (no edge blamed)
+    polls: list[int] = []
+
+    def cancelled() -> bool:
+        polls.append(1)
+        return True
+
+    r3 = sm.smooth([g1, g2], cancelled)
+    assert polls                                # this path needs more than one waypoint
+    assert r3.interrupted and not r3.ok and r3.fail_edge == -1 and not len(r3.poses)
+    r4 = sm.smooth([g1, g2], lambda: False)
+    assert r4.ok and not r4.interrupted and np.array_equal(r4.poses, r1.poses)
