@@ -440,18 +440,9 @@ class Roadmap:
             near_g = bn[np.hypot(xy[:, 0] - self.goal.x, xy[:, 1] - self.goal.y) <= self.local_m]
             src_l += [np.zeros(len(near_s), np.int64), near_g]
             dst_l += [near_s, np.ones(len(near_g), np.int64)]
-        src_l += self._relief_src
-        dst_l += self._relief_dst
-        self._relief_src, self._relief_dst = [], []
-        s, d = self._port_edges(old_ports, new_port_start, all_v, nv)
-        src_l += s
-        dst_l += d
-        self._tick("edges", t0)
-        if cancelled():
+        if not self._relief_and_port_edges(src_l, dst_l, old_ports, new_port_start, all_v, nv,
+                                           t0, cancelled):
             return False
-        src = np.concatenate(src_l) if src_l else np.empty(0, np.int64)
-        dst = np.concatenate(dst_l) if dst_l else np.empty(0, np.int64)
-        self._dubins(src, dst)
         self.added_groups.extend(gids)
         return True
 
@@ -473,11 +464,21 @@ class Roadmap:
         t0 = self._tick("voronoi", t0)
         if cancelled():
             return False
-        empty_v = _Vertices().arrays()
-        src_l: list[NDArray[np.int64]] = list(self._relief_src)
-        dst_l: list[NDArray[np.int64]] = list(self._relief_dst)
+        return self._relief_and_port_edges([], [], old_ports, new_port_start,
+                                           self.verts.arrays(), _Vertices().arrays(), t0,
+                                           cancelled)
+
+    def _relief_and_port_edges(self, src_l: list[NDArray[np.int64]],
+                               dst_l: list[NDArray[np.int64]], old_ports: dict[str, NDArray],
+                               new_port_start: int, all_v: dict[str, NDArray],
+                               new_v: dict[str, NDArray], t0: float,
+                               cancelled) -> bool:  # type: ignore[no-untyped-def]
+        """Last stage of a step: the pending relief edges and the ports' Dubins pairs join the
+        candidate pairs (src_l, dst_l), which are then checked and added."""
+        src_l += self._relief_src
+        dst_l += self._relief_dst
         self._relief_src, self._relief_dst = [], []
-        s, d = self._port_edges(old_ports, new_port_start, self.verts.arrays(), empty_v)
+        s, d = self._port_edges(old_ports, new_port_start, all_v, new_v)
         src_l += s
         dst_l += d
         self._tick("edges", t0)
