@@ -20,8 +20,13 @@ DubinsStateSpace instead returns 0 for offsets below its DUBINS_EPS = 1e-6).
 
 Everything batch-shaped is vectorised over numpy arrays (no Python loop per pair or per sample):
 `shortest_lengths` for one-to-many distance queries and `sample_batch` for collision checking
-many candidate curves at once. Every arc sample uses the chord formula (a chord of length
-2 r sin(phi/2) along heading h + k phi/2), which stays accurate for tiny arcs.
+many candidate curves at once. Batches of tens of pairs cost mostly numpy's per-call overhead,
+so `shortest_lengths` stacks the words along an array axis (one call per formula step for the
+four CSC words, one for both CCC words and both of their middle circles) and evaluates the CCC
+words only for the pairs whose end circles are <= 4 r apart for at least one of them. Every arc
+sample uses the chord formula (a chord of length 2 r sin(phi/2) along heading h + k phi/2),
+which stays accurate for tiny arcs; `sample_batch` advances each sample once from the start
+pose of its segment, and samples on a straight segment share its heading's sin / cos.
 """
 
 from __future__ import annotations
@@ -60,9 +65,10 @@ _TURN_OF = {"L": 1, "S": 0, "R": -1}
 
 
 def _mod2pi(a: NDArray[np.float64]) -> NDArray[np.float64]:
-    """a mod 2 pi in [0, 2 pi), with values in (2 pi - 1e-10, 2 pi] snapped to 0."""
-    m = np.mod(a, _TWO_PI)
-    return np.where(m > _TWO_PI - _ZERO_ARC_TOL_RAD, 0.0, m)
+    """a mod 2 pi in [0, 2 pi), with values in (2 pi - 1e-10, 2 pi] snapped to 0; in place."""
+    np.mod(a, _TWO_PI, out=a)
+    np.copyto(a, 0.0, where=a > _TWO_PI - _ZERO_ARC_TOL_RAD)
+    return a
 
 
 def _check_radius(turn_radius_m: float) -> float:
@@ -78,136 +84,260 @@ def _as_poses(a: ArrayLike, name: str) -> NDArray[np.float64]:
         arr = arr[None, :]
     if arr.ndim != 2 or arr.shape[1] != 3:
         raise ValueError(f"{name} must have shape (3,) or (N, 3), got {np.shape(a)}")
-    if not np.all(np.isfinite(arr)):
+    if not np.isfinite(arr).all():
         raise ValueError(f"{name} must be finite")
     return arr
 
 
+# Sign tables of the word-stacked formulas in `_candidates` / `_ccc`. Multiplying by +-1 and
+# negating are exact, so e.g. x + (-1) * y == x - y and (-1) * (a - b) == b - a to the last bit.
+# CSC words LSL, RSR, LSR, RSL: centre line (x, y) = (dx, dy) + sign * r (s1 - s0, c1 - c0) for
+# LSL / RSR and (dx, dy) + sign * r (s1 + s0, c1 + c0) for LSR / RSL ...
+_CSC_TERM = np.array([0, 0, 1, 1])
+_CSC_LINE_SIGN = np.array([[-1.0, 1.0, 1.0, -1.0], [1.0, -1.0, -1.0, 1.0]])[:, :, None]
+# ... first / last arc r mod2pi(sign * (phi - h0)), r mod2pi(sign * (h1 - phi)).
+_CSC_ARC_SIGN = np.array([[1.0, -1.0, 1.0, -1.0], [1.0, -1.0, -1.0, 1.0]])[:, :, None]
+_TWO_MINUS_TWO = np.array([[2.0], [-2.0]])
+# CCC words RLR, LRL: end circle centres p + r (sign sin h, sign cos h) (right circles for RLR,
+# left for LRL); k = turn of the end arcs; arcs r mod2pi(k (psi1 - h0)), r mod2pi(-k (psi2 -
+# psi1)), r mod2pi(k (h1 - psi2)).
+_CCC_CENTRE_SIGN = np.array([[1.0, -1.0], [-1.0, 1.0]])[:, :, None]
+_CCC_TURN = np.array([-1.0, 1.0])
+_CCC_ARC_SIGN = np.array([_CCC_TURN, -_CCC_TURN, _CCC_TURN])[:, None, :, None]
+_CCC_CONTACT = (_CCC_TURN * 0.5 * math.pi)[:, None]    # heading at a contact: angle + k pi / 2
+_PERP_SIGN = np.array([-1.0, 1.0])[:, None, None]      # (x, y) -> (-y, x)
+_UNIT_X = np.array([1.0, 0.0])[:, None, None]
+
+
 def _candidates(
     starts: NDArray[np.float64], goals: NDArray[np.float64], r: float
-) -> NDArray[np.float64]:
-    """Segment lengths in metres (N, 6, 3) of the shortest path of each word; inf = infeasible.
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Totals (6, N) and segment lengths (3, 6, N) in metres of the shortest path of each word
+    (axis 1: word id); inf = infeasible. starts / goals: (N, 3) or (1, 3), broadcast.
 
     Computed in coordinates relative to the start position, so large absolute coordinates do
-    not cost precision.
+    not cost precision. The words are stacked along an axis so that each step is one numpy call
+    for all of them; the CCC words are only evaluated for the pairs where at least one of them is
+    feasible (end circle centres <= 4 r apart).
     """
-    dx = goals[:, 0] - starts[:, 0]
-    dy = goals[:, 1] - starts[:, 1]
-    h0 = starts[:, 2]
-    h1 = goals[:, 2]
-    s0, c0 = np.sin(h0), np.cos(h0)
-    s1, c1 = np.sin(h1), np.cos(h1)
-    # Differences of sines / cosines without cancellation when h1 ~ h0.
-    hm = 0.5 * (h0 + h1)
-    hd = np.sin(0.5 * (h1 - h0))
-    ds = 2.0 * np.cos(hm) * hd      # s1 - s0
-    dc = -2.0 * np.sin(hm) * hd     # c1 - c0
-    n = dx.shape[0]
-    out = np.full((n, 6, 3), np.inf)
-    same_tol = _SAME_CENTRE_TOL * r
+    dxy = (goals[:, :2] - starts[:, :2]).T             # (2, N) goal position rel. to the start
+    n = dxy.shape[1]
+    # work rows: h0, h1, hm = (h0 + h1) / 2, hd = (h1 - h0) / 2, then the CCC inputs that are
+    # subset together (centres a, b, centre line v = b - a and its length, for RLR and LRL)
+    work = np.empty((18, n))
+    h0, h1 = work[0], work[1]
+    h0[:] = starts[:, 2]
+    h1[:] = goals[:, 2]
+    np.add(h0, h1, out=work[2])
+    np.subtract(h1, h0, out=work[3])
+    work[2:4] *= 0.5
+    trig = np.empty((2, 4, n))          # [sin, cos] x [h0, h1, hm, hd] (cos hd unused)
+    np.sin(work[:4], out=trig[0])
+    np.cos(work[:3], out=trig[1, :3])
+    # Differences of sines / cosines without cancellation when h1 ~ h0:
+    # s1 - s0 = 2 cos(hm) sin(hd), c1 - c0 = -2 sin(hm) sin(hd).
+    # q = r [[s1 - s0, s1 + s0], [c1 - c0, c1 + c0]].
+    q = np.empty((2, 2, n))
+    np.multiply(trig[::-1, 2], _TWO_MINUS_TWO, out=q[:, 0])
+    q[:, 0] *= trig[0, 3]
+    np.add(trig[:, 0], trig[:, 1], out=q[:, 1])
+    q *= r
+    seg = np.empty((3, 6, n))
 
-    def tangent_dir(vx: NDArray[np.float64], vy: NDArray[np.float64], d: NDArray[np.float64]
-                    ) -> NDArray[np.float64]:
-        # Direction of the centre line; when the centres coincide any direction works and the
-        # start heading makes the first arc zero.
-        return np.where(d > same_tol, np.arctan2(vy, vx), h0)
+    # CSC words (axis 1: LSL, RSR, LSR, RSL); left centres p + r(-sin h, cos h), right centres
+    # p + r(sin h, -cos h). LSL / RSR: outer tangent parallel to the centre line. LSR / RSL:
+    # inner tangent, centre distance >= 2 r; in the tangent's frame the centre line is
+    # (L, -2r) for LSR and (L, 2r) for RSL, so phi = theta +- atan2(2r, L).
+    line = q[:, _CSC_TERM] * _CSC_LINE_SIGN
+    line += dxy[:, None]
+    phi = np.arctan2(line[1], line[0])                  # (4, N)
+    d_outer = np.hypot(line[0, :2], line[1, :2])
+    sq = np.square(line[:, 2:])
+    d2_inner = sq[0] + sq[1]
+    inner_ok = d2_inner >= 4.0 * r * r * (1.0 - 1e-12)
+    lin = np.maximum(d2_inner - 4.0 * r * r, 0.0)
+    np.sqrt(lin, out=lin)
+    beta = np.arctan2(2.0 * r, lin)
+    phi[2] += beta[0]
+    phi[3] -= beta[1]
+    # Coinciding outer centres: any direction works; the start heading makes the first arc 0.
+    np.copyto(phi[:2], h0, where=d_outer <= _SAME_CENTRE_TOL * r)
+    arcs = np.empty((2, 4, n))
+    np.subtract(phi, h0, out=arcs[0])
+    np.subtract(h1, phi, out=arcs[1])
+    arcs *= _CSC_ARC_SIGN
+    np.multiply(_mod2pi(arcs), r, out=seg[0:3:2, :4])
+    seg[1, :2] = d_outer
+    seg[1, 2:4] = lin
+    np.copyto(seg[:, 2:4], np.inf, where=~inner_ok)
 
-    # LSL: left centres c = p + r(-sin h, cos h); outer tangent parallel to the centre line.
-    vx, vy = dx - r * ds, dy + r * dc
-    d = np.hypot(vx, vy)
-    phi = tangent_dir(vx, vy, d)
-    out[:, 0, 0] = r * _mod2pi(phi - h0)
-    out[:, 0, 1] = d
-    out[:, 0, 2] = r * _mod2pi(h1 - phi)
-
-    # RSR: right centres c = p + r(sin h, -cos h).
-    vx, vy = dx + r * ds, dy - r * dc
-    d = np.hypot(vx, vy)
-    phi = tangent_dir(vx, vy, d)
-    out[:, 1, 0] = r * _mod2pi(h0 - phi)
-    out[:, 1, 1] = d
-    out[:, 1, 2] = r * _mod2pi(phi - h1)
-
-    # LSR: left start circle to right goal circle; inner tangent, centre distance >= 2 r.
-    # In the tangent's frame the centre line is (L, -2r), so phi = theta + atan2(2r, L).
-    vx, vy = dx + r * (s1 + s0), dy - r * (c1 + c0)
-    d2 = vx * vx + vy * vy
-    ok = d2 >= 4.0 * r * r * (1.0 - 1e-12)
-    lin = np.sqrt(np.maximum(d2 - 4.0 * r * r, 0.0))
-    phi = np.arctan2(vy, vx) + np.arctan2(2.0 * r, lin)
-    out[:, 2, 0] = np.where(ok, r * _mod2pi(phi - h0), np.inf)
-    out[:, 2, 1] = np.where(ok, lin, np.inf)
-    out[:, 2, 2] = np.where(ok, r * _mod2pi(phi - h1), np.inf)
-
-    # RSL: right start circle to left goal circle; centre line is (L, 2r) in the tangent frame.
-    vx, vy = dx - r * (s1 + s0), dy + r * (c1 + c0)
-    d2 = vx * vx + vy * vy
-    ok = d2 >= 4.0 * r * r * (1.0 - 1e-12)
-    lin = np.sqrt(np.maximum(d2 - 4.0 * r * r, 0.0))
-    phi = np.arctan2(vy, vx) - np.arctan2(2.0 * r, lin)
-    out[:, 3, 0] = np.where(ok, r * _mod2pi(h0 - phi), np.inf)
-    out[:, 3, 1] = np.where(ok, lin, np.inf)
-    out[:, 3, 2] = np.where(ok, r * _mod2pi(h1 - phi), np.inf)
-
-    # CCC words: middle circle c2 with |c2 - c0| = |c2 - c1| = 2 r (centre distance <= 4 r).
-    for w, (ax, ay, bx, by), sign in (
-        (4, (r * s0, -r * c0, dx + r * s1, dy - r * c1), -1.0),   # RLR: right end circles
-        (5, (-r * s0, r * c0, dx - r * s1, dy + r * c1), 1.0),    # LRL: left end circles
-    ):
-        vx, vy = bx - ax, by - ay
-        d = np.hypot(vx, vy)
-        ok = d <= 4.0 * r * (1.0 + 1e-12)
-        coincide = d <= same_tol
-        ux = np.where(coincide, 1.0, vx / np.where(coincide, 1.0, d))
-        uy = np.where(coincide, 0.0, vy / np.where(coincide, 1.0, d))
-        off = np.sqrt(np.maximum(4.0 * r * r - 0.25 * d * d, 0.0))
-        best = np.full((n, 3), np.inf)
-        for side in (1.0, -1.0):
-            mx = ax + 0.5 * vx - side * off * uy
-            my = ay + 0.5 * vy + side * off * ux
-            # Heading at a contact point on circle c with turn k: angle(point - c) + k pi/2.
-            psi1 = np.arctan2(my - ay, mx - ax) + sign * 0.5 * math.pi
-            psi2 = np.arctan2(my - by, mx - bx) + sign * 0.5 * math.pi
-            seg = np.stack(
-                [
-                    r * _mod2pi(sign * (psi1 - h0)),
-                    r * _mod2pi(-sign * (psi2 - psi1)),
-                    r * _mod2pi(sign * (h1 - psi2)),
-                ],
-                axis=1,
-            )
-            better = seg.sum(axis=1) < best.sum(axis=1)
-            best = np.where(better[:, None], seg, best)
-        out[:, w, :] = np.where(ok[:, None], best, np.inf)
+    # CCC words (axis: RLR, LRL): a middle circle c2 with |c2 - a| = |c2 - b| = 2 r for end
+    # circle centres a, b (centre distance <= 4 r). Only pairs where one of the two words is
+    # feasible are evaluated.
+    rt = r * trig[:, :2]                                # [[r s0, r s1], [r c0, r c1]]
+    a = work[4:8].reshape(2, 2, n)                      # [x, y] x [RLR, LRL]
+    b = work[8:12].reshape(2, 2, n)
+    v = work[12:16].reshape(2, 2, n)
+    np.multiply(rt[:, 0, None], _CCC_CENTRE_SIGN, out=a)
+    np.multiply(rt[:, 1, None], _CCC_CENTRE_SIGN, out=b)
+    b += dxy[:, None]
+    np.subtract(b, a, out=v)
+    np.hypot(v[0], v[1], out=work[16:18])
+    near = work[16:18] <= 4.0 * r * (1.0 + 1e-12)
+    cols = np.flatnonzero(near[0] | near[1])
+    if len(cols) == n:
+        seg[:, 4:] = _ccc(work, r)
+    else:
+        seg[:, 4:] = np.inf
+        if len(cols):
+            seg[:, 4:, cols] = _ccc(work[:, cols], r)
 
     # Same pose (within 1e-9 m and 1e-9 rad): the exact answer is either 0 or a full loop,
     # decided by round-off; take the straight segment of length |goal - start| instead.
-    dist = np.hypot(dx, dy)
-    same = (dist <= _SAME_POSE_TOL) & (
-        np.abs(np.mod(h1 - h0 + math.pi, _TWO_PI) - math.pi) <= _SAME_POSE_TOL
-    )
-    out[same, 0, :] = np.stack([np.zeros_like(dist), dist, np.zeros_like(dist)], axis=1)[same]
-    return out
+    dist = np.hypot(dxy[0], dxy[1])
+    close = dist <= _SAME_POSE_TOL
+    if close.any():
+        same = close & (np.abs(np.mod(h1 - h0 + math.pi, _TWO_PI) - math.pi) <= _SAME_POSE_TOL)
+        seg[0::2, 0, same] = 0.0
+        seg[1, 0, same] = dist[same]
+    totals = seg[0] + seg[1]
+    totals += seg[2]
+    return totals, seg
 
 
-def _advance(
-    x: NDArray[np.float64],
-    y: NDArray[np.float64],
-    h: NDArray[np.float64],
-    turn: NDArray[np.int8] | NDArray[np.float64],
-    length_m: NDArray[np.float64],
-    r: float,
-) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
-    """Move poses (x, y, h) along one segment of signed turn k in {-1, 0, 1} by length_m.
+def _ccc(work: NDArray[np.float64], r: float) -> NDArray[np.float64]:
+    """Segment lengths (3, 2, M) of the shortest RLR and LRL paths from the work rows of
+    `_candidates` (h0, h1, centres a, b, centre line v, its length d); inf = infeasible.
+    Both mirror-image middle circles are tried and the shorter kept (the first on ties)."""
+    m = work.shape[1]
+    h0, h1 = work[0], work[1]
+    ab = work[4:12].reshape(2, 2, 2, m)                 # [a, b] x [x, y] x [RLR, LRL]
+    v = work[12:16].reshape(2, 2, m)
+    d = work[16:18]
+    coincide = d <= _SAME_CENTRE_TOL * r
+    u = v / np.where(coincide, 1.0, d)                  # unit centre line; any when coinciding
+    np.copyto(u, _UNIT_X, where=coincide)
+    off = 0.25 * d                                      # middle centre's offset from the
+    off *= d                                            # midpoint of a b: sqrt(4r^2 - d^2/4)
+    np.subtract(4.0 * r * r, off, out=off)
+    np.maximum(off, 0.0, out=off)
+    np.sqrt(off, out=off)
+    mid = 0.5 * v
+    mid += ab[0]
+    perp = u[::-1] * _PERP_SIGN
+    perp *= off
+    centre = np.empty((2, 2, 2, m))                     # middle circle of side +1, -1
+    np.add(mid, perp, out=centre[0])
+    np.subtract(mid, perp, out=centre[1])
+    rel = centre[None] - ab[:, None]                    # [from a, from b] x side x [x, y] x word
+    # Heading at a contact point on end circle c with turn k: angle(point - c) + k pi / 2.
+    psi = np.arctan2(rel[:, :, 1], rel[:, :, 0])
+    psi += _CCC_CONTACT
+    arcs = np.empty((3, 2, 2, m))
+    np.subtract(psi[0], h0, out=arcs[0])
+    np.subtract(psi[1], psi[0], out=arcs[1])
+    np.subtract(h1, psi[1], out=arcs[2])
+    arcs *= _CCC_ARC_SIGN
+    _mod2pi(arcs)
+    arcs *= r
+    total = arcs[0] + arcs[1]
+    total += arcs[2]
+    best = np.where(total[1] < total[0], arcs[:, 1], arcs[:, 0])
+    np.copyto(best, np.inf, where=d > 4.0 * r * (1.0 + 1e-12))
+    return best
 
-    Arcs use the chord formula: chord 2 r sin(phi / 2) along h + k phi / 2, phi = length / r.
+
+def _knots(
+    starts: NDArray[np.float64], turns: NDArray[np.int8], segments_m: NDArray[np.float64], r: float
+) -> NDArray[np.float64]:
+    """Poses (3, N, 4): x, y, heading at the start of each of the three segments and at the end.
+
+    A segment of signed turn k in {-1, 0, 1} and length L moves the pose (x, y, h) by a chord
+    of length 2 r sin(phi / 2) (L on a straight) along h + k phi / 2 and turns it by k phi,
+    phi = L / r. The three segments are stacked; the running sums along them are cumsums.
     """
-    k = np.asarray(turn, dtype=np.float64)
-    phi = length_m / r
-    arc = k != 0.0
-    chord = np.where(arc, 2.0 * r * np.sin(0.5 * phi), length_m)
-    mid = h + 0.5 * k * phi
-    return x + chord * np.cos(mid), y + chord * np.sin(mid), h + k * phi
+    n = len(starts)
+    k = turns.T.astype(np.float64)                # (3, N)
+    seg = segments_m.T
+    phi = seg / r
+    steps = np.empty((3, 4, n))                   # [x, y, h] x [start pose, 3 increments]
+    steps[:, 0] = starts.T
+    np.multiply(k, phi, out=steps[2, 1:])
+    heading = np.cumsum(steps[2], axis=0, out=steps[2])
+    chord = 0.5 * phi
+    np.sin(chord, out=chord)
+    chord *= 2.0 * r
+    np.copyto(chord, seg, where=k == 0.0)
+    mid = 0.5 * k
+    mid *= phi
+    mid += heading[:3]
+    np.multiply(chord, np.cos(mid), out=steps[0, 1:])
+    np.multiply(chord, np.sin(mid), out=steps[1, 1:])
+    np.cumsum(steps[:2], axis=1, out=steps[:2])
+    return np.ascontiguousarray(steps.transpose(0, 2, 1))
+
+
+def _poses_on(
+    knots: NDArray[np.float64],
+    turns: NDArray[np.int8],
+    segments_m: NDArray[np.float64],
+    s_m: NDArray[np.float64],
+    path_index: NDArray[np.int64],
+    r: float,
+) -> NDArray[np.float64]:
+    """Poses (M, 3) at arc length s_m along path path_index[m] (rows of knots (from `_knots`),
+    turns and segments_m). Each sample is advanced from the start pose of the segment it lies on
+    by the one-segment step of `_knots`; on straight segments the heading's sin / cos are taken
+    once per segment, and only arc samples pay for the chord and mid-chord trigonometry."""
+    n = len(segments_m)
+    cum = np.cumsum(segments_m, axis=1)           # arc length at the end of each segment
+    # per (path, segment) tables, flattened with 4 columns per path: f = 4 path + segment
+    table = np.zeros((3, n, 4))
+    table[0, :, 1:3] = cum[:, :2]                 # arc length before the segment
+    table[1, :, :3] = segments_m
+    table[2, :, :3] = turns
+    before, seg_len, turn = table.reshape(3, -1)
+    f = path_index * 4
+    buf = cum[:, 0].take(path_index)
+    f += s_m > buf
+    cum[:, 1].take(path_index, out=buf)
+    f += s_m > buf
+    local = before.take(f)
+    np.subtract(s_m, local, out=local)
+    np.clip(local, 0.0, seg_len.take(f, out=buf), out=local)
+    on_arc = turn.take(f, out=buf) != 0.0
+    kx, ky, kh = knots.reshape(3, -1)
+    out = np.empty((len(s_m), 3))
+    arc = np.flatnonzero(on_arc)
+    if len(arc) < len(f):
+        line = np.flatnonzero(~on_arc)
+        fl, dl = f[line], local[line]
+        hl = kh + 0.0                             # heading + 0 * phi (turns -0.0 into 0.0)
+        out[line, 2] = hl.take(fl)
+        out[line, 0] = kx.take(fl) + dl * np.cos(hl).take(fl)
+        out[line, 1] = ky.take(fl) + dl * np.sin(hl).take(fl)
+    if len(arc):
+        fa = f[arc]
+        phi = local[arc]
+        phi /= r
+        h = kh.take(fa)
+        k = turn.take(fa)
+        mid = 0.5 * k
+        mid *= phi
+        mid += h
+        k *= phi
+        k += h
+        out[arc, 2] = k
+        chord = 0.5 * phi                         # phi / 2 -> chord 2 r sin(phi / 2)
+        np.sin(chord, out=chord)
+        chord *= 2.0 * r
+        h = np.cos(mid, out=h)
+        h *= chord
+        out[arc, 0] = kx.take(fa) + h
+        np.sin(mid, out=mid)
+        mid *= chord
+        out[arc, 1] = ky.take(fa) + mid
+    return out
 
 
 def _poses_at(
@@ -220,35 +350,16 @@ def _poses_at(
 ) -> NDArray[np.float64]:
     """Poses (M, 3) at arc length s_m along paths given by rows of starts/turns/segments_m.
 
-    Path of sample m is row path_index[m] (default: row m). Each sample is advanced once, from the
-    start pose of the segment it lies on.
+    Path of sample m is row path_index[m] (default: row m).
     """
-    n = len(starts)
-    knots = np.empty((n, 3, 3))                   # pose at the start of each segment
-    knots[:, 0] = starts
-    x, y, h = starts[:, 0], starts[:, 1], starts[:, 2]
-    for j in range(2):
-        x, y, h = _advance(x, y, h, turns[:, j], segments_m[:, j], r)
-        knots[:, j + 1, 0], knots[:, j + 1, 1], knots[:, j + 1, 2] = x, y, h
-    cum = np.cumsum(segments_m, axis=1)           # arc length at the end of each segment
-    idx = np.arange(n) if path_index is None else path_index
-    c = cum[idx]
-    seg_j = (s_m > c[:, 0]).astype(np.int64) + (s_m > c[:, 1])
-    rows = np.arange(len(idx))
-    before = np.where(seg_j == 0, 0.0, c[rows, np.maximum(seg_j - 1, 0)])
-    local = np.clip(s_m - before, 0.0, segments_m[idx, seg_j])
-    k0 = knots[idx, seg_j]
-    x, y, h = _advance(k0[:, 0], k0[:, 1], k0[:, 2], turns[idx, seg_j], local, r)
-    return np.stack([x, y, h], axis=1)
+    idx = np.arange(len(starts)) if path_index is None else path_index
+    return _poses_on(_knots(starts, turns, segments_m, r), turns, segments_m, s_m, idx, r)
 
 
 def _end_poses(
     starts: NDArray[np.float64], turns: NDArray[np.int8], segments_m: NDArray[np.float64], r: float
 ) -> NDArray[np.float64]:
-    x, y, h = starts[:, 0], starts[:, 1], starts[:, 2]
-    for j in range(3):
-        x, y, h = _advance(x, y, h, turns[:, j], segments_m[:, j], r)
-    return np.stack([x, y, h], axis=1)
+    return _knots(starts, turns, segments_m, r)[:, :, 3].T
 
 
 @dataclass(frozen=True, slots=True)
@@ -327,18 +438,19 @@ def _sample(
     lengths = segments_m.sum(axis=1)
     n_int = np.ceil(lengths / step).astype(np.int64)
     # ceil() of a ratio that rounded down may leave spacing an ulp above step: add one interval.
-    with np.errstate(divide="ignore", invalid="ignore"):
-        n_int += (lengths / np.maximum(n_int, 1) > step).astype(np.int64)
+    n_int += lengths / np.maximum(n_int, 1) > step
     counts = n_int + (lengths > 0.0)            # a zero-length path is one point
     counts = np.maximum(counts, 1)
     offsets = np.zeros(len(lengths) + 1, dtype=np.int64)
     np.cumsum(counts, out=offsets[1:])
     idx = np.repeat(np.arange(len(lengths)), counts)
-    j = np.arange(offsets[-1], dtype=np.int64) - offsets[idx]
+    j = np.arange(offsets[-1], dtype=np.int64)
+    j -= np.repeat(offsets[:-1], counts)
     spacing = np.where(n_int > 0, lengths / np.maximum(n_int, 1), 0.0)
-    s = np.asarray(j * spacing[idx], dtype=np.float64)
-    pts = _poses_at(starts, turns, segments_m, s, r, path_index=idx)
-    pts[offsets[1:] - 1] = _end_poses(starts, turns, segments_m, r)
+    s = j * np.repeat(spacing, counts)
+    knots = _knots(starts, turns, segments_m, r)
+    pts = _poses_on(knots, turns, segments_m, s, idx, r)
+    pts[offsets[1:] - 1] = knots[:, :, 3].T
     pts[offsets[:-1]] = starts
     return pts, offsets
 
@@ -353,12 +465,16 @@ def shortest_lengths(
     segments_m (N, 3)). Ties between words go to the lower word id.
     """
     r = _check_radius(turn_radius_m)
-    a, b = np.broadcast_arrays(_as_poses(starts, "starts"), _as_poses(goals, "goals"))
-    cand = _candidates(np.ascontiguousarray(a), np.ascontiguousarray(b), r)
-    totals = cand.sum(axis=2)
-    words = np.argmin(totals, axis=1)
-    rows = np.arange(len(words))
-    return totals[rows, words], words.astype(np.int8), cand[rows, words]
+    a, b = _as_poses(starts, "starts"), _as_poses(goals, "goals")
+    if len(a) != len(b) and 1 not in (len(a), len(b)):
+        raise ValueError(f"starts and goals cannot be broadcast together: {len(a)} and {len(b)} "
+                         "rows")
+    totals, seg = _candidates(a, b, r)
+    words = totals.argmin(axis=0)
+    flat = words * len(words)               # index into the flattened (word, pair) axes
+    flat += np.arange(len(words))
+    return (totals.ravel().take(flat), words.astype(np.int8),
+            seg.reshape(3, -1).take(flat, axis=1).T.copy())
 
 
 def sample_batch(
@@ -383,9 +499,9 @@ def sample_batch(
     if not (len(st) == len(w) == len(seg)):
         raise ValueError(f"starts, words and segments_m must have the same length, got "
                          f"{len(st)}, {len(w)}, {len(seg)}")
-    if np.any((w < 0) | (w >= len(WORDS))):
+    if ((w < 0) | (w >= len(WORDS))).any():
         raise ValueError("words must be ids into WORDS (0..5)")
-    if not np.all(np.isfinite(seg) & (seg >= 0.0)):
+    if not (np.isfinite(seg) & (seg >= 0.0)).all():
         raise ValueError("segments_m must be finite and >= 0")
     return _sample(st, _TURNS[w], seg, r, step_m)
 
@@ -393,15 +509,15 @@ def sample_batch(
 def all_paths(start: Pose2D, goal: Pose2D, *, turn_radius_m: float) -> list[DubinsPath]:
     """The shortest path of every feasible word from start to goal, shortest first."""
     r = _check_radius(turn_radius_m)
-    cand = _candidates(
+    totals, seg = _candidates(
         np.array([start.as_tuple()], dtype=np.float64),
         np.array([goal.as_tuple()], dtype=np.float64),
         r,
-    )[0]
-    totals = cand.sum(axis=1)
+    )
+    totals, seg = totals[:, 0], seg[:, :, 0]
     order = np.argsort(totals, kind="stable")
     return [
-        DubinsPath(start, WORDS[i], (float(cand[i, 0]), float(cand[i, 1]), float(cand[i, 2])), r)
+        DubinsPath(start, WORDS[i], (float(seg[0, i]), float(seg[1, i]), float(seg[2, i])), r)
         for i in order
         if np.isfinite(totals[i])
     ]
