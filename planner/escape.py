@@ -130,6 +130,12 @@ def turning_circles_blocked(obs: Obstacles, p: Pose2D, *, turn_radius_m: float,
     shortest curves to far nodes are often all blocked (a goal 1.3 m from the area's edge,
     facing two buoys, waits for ~90 objects before any e_g is free)."""
     r = turn_radius_m
+    dk = obs.params.d_min_m
+    near = np.empty(0, dtype=np.int64)
+    if obs.n:
+        # objects that can reach a circle through p (centre within r of p): |p o| ≤ 2r + d_min
+        near = np.flatnonzero(obs.distances(p.x, p.y) <= 2.0 * r + dk)
+    polys = obs.polys[near]
     nx, ny = -math.sin(p.heading_rad), math.cos(p.heading_rad)
     for side in (1.0, -1.0):
         cx, cy = p.x + side * r * nx, p.y + side * r * ny
@@ -137,11 +143,16 @@ def turning_circles_blocked(obs: Obstacles, p: Pose2D, *, turn_radius_m: float,
         if bounds is not None:
             x0, y0, x1, y1 = bounds
             blocked = cx - r < x0 or cx + r > x1 or cy - r < y0 or cy + r > y1
-        if not blocked and obs.n:
-            ring = shapely.Point(cx, cy).buffer(r, quad_segs=16).exterior
-            # the ring meets K = buffer(O, d_min) iff some object is within d_min of it
-            blocked = bool(len(obs.tree.query(ring, predicate="dwithin",
-                                              distance=obs.params.d_min_m)))
+        if not blocked and len(near):
+            # the circle meets K = buffer(O, d_min) iff some object has a point at a distance
+            # in [r − d_min, r + d_min] from the centre: nearest point ≤ r + d_min and farthest
+            # point (a vertex) ≥ r − d_min (the object is connected)
+            c = shapely.Point(cx, cy)
+            dmin = shapely.distance(polys, c)
+            xy, idx = shapely.get_coordinates(polys, return_index=True)
+            dmax = np.zeros(len(near))
+            np.maximum.at(dmax, idx, np.hypot(xy[:, 0] - cx, xy[:, 1] - cy))
+            blocked = bool(np.any((dmin <= r + dk) & (dmax >= r - dk)))
         if not blocked:
             return False
     return True

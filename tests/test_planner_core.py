@@ -305,3 +305,20 @@ def test_manoeuvre_edges_end_exactly_at_the_terminal() -> None:
         else:
             assert e.src[i] == 0 and np.allclose(pts[0], sc.start.as_tuple())
         assert rm.nx[e.src[i]] == pytest.approx(pts[0, 0]) and rm.nx[e.dst[i]] == pytest.approx(pts[-1, 0])
+
+
+@pytest.mark.parametrize("gap, blocked", [(1.45, True), (1.55, False)])
+def test_turning_circle_blocked_exactly_at_d_min(gap: float, blocked: bool) -> None:
+    """One square beside the starboard circle only: that circle meets K iff the square comes
+    within d_min (1.5 m) of it; the port circle is kept clear by the operating-area test."""
+    from planner.escape import turning_circles_blocked
+    from planner.geometry import Obstacles
+
+    r = PlannerParams().turn_radius_m
+    p = Pose2D(0.0, 0.0, 0.0)           # heading east: starboard circle centred at (0, −r)
+    sq = shapely.box(-0.5, -2 * r - gap - 1.0, 0.5, -2 * r - gap)   # below the circle
+    obs = Obstacles([sq], PlannerParams(), p, Pose2D(50.0, 0.0, 0.0))
+    # port circle (centre (0, r)) leaves an area whose top edge is at y = 2r − 0.1
+    bounds = (-50.0, -50.0, 50.0, 2 * r - 0.1)
+    assert turning_circles_blocked(obs, p, turn_radius_m=r, bounds=bounds) is blocked
+    assert not turning_circles_blocked(obs, p, turn_radius_m=r, bounds=(-50, -50, 50, 50))
