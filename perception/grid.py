@@ -9,6 +9,8 @@ Each cell keeps
   - first_ns / last_ns (int64): stamps of the first and last scan that hit it;
   - view_x / view_y (float32): sum of the unit sensor→return directions of its hits (how
     one-sided the views were: |sum| / hits is 1 when seen from one direction only);
+  - range_sum (float32): sum of the horizontal sensor→return distances of its hits (their mean
+    range sets how far pose errors scatter them: perception.faces);
   - lo_x / hi_x / lo_y / hi_y (float32): the bounding box of its returns, as offsets in metres
     from the cell's lower-left corner (in [0, cell_size_m]); used to place the outline inside
     boundary cells at the returns instead of at the cell edge (sub-cell edge placement);
@@ -38,7 +40,7 @@ SUPPORT_DIRS = np.stack(
 
 class _Tile:
     __slots__ = (
-        "evidence", "hits", "first_ns", "last_ns", "view_x", "view_y",
+        "evidence", "hits", "first_ns", "last_ns", "view_x", "view_y", "range_sum",
         "lo_x", "hi_x", "lo_y", "hi_y", "support", "stamp_ns",
     )
 
@@ -49,6 +51,7 @@ class _Tile:
         self.last_ns = np.zeros((n, n), np.int64)
         self.view_x = np.zeros((n, n), np.float32)
         self.view_y = np.zeros((n, n), np.float32)
+        self.range_sum = np.zeros((n, n), np.float32)
         self.lo_x = np.zeros((n, n), np.float32)
         self.hi_x = np.zeros((n, n), np.float32)
         self.lo_y = np.zeros((n, n), np.float32)
@@ -73,6 +76,7 @@ class OccupiedCells:
     last_ns: NDArray[np.int64]
     view_x: NDArray[np.float32]
     view_y: NDArray[np.float32]
+    range_sum: NDArray[np.float32]
     lo_x: NDArray[np.float32]
     hi_x: NDArray[np.float32]
     lo_y: NDArray[np.float32]
@@ -87,7 +91,7 @@ class OccupiedCells:
         return OccupiedCells(
             self.ix[mask], self.iy[mask], self.evidence[mask], self.hits[mask],
             self.first_ns[mask], self.last_ns[mask], self.view_x[mask], self.view_y[mask],
-            self.lo_x[mask], self.hi_x[mask], self.lo_y[mask], self.hi_y[mask],
+            self.range_sum[mask], self.lo_x[mask], self.hi_x[mask], self.lo_y[mask], self.hi_y[mask],
             self.support[mask],
         )
 
@@ -132,10 +136,16 @@ class EvidenceGrid:
 
     # -- updates --------------------------------------------------------------------------------
     def add_points(
-        self, xy: NDArray[np.float64], stamp_ns: int, *, view_xy: NDArray[np.float64] | None = None
+        self,
+        xy: NDArray[np.float64],
+        stamp_ns: int,
+        *,
+        view_xy: NDArray[np.float64] | None = None,
+        range_m: NDArray[np.float64] | None = None,
     ) -> int:
         """Add one scan's world points (M, 2) and optionally their unit horizontal view
-        directions (M, 2). Returns the number of distinct cells hit."""
+        directions (M, 2) and horizontal sensor→return distances (M,). Returns the number of
+        distinct cells hit."""
         if xy.shape[0] == 0:
             return 0
         ixy = np.floor(xy / self.cell_m).astype(np.int64)
@@ -145,6 +155,8 @@ class EvidenceGrid:
         if view_xy is not None:
             vx = np.bincount(inv, weights=view_xy[:, 0], minlength=keys.shape[0]).astype(np.float32)
             vy = np.bincount(inv, weights=view_xy[:, 1], minlength=keys.shape[0]).astype(np.float32)
+        if range_m is not None:
+            rs = np.bincount(inv, weights=range_m, minlength=keys.shape[0]).astype(np.float32)
         ix, iy = split_keys(keys)
         # Per-cell bounding box of this scan's returns (offsets from the cell corner).
         off = xy - ixy * self.cell_m
@@ -201,6 +213,8 @@ class EvidenceGrid:
             if view_xy is not None:
                 tile.view_x[cx, cy] += vx[sel]
                 tile.view_y[cx, cy] += vy[sel]
+            if range_m is not None:
+                tile.range_sum[cx, cy] += rs[sel]
         return int(keys.shape[0])
 
     def prune(self, stamp_ns: int, vessel_xy: tuple[float, float] | None) -> None:
@@ -226,6 +240,7 @@ class EvidenceGrid:
             tile.last_ns[gone] = 0
             tile.view_x[gone] = 0.0
             tile.view_y[gone] = 0.0
+            tile.range_sum[gone] = 0.0
         for key in drop:
             del self.tiles[key]
 
@@ -259,6 +274,7 @@ class EvidenceGrid:
                     tile.last_ns[lx, ly],
                     tile.view_x[lx, ly],
                     tile.view_y[lx, ly],
+                    tile.range_sum[lx, ly],
                     tile.lo_x[lx, ly],
                     tile.hi_x[lx, ly],
                     tile.lo_y[lx, ly],
@@ -270,6 +286,6 @@ class EvidenceGrid:
             e = np.zeros(0, np.int64)
             f = np.zeros(0, np.float32)
             sup = np.zeros((0, N_SUPPORT, 2), np.float32)
-            return OccupiedCells(e, e, f, np.zeros(0, np.uint32), e, e, f, f, f, f, f, f, sup)
-        cols = [np.concatenate([p[i] for p in parts]) for i in range(13)]
+            return OccupiedCells(e, e, f, np.zeros(0, np.uint32), e, e, f, f, f, f, f, f, f, sup)
+        cols = [np.concatenate([p[i] for p in parts]) for i in range(14)]
         return OccupiedCells(*cols)

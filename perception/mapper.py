@@ -7,10 +7,13 @@ Per scan (all vectorised numpy):
  3. vessel → world (pose at the scan stamp); keep heights above the waterline in
     [min_height_m, max_height_m] (roll/pitch removed, GPS altitude not used);
  4. add to the decaying EvidenceGrid (one unit of evidence per scan and cell), with the
-    horizontal sensor→return directions (for occlusion completion of small objects).
+    horizontal sensor→return directions and distances (occlusion completion of small objects,
+    face fitting of large ones).
 A scan without a pose (GPS dropout: world_from_vessel is None) is skipped and counted, never
 smeared with a guessed pose. On request, occupied cells (the persistence test) are segmented,
-outlined, Douglas–Peucker simplified and given stable ids (perception.segment / .tracking).
+outlined (small objects: fitted cells + occlusion completion; objects longer than
+small_object_max_m: face fitting, perception.faces), Douglas–Peucker simplified and given
+stable ids (perception.segment / .faces / .tracking).
 """
 
 from __future__ import annotations
@@ -21,6 +24,7 @@ import numpy as np
 from numpy.typing import NDArray
 from shapely.geometry import Polygon
 
+from perception.faces import face_fitted_polygon
 from perception.grid import EvidenceGrid
 from perception.params import PerceptionParams
 from perception.segment import (
@@ -172,7 +176,7 @@ class ObstacleMapper:
             view = pts[:, :2] - sensor_w[:2]
             norm = np.hypot(view[:, 0], view[:, 1])
             view /= np.maximum(norm, 1e-9)[:, None]
-            self.grid.add_points(pts[:, :2], stamp, view_xy=view)
+            self.grid.add_points(pts[:, :2], stamp, view_xy=view, range_m=norm)
         if self._last_stamp_ns is None or stamp > self._last_stamp_ns:
             self._last_stamp_ns = stamp
         if self._last_prune_ns is None:
@@ -187,6 +191,10 @@ class ObstacleMapper:
 
     def _outline(self, seg: Segment) -> Polygon:
         p = self.params
+        c = p.cell_size_m
+        size = max(int(np.ptp(seg.cells_ix)), int(np.ptp(seg.cells_iy))) * c + c
+        if p.face_fit and size > p.small_object_max_m:
+            return face_fitted_polygon(seg, p)
         if p.edge_fit:
             return fitted_cells_polygon(
                 seg, p.cell_size_m, margin_m=p.edge_margin_m,

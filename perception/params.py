@@ -117,6 +117,48 @@ class PerceptionParams:
     with the cell outline eroded by it): the corner of a face seen at 60-80 m may lie between
     sample rays, outside the returns' box (measured: without it a dock corner poked 0.2 m out
     of the fitted outline on a fresh seed)."""
+    face_fit: bool = True
+    """Objects whose cells span more than small_object_max_m (the dock) are face fitted
+    (perception.faces): the fitted-cell outline is cut back on the faces the lidar saw by the
+    expected pose-noise spread of their outermost returns (pose_sigma_m, heading_sigma_deg) and
+    grown on the faces it never saw. Measured on the shipped dock log and fresh dock seeds 1-12
+    at t = 60 s (scripts/bench_perception.py --dock-accuracy): goal clearance 1.48-1.53 m (true
+    1.6 m, d_min 1.5 m), 6 of 13 dock footprints poking out of polygon + 0.2 m (up to 0.44 m)
+    without it; 1.55-1.60 m, all contained (max excess 0.18 m) with it. False: every object
+    gets the small-object outline."""
+    face_normal_sigma_m: float = 0.4
+    """Gaussian smoothing of the object mask whose gradient gives a rim cell's outward normal:
+    two cells, so that a face slanted across the grid gets one normal instead of the
+    staircase's axis-aligned sides (measured: one cell or three give the same containment and
+    clearance to 0.01 m; one cell removes fewer vertices in the DP)."""
+    face_pool_radius_m: float = 0.5
+    """The returns of the boundary cells within this distance (normals within 30°) are pooled
+    for one face line: at 60-80 m a face is hit by few returns per cell (measured 0.4 m: 3 of
+    13 dock footprints out of polygon + 0.2 m, up to 0.20 m; 0.5-0.7 m: all contained)."""
+    face_hidden_gaps: float = 1.75
+    """A face never seen from the front (the mean view of the returns next to it within 60° of
+    its outward normal: only the top was hit, by sparse ring crossings) is placed this many
+    return spacings 1/√ρ (ρ: returns per m² of the object within face_pool_radius_m) beyond the
+    outermost return next to it. Measured on the final maps of the shipped dock log and dock
+    seeds 1-12 (614 hidden boundary cells, ρ mostly 15-80 per m²): the true edge lay within 0.44
+    spacings of the outermost return in 90 % of them, 1.44 in 99 %, at most 3.05 (0.6 m; the
+    0.2 m containment margin and the uncut cell covered it). Dense returns (a top seen from
+    10-20 m) are extended little, sparse ones (40-80 m) up to face_hidden_extension_m."""
+    face_hidden_extension_m: float = 0.3
+    """... but never more than this beyond the outermost return (measured on the dock seeds:
+    0.3 or 0.4 m give the same containment; a cap keeps a pocket whose walls were never seen,
+    e.g. a bay opening away from the vessel, from closing)."""
+    pose_sigma_m: float = 0.02
+    """Standard deviation of the GNSS position per fix, horizontal (RTK: 2 cm; the shipped logs'
+    GPS). With heading_sigma_deg it sets σ(r), the pose error normal to a face at range r; the
+    outermost of N returns on a seen face lies about z(N)·σ(r) outside it (perception.faces).
+    Measured on the dock logs (same seed with INS noise on and off): the bay walls' returns
+    moved by σ 0.016-0.034 m, position and heading error in about equal parts, at most 0.05-0.13
+    m into the bay; without pose noise they lay within 0.024 m of the walls."""
+    heading_sigma_deg: float = 0.03
+    """Standard deviation of the INS heading (a dual-antenna GNSS/INS, 0.03°; the shipped
+    logs'): a return at range r moves by r × heading error, 0.035 m at 65 m. Set both to 0 for
+    exact poses: faces are then not trimmed."""
     simplify_tolerance_m: float = 0.05
     """Douglas–Peucker tolerance: the simplified polygon lies within this Hausdorff distance of
     the raw outline (shapely simplify, preserve_topology=True). 0.05 m: the conservative
@@ -142,6 +184,7 @@ class PerceptionParams:
             "vessel_length_m",
             "vessel_width_m",
             "hit_evidence",
+            "face_normal_sigma_m",
             "occupied_evidence",
             "max_evidence",
             "half_life_s",
@@ -162,6 +205,11 @@ class PerceptionParams:
             "edge_hidden_margin_m",
             "edge_hidden_extension_m",
             "simplify_tolerance_m",
+            "face_pool_radius_m",
+            "face_hidden_gaps",
+            "face_hidden_extension_m",
+            "pose_sigma_m",
+            "heading_sigma_deg",
             "match_distance_m",
             "track_memory_s",
         )

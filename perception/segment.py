@@ -9,7 +9,10 @@ min_points = 1, then the same closing per cluster.
 
 Polygon of one object: the union of its cells (each cell is its centre grown by half a cell),
 built from one box per horizontal run of cells (shapely.union_all), holes dropped — an enclosed
-pocket is unreachable for a planner anyway; small objects are then completed for occlusion.
+pocket is unreachable for a planner anyway — or, with edge_fit, the fitted-cell outline
+(fitted_cells_polygon: boundary cells cut back to their returns); small objects are then
+completed for occlusion, large ones (longer than small_object_max_m) are face fitted
+(perception.faces).
 The simplified polygon is Douglas–Peucker (shapely simplify, preserve_topology=True), by
 default conservative (see simplify): it contains the raw outline and lies within
 simplify_tolerance_m of it (Hausdorff).
@@ -47,9 +50,10 @@ class Segment:
     view_x: float = 0.0
     view_y: float = 0.0
     extent: NDArray[np.float32] | None = None
-    """(M, 6) per filled cell: lo_x, hi_x, lo_y, hi_y of its returns as offsets (m) from the
-    cell's lower-left corner, and the sums of its returns' unit view directions (x, y); NaN for
-    cells filled by the closing (no returns of their own)."""
+    """(M, 8) per filled cell: lo_x, hi_x, lo_y, hi_y of its returns as offsets (m) from the
+    cell's lower-left corner, the sums of its returns' unit view directions (x, y), its number
+    of returns and the sum of their horizontal ranges (m); NaN for cells filled by the closing
+    (no returns of their own)."""
     support: NDArray[np.float32] | None = None
     """(M, 8, 2) per filled cell: its support points (perception.grid), offsets from the
     cell's corner; NaN for cells filled by the closing."""
@@ -105,11 +109,12 @@ def segment_cells(cells: OccupiedCells, params: PerceptionParams) -> list[Segmen
     occ_order = np.argsort(occ_keys)
     occ_sorted = occ_keys[occ_order]
     occ_ext = np.column_stack(
-        [cells.lo_x, cells.hi_x, cells.lo_y, cells.hi_y, cells.view_x, cells.view_y]
+        [cells.lo_x, cells.hi_x, cells.lo_y, cells.hi_y, cells.view_x, cells.view_y,
+         cells.hits.astype(np.float32), cells.range_sum]
     ).astype(np.float32)
 
     def records(ix: NDArray[np.int64], iy: NDArray[np.int64]) -> tuple[NDArray, NDArray]:
-        """Per-cell extent (M, 6) and support (M, 8, 2) records, NaN where not occupied."""
+        """Per-cell extent (M, 8) and support (M, 8, 2) records, NaN where not occupied."""
         k = cell_keys(ix, iy)
         pos = np.minimum(np.searchsorted(occ_sorted, k), occ_sorted.shape[0] - 1)
         found = occ_sorted[pos] == k
@@ -482,9 +487,14 @@ def simplify(poly: Polygon, tolerance_m: float, *, outward: bool = True) -> Poly
     # Growing overshoots (thin spikes of a fitted outline): the DP outline united with the raw
     # one contains it and stays within tolerance_m / 2 of it (keeps more vertices).
     merged = shapely.union(simp, poly)
-    if merged.geom_type == "Polygon":
-        return Polygon(merged.exterior)
-    return poly  # pragma: no cover - the union of two overlapping polygons is a polygon
+    # The union of two overlapping polygons is one polygon, but floating-point overlay may
+    # return it in a collection with degenerate lines or slivers: keep the polygon part.
+    areas = [g for g in shapely.get_parts(merged) if g.geom_type == "Polygon" and g.area > 0]
+    if areas:
+        main = max(areas, key=lambda g: g.area)
+        if main.covers(poly.buffer(-1e-6)):
+            return Polygon(main.exterior)
+    return poly  # pragma: no cover - defensive
 
 
 def _boundary_hausdorff(a: Polygon, b: Polygon) -> float:

@@ -16,7 +16,8 @@ class Obstacle:
     """One perceived object.
 
     `polygon` is the Douglas–Peucker simplified outline the planner uses; `raw_polygon` the
-    outline of its occupied grid cells (cell centres grown by half a cell) before simplification.
+    outline before simplification (its grid cells cut back to their returns, completed for
+    occlusion when small, face fitted when large: perception.segment, perception.faces).
     `n_hits` counts the lidar returns in its cells; first/last_seen_ns are scan stamps.
     """
 

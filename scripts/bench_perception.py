@@ -12,7 +12,7 @@ perceive_log pass (reading + decoding + pose lookup + perception) is timed as we
     .venv/bin/python scripts/bench_perception.py LOG ... --repeats 7 --param cell_size_m=0.15
     .venv/bin/python scripts/bench_perception.py --compare-segmentation
     .venv/bin/python scripts/bench_perception.py --memory short.mcap long.mcap
-    .venv/bin/python scripts/bench_perception.py --dock-accuracy [DOCK_LOG ...]   # levers, F2
+    .venv/bin/python scripts/bench_perception.py --dock-accuracy [DOCK_LOG ...]   # levers, F2 / #6
 
 Appends one JSON line per log and mode to --out (git SHA, versions, params, machine) when given.
 """
@@ -225,12 +225,15 @@ def bench_memory(logs: list[Path], param_items: list[str]) -> list[dict[str, Any
 
 DOCK_GOAL = (68.25, -342.5, 1.2740903539558606)
 ACCURACY_VARIANTS: dict[str, dict[str, Any]] = {
-    "cells, DP 0.1 (before F2)": {"edge_fit": False, "simplify_tolerance_m": 0.1},
-    "cells, DP 0.05": {"edge_fit": False, "simplify_tolerance_m": 0.05},
-    "edge fit, DP 0.1": {"simplify_tolerance_m": 0.1},
-    "edge fit, margin 0.05": {"edge_margin_m": 0.05},
-    "edge fit, hidden sides cut 0.1": {"edge_hidden_margin_m": 0.1},
-    "edge fit, DP 0.05 (default)": {},
+    "cells, DP 0.1 (before F2)": {"edge_fit": False, "face_fit": False, "simplify_tolerance_m": 0.1},
+    "cells, DP 0.05": {"edge_fit": False, "face_fit": False, "simplify_tolerance_m": 0.05},
+    "edge fit, no face fit (before #6)": {"face_fit": False},
+    "face fit, seen faces not trimmed": {"pose_sigma_m": 0.0, "heading_sigma_deg": 0.0},
+    "face fit, hidden faces not grown": {"face_hidden_gaps": 0.0},
+    "face fit, hidden faces +0.3 m": {"face_hidden_gaps": 100.0},
+    "face fit, pool 0.4 m": {"face_pool_radius_m": 0.4},
+    "face fit, DP 0.1": {"simplify_tolerance_m": 0.1},
+    "face fit, DP 0.05 (default)": {},
 }
 
 
@@ -290,6 +293,14 @@ def main(argv: list[str] | None = None) -> int:
                   f"med {r['median_centroid_error_m']:.3f}  cont {r['containment_rate']:.2f} "
                   f"(excess {r['max_excess_m']:.3f})  vtx -{100 * r['vertex_reduction']:.0f}% "
                   f"H {r['max_simplify_hausdorff_m']:.3f}")
+        if len({r["log"] for r in rows}) > 1:
+            print("over all logs:")
+            for name in ACCURACY_VARIANTS:
+                vr = [r for r in rows if r["variant"] == name]
+                print(f"  {name:34s} goal min {min(r['goal_clearance_m'] for r in vr):.3f} m  axis min "
+                      f"{min(r['axis_min_clearance_m'] for r in vr):.3f} m  contained "
+                      f"{sum(r['containment_rate'] == 1.0 for r in vr)}/{len(vr)}  max excess "
+                      f"{max(r['max_excess_m'] or 0.0 for r in vr):.3f} m")
     elif args.memory:
         rows = bench_memory(logs, args.param)
         for r in rows:

@@ -252,13 +252,21 @@ def test_dock_bays_stay_open(mapped) -> None:
     _, maps = mapped
     polys = shapely.union_all(maps[-1].polygons())
     block, bay = 2.0, 3.2
+    # Walls the drive (west and north-west of the dock) saw from the front may reach 0.35 m into
+    # a bay (one cell diagonal + DP tolerance). Walls facing away from it (the arms' east faces,
+    # the spine's south face) were never seen: face fitting places them a few return spacings
+    # beyond the outermost returns next to them, at most face_hidden_extension_m, plus the
+    # returns' range noise, the conservative DP and, where two such walls meet in a pocket's
+    # corner, both extensions (measured 0.44 m there).
+    seen, hidden = 0.35, PerceptionParams().face_hidden_extension_m + 0.15
     for side in (+1, -1):
         for i in range(2):
             x0 = DOCK_X0 + block + i * (block + bay)
             y0, y1 = (DOCK_Y0 + block, DOCK_Y0 + 3 * block) if side > 0 else (DOCK_Y0 - 2 * block, DOCK_Y0)
-            # The bay shrunk by 0.35 m on each side: one cell diagonal + DP tolerance
-            gap = shapely.box(x0 + 0.35, y0 + 0.35 if side > 0 else y0, x0 + bay - 0.35, y1 if side > 0 else y1 - 0.35)
+            spine = seen if side > 0 else hidden
+            gap = shapely.box(x0 + hidden, y0 + spine if side > 0 else y0, x0 + bay - seen, y1 if side > 0 else y1 - spine)
             assert not polys.intersects(gap), f"bay at x={x0:.1f} side {side} closed"
+            assert gap.area > 2.3 * 3.0
 
 
 def test_ids_are_stable_over_time(mapped) -> None:
@@ -370,6 +378,102 @@ def test_occlusion_completion_covers_a_disc_seen_from_one_side() -> None:
     # large objects are never swept
     big = shapely.box(0, 0, 5, 1)
     assert complete_occlusion(big, seg, p).equals(big)
+
+
+# -- face fitting (large objects) -------------------------------------------------------------
+
+
+def test_expected_max_normal() -> None:
+    from perception.faces import expected_max_normal
+
+    z = expected_max_normal(np.array([0.0, 1.0, 5.0, 30.0, 100.0]))
+    assert z[0] == 0.0 and z[1] == 0.0
+    assert z[2:] == pytest.approx([1.16, 2.04, 2.50], abs=0.02)
+    rng = np.random.default_rng(3)  # against a simulation of the maximum of 30 normals
+    assert rng.normal(size=(4000, 30)).max(axis=1).mean() == pytest.approx(z[3], abs=0.03)
+
+
+def _slab_segment(*, sigma_scan_m: float, seed: int = 5):
+    """A 6 m x 2 m slab (footprint [0, 6] x [0, 2]) seen from (3, -40) for 60 scans: 10 returns
+    a scan on its south face (y = 0) and 10 on its top, which is hit only up to y = 1.75 (the
+    north face, facing away from the sensor, is never seen). Every scan is shifted in y by a
+    pose error N(0, sigma_scan_m), as GNSS and heading errors shift whole scans."""
+    from perception.segment import persistent_cells, segment_cells
+
+    p = PerceptionParams()
+    grid = EvidenceGrid(p)
+    rng = np.random.default_rng(seed)
+    sensor = np.array([3.0, -40.0])
+    for k in range(60):
+        face = np.column_stack([rng.uniform(0.1, 5.9, 10), rng.normal(0.0, 0.01, 10)])
+        top = np.column_stack([rng.uniform(0.05, 5.95, 10), rng.uniform(0.0, 1.75, 10)])
+        xy = np.vstack([face, top]) + (0.0, rng.normal(0.0, sigma_scan_m))
+        d = xy - sensor
+        rng_m = np.hypot(d[:, 0], d[:, 1])
+        grid.add_points(xy, k * S // 10, view_xy=d / rng_m[:, None], range_m=rng_m)
+    segs = segment_cells(persistent_cells(grid.live(6 * S), p), p)
+    assert len(segs) == 1
+    return segs[0], p
+
+
+def _extent_y(poly: Polygon) -> tuple[float, float]:
+    """South and north ends of the outline over x in [1, 5] (away from the corners)."""
+    _, y0, _, y1 = poly.intersection(shapely.box(1.0, -1.0, 5.0, 3.0)).bounds
+    return y0, y1
+
+
+def test_face_fit_trims_pose_noise_and_grows_unseen_faces() -> None:
+    from perception.faces import face_fitted_polygon
+    from perception.segment import fitted_cells_polygon
+
+    seg, p = _slab_segment(sigma_scan_m=0.03)
+    fitted = fitted_cells_polygon(seg, p.cell_size_m, margin_m=p.edge_margin_m,
+                                  hidden_margin_m=p.edge_hidden_margin_m, guard_m=p.edge_guard_m)
+    faced = face_fitted_polygon(seg, p)
+    assert faced.is_valid and not faced.interiors
+    (fs, fn), (s, n) = _extent_y(fitted), _extent_y(faced)
+    # Seen south face: the fitted-cell outline follows the scans shifted farthest south (about
+    # 2.5 sigma out); the face line is trimmed back by the expected maximum of the pose noise.
+    assert fs < -0.07
+    assert -0.05 < s < 0.03 and s > fs + 0.04
+    # Unseen north face: the returns stop 0.25 m short of it; face fitting places it a few
+    # return spacings beyond them (about 0.25 m at ~60 returns per m^2), within 0.2 m of it.
+    assert fn < 1.85
+    assert 1.9 < n < 2.1
+    truth = shapely.box(0.0, 0.0, 6.0, 2.0)
+    assert faced.buffer(0.2).covers(truth) and not fitted.buffer(0.2).covers(truth)
+
+
+def test_face_fit_without_pose_noise_keeps_the_returns() -> None:
+    """With no pose noise configured (pose_sigma_m = heading_sigma_deg = 0) nothing is trimmed:
+    the seen face stays at the outermost returns + edge_margin_m."""
+    from dataclasses import replace
+
+    from perception.faces import face_fitted_polygon
+
+    seg, p = _slab_segment(sigma_scan_m=0.0)
+    exact = replace(p, pose_sigma_m=0.0, heading_sigma_deg=0.0)
+    s, _ = _extent_y(face_fitted_polygon(seg, exact))
+    # outermost of 600 returns with 0.01 m noise: ~0.03 m out, + the margin
+    assert -0.03 - exact.edge_margin_m - 0.02 < s < -exact.edge_margin_m
+    s_trim, _ = _extent_y(face_fitted_polygon(seg, p))
+    assert s_trim > s + 0.03  # the default INS spec trims ~z(N) sigma off the same returns
+
+
+def test_face_fit_leaves_small_objects_alone(drive) -> None:
+    """Only objects longer than small_object_max_m are face fitted: the buoys' outlines are the
+    same with face_fit off, the dock's differ."""
+    maps = []
+    for face_fit in (True, False):
+        m = ObstacleMapper(PerceptionParams(face_fit=face_fit), vessel_from_sensor=EXT)
+        for scan, wfv in drive:
+            m.add_scan(scan, wfv)
+        maps.append(m.obstacle_map())
+    on, off = ({o.id: o.raw_polygon for o in om.obstacles} for om in maps)
+    assert on.keys() == off.keys()
+    dock = max(on, key=lambda i: on[i].area)
+    assert all(on[i].equals(off[i]) for i in on if i != dock)
+    assert not on[dock].equals(off[dock])
 
 
 # -- perceive_log -------------------------------------------------------------------------------

@@ -96,8 +96,8 @@ def _assert_meets_brief(m, *, containment: bool = True) -> None:  # type: ignore
     if containment:
         assert m.containment_rate == 1.0, [o.truth_id for o in m.objects if o.contained is False]
     assert m.max_simplify_hausdorff_m <= PerceptionParams().simplify_tolerance_m + 1e-6
-    # Conservative DP at 0.05 m on fitted (sub-cell) outlines: measured 8-25 % fewer vertices
-    # (it was ~60 % on the 0.2 m cell staircase at 0.1 m).
+    # Conservative DP at 0.05 m on fitted (sub-cell) and face-fitted outlines: measured 16-47 %
+    # fewer vertices (it was ~60 % on the 0.2 m cell staircase at 0.1 m).
     assert m.vertex_reduction >= 0.05
 
 
@@ -162,21 +162,23 @@ def test_fresh_synth_seed_meets_the_brief(scene: str, seed: int, at_s: float, tm
     log = tmp_path / f"{scene}-{seed}.mcap"
     assert main(["synth", scene, "--seed", str(seed), "-o", str(log), "-q"]) == 0
     e = evaluate_log(log, at_s=at_s)
-    # Dock seed 11: containment is tested (and known to fail) in the xfail test below.
-    _assert_meets_brief(e.metrics, containment=scene != "robotx2018-dock")
+    _assert_meets_brief(e.metrics)
     if scene == "robotx2018-dock":
         assert e.metrics.min_pocket_width_free_m is not None and e.metrics.min_pocket_width_free_m >= 2.6
+        assert _bay_axis_clearance(e.run.snapshots[0].polygons())[0] > 1.5
 
 
-@pytest.mark.xfail(strict=True, reason="KNOWN DEFECT (F2 report): with the high-grade INS model the "
-                   "north bay's back face (facing away from the vessel, seen only as sparse dock-top "
-                   "returns at 65-80 m) pokes 0.29 m out of the perceived dock on seed 11 (0.28 m with "
-                   "the pre-F2 cell outlines too); the old white INS noise hid it by inflating outlines")
-def test_fresh_dock_seed_contains_the_dock(tmp_path: Path) -> None:
-    log = tmp_path / "robotx2018-dock-11.mcap"
-    assert main(["synth", "robotx2018-dock", "--seed", "11", "-o", str(log), "-q"]) == 0
-    m = evaluate_log(log, at_s=60.0).metrics
+@pytest.mark.parametrize("seed", [4, 6])
+def test_fresh_dock_seed_contains_the_dock(seed: int, tmp_path: Path) -> None:
+    """The dock's faces that face away from the vessel (the north bay's back face, the posts'
+    north ends: only dock-top returns at 40-80 m) poked 0.32 m (seed 4) and 0.43 m (seed 6) out
+    of the perceived dock + 0.2 m before face fitting; the bay kept d_min only on some seeds."""
+    log = tmp_path / f"robotx2018-dock-{seed}.mcap"
+    assert main(["synth", "robotx2018-dock", "--seed", str(seed), "-o", str(log), "-q"]) == 0
+    e = evaluate_log(log, at_s=60.0)
+    m = e.metrics
     assert m.containment_rate == 1.0, [(o.truth_id, o.excess_m) for o in m.objects if o.contained is False]
+    assert _bay_axis_clearance(e.run.snapshots[0].polygons())[0] > 1.5
 
 
 @needs_logs
@@ -225,17 +227,18 @@ def test_shipped_dock_goal_clearance_and_containment() -> None:
     polys = e.run.snapshots[0].polygons()
     assert e.metrics.containment_rate == 1.0, [o.truth_id for o in e.metrics.objects if o.contained is False]
     goal, axis = _bay_axis_clearance(polys)
-    # Measured 1.477 m at the goal and along the axis (true 1.6 m; 1.35 m before edge fitting).
+    # Measured 1.580 m at the goal and 1.506 m along the axis, at the bay's mouth (true 1.6 m;
+    # 1.477 m before face fitting, 1.35 m before edge fitting).
     assert goal > 1.45 and axis > 1.45
     raw_goal, _ = _bay_axis_clearance([o.raw_polygon for o in e.run.snapshots[0].obstacles])
     assert raw_goal >= goal - 1e-9  # the simplified outline contains the raw one
 
 
 @needs_logs
-@pytest.mark.xfail(strict=True, reason="measured 1.477 m on the shipped dock log (1.505-1.513 m on "
-                   "seeds 1, 2): the outermost wall returns already lie 0.065 m inside the 0.1 m "
-                   "budget (INS heading error at 60-80 m range); see the F2 report")
 def test_shipped_dock_goal_clearance_exceeds_d_min() -> None:
+    """The paper's d_min = 1.5 m holds at the docking goal on the perceived map (1.477 m before
+    face fitting: the outermost wall returns lay 0.05-0.07 m inside the bay, GNSS position noise
+    and heading error × 30-65 m range in about equal parts)."""
     e = evaluate_log(DOCK, at_s=60.0)
     goal, _ = _bay_axis_clearance(e.run.snapshots[0].polygons())
     assert goal > 1.5
