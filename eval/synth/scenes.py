@@ -211,11 +211,9 @@ def dock_scene() -> Scene:
     path = FilletPath.from_vertices(vertices, radius_m=5.0, closed=True)
     s_req = path.project(sx, sy)
     t_req = 60.0
-    # The docking request plans with d_min 1.4 m (hull half-width 1.2 m + 0.2 m) instead of the
-    # paper's 1.5 m: seen from 60-80 m the perceived 3.2 m bay is ~2.95 m wide, so its centre is
-    # ~1.48 m from a perceived wall (1.6 m from the true ones). See data/logs/README.md.
-    requests = ({"name": "dock", "t_s": t_req, "goal": [gx, gy, gh],
-                 "params": {"d_min": 1.4}},)
+    # The docking request plans with the paper's d_min = 1.5 m: the bay centre is 1.6 m from the
+    # true walls, so perceived walls must be within 0.1 m (see data/logs/README.md).
+    requests = ({"name": "dock", "t_s": t_req, "goal": [gx, gy, gh]},)
     return Scene(
         name="robotx2018-dock",
         datum=dict(SAND_ISLAND_DATUM),
