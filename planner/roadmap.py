@@ -390,12 +390,9 @@ class Roadmap:
                 new_v.local.append(cv.astype(np.int64))
                 new_v.ring_len.append(np.full(len(cv), n, dtype=np.int64))
         t0 = self._tick("edges", t0)
-        for g in gids:
-            if vprime is True or (vprime is not False and g in vprime):
-                if cancelled():
-                    return False
-                self._add_vprime(g)
-                self.vprime_groups.add(g)
+        if not self._build_vprimes([g for g in gids if vprime is True
+                                    or (vprime is not False and g in vprime)], cancelled):
+            return False
         t0 = self._tick("voronoi", t0)
         if cancelled():
             return False
@@ -455,18 +452,25 @@ class Roadmap:
         t0 = self.clock()
         old_ports = self._port_arrays()
         new_port_start = len(self.port_node)
-        for g in gids:
-            if g not in self.vprime_groups:
-                if cancelled():
-                    return False
-                self._add_vprime(g)
-                self.vprime_groups.add(g)
+        if not self._build_vprimes(gids, cancelled):
+            return False
         t0 = self._tick("voronoi", t0)
         if cancelled():
             return False
         return self._relief_and_port_edges([], [], old_ports, new_port_start,
                                            self.verts.arrays(), _Vertices().arrays(), t0,
                                            cancelled)
+
+    def _build_vprimes(self, gids: list[int], cancelled) -> bool:  # type: ignore[no-untyped-def]
+        """Build the V′ of the groups not yet having one, polling `cancelled` between groups."""
+        for g in gids:
+            if g in self.vprime_groups:
+                continue
+            if cancelled():
+                return False
+            self._add_vprime(g)
+            self.vprime_groups.add(g)
+        return True
 
     def _relief_and_port_edges(self, src_l: list[NDArray[np.int64]],
                                dst_l: list[NDArray[np.int64]], old_ports: dict[str, NDArray],
