@@ -391,7 +391,8 @@ class _Query:
             while vq and vq_lb[vq[0][1]] >= self.best_cost:
                 heapq.heappop(vq)                          # V′ that cannot beat the bound
             key_obj = float(dist[queue[pos]]) if pos < len(queue) else math.inf
-            key_vp = vq[0][0] + (defer_m if self.emitted is None else 0.0) if vq else math.inf
+            pen = defer_m if self.emitted is None else 0.0
+            key_vp = vq[0][0] + pen if vq else math.inf
             if pos >= len(queue) and not vq:
                 if not self.events:          # everything pruned by the direct curve's bound
                     self._emit()
@@ -399,15 +400,16 @@ class _Query:
                 return self._result(PlanStatus.OPTIMAL, TerminationReason.COMPLETED)
             if key_vp <= key_obj:
                 # every V′ that is due goes in at once: one search for all of them
-                pen = defer_m if self.emitted is None else 0.0
                 due: list[int] = []
                 while vq and vq[0][0] + pen <= key_obj:
                     _, g = heapq.heappop(vq)
                     if vq_lb[g] < self.best_cost:
                         due.append(g)
+                n_edges = self.rm.n_edges
                 if not self.rm.add_vprime(due, cancelled=self.cond):
                     return self._interrupted()
-                self._search_and_smooth()
+                if self.rm.n_edges != n_edges:     # an empty V′ cannot change the path
+                    self._search_and_smooth()
                 self._emit()
                 self.cond.on_iteration()
                 continue
@@ -424,18 +426,22 @@ class _Query:
                         keys.append(float(dist[o]))
                     p2 += 1
             now: set[int] = set()
-            for g in gs:
+            later: list[tuple[float, int]] = []
+            for g, key in zip(gs, keys, strict=True):
                 in_r[g] = True
-                if not self._defer_vprime(g, sg):
-                    now.add(g)
+                if not self._may_have_vprime(g):
+                    continue                               # nothing to build, now or later
+                if _VPRIME_DEFER_FACTOR is None or obs.group(g).b.intersects(sg):
+                    now.add(g)                             # a start / goal inside b needs it
+                else:
+                    later.append((key, g))
             ok = self.rm.add_groups(gs, cancelled=self.cond, vprime=now)
             self.objects_added += sum(len(obs.members[g]) for g in gs)
             if not ok:
                 return self._interrupted()
-            for g, key in zip(gs, keys, strict=True):
-                if g not in now:
-                    heapq.heappush(vq, (key, g))
-                    vq_lb[g] = float(lb[obs.members[g]].min())
+            for key, g in later:
+                heapq.heappush(vq, (key, g))
+                vq_lb[g] = float(lb[obs.members[g]].min())
             self._search_and_smooth()                      # A*, bound c, smoothing
             if self._proven_no_path(gs) or self._trapped(in_r):
                 self._emit()
@@ -443,10 +449,11 @@ class _Query:
             self._emit()
             self.cond.on_iteration()
 
-    def _defer_vprime(self, g: int, sg: shapely.Geometry) -> bool:
-        """Defer group g's V′? Not for single convex objects (no V′), nor when b_g meets the
-        start/goal relief region SG (a start or goal inside b needs its V′ at once)."""
-        if _VPRIME_DEFER_FACTOR is None:
-            return False
-        grp = self.obs.group(g)
-        return not grp.b.intersects(sg)
+    def _may_have_vprime(self, g: int) -> bool:
+        """False for a group of one convex object: its K is convex, so its V′ is empty
+        (planner/voronoi.py returns nothing for it) and need not be built or queued."""
+        members = self.obs.members[g]
+        if len(members) != 1:
+            return True
+        o = self.obs.polys[members[0]]
+        return o.area < 0.999 * o.convex_hull.area
