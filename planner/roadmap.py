@@ -305,25 +305,23 @@ class Roadmap:
         if not len(turn):
             return 0
         r = self.r
+        t = self.start if terminal == 0 else self.goal
+        probe = np.repeat([[t.x, t.y, t.heading_rad + (0.0 if terminal == 0 else math.pi)]],
+                          len(turn), axis=0)
+        zero = np.zeros_like(arc_m)
+        # end pose of each prefix 'arc, then straight' from the probe pose (n_s, or reversed n_g)
+        pts, off = dubins.sample_batch(probe, np.where(turn > 0, 0, 1).astype(np.int8),
+                                       np.stack([arc_m, straight_m, zero], axis=1),
+                                       turn_radius_m=r, step_m=1.0)
+        e = pts[off[1:] - 1]
         if terminal == 0:
-            base = np.array([[self.start.x, self.start.y, self.start.heading_rad]])
+            starts, ends = probe, e
             words = np.where(turn > 0, 0, 1).astype(np.int8)          # LSL / RSR
-            segs = np.stack([arc_m, straight_m, np.zeros_like(arc_m)], axis=1)
-            pts, off = dubins.sample_batch(np.repeat(base, len(turn), axis=0), words, segs,
-                                           turn_radius_m=r, step_m=1.0)
-            ends = pts[off[1:] - 1]
-            starts = np.repeat(base, len(turn), axis=0)
+            segs = np.stack([arc_m, straight_m, zero], axis=1)
         else:
-            probe = np.array([[self.goal.x, self.goal.y, self.goal.heading_rad + math.pi]])
-            pw = np.where(turn > 0, 0, 1).astype(np.int8)
-            ps = np.stack([arc_m, straight_m, np.zeros_like(arc_m)], axis=1)
-            pts, off = dubins.sample_batch(np.repeat(probe, len(turn), axis=0), pw, ps,
-                                           turn_radius_m=r, step_m=1.0)
-            e = pts[off[1:] - 1]
-            starts = np.column_stack([e[:, 0], e[:, 1], e[:, 2] + math.pi])
-            ends = starts
+            starts = ends = np.column_stack([e[:, 0], e[:, 1], e[:, 2] + math.pi])
             words = np.where(turn > 0, 1, 0).astype(np.int8)          # reversed: RSR / LSL
-            segs = np.stack([np.zeros_like(arc_m), straight_m, arc_m], axis=1)
+            segs = np.stack([zero, straight_m, arc_m], axis=1)
         pl, po = dubins_polylines(starts, words, segs, turn_radius_m=r, step_m=self.step)
         ok = np.ones(len(turn), dtype=bool)
         inb = self.checker.in_bounds(pl)
