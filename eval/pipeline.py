@@ -418,11 +418,14 @@ def record_progression(
     the timed run's IterationEvents, the roadmap snapshots from an untimed re-run capped at the
     same iteration count (Never() when the timed run completed)."""
     multi = len(rp.legs) > 1
-    offset = 0
+    request = recording.begin_request(
+        rp.name,
+        stamp_ns=stamp_ns,
+        chain=[p.as_tuple() for p in rp.chain],
+        obstacles=obstacles,
+    )
     for k, (a, b, res) in enumerate(zip(rp.chain[:-1], rp.chain[1:], rp.legs, strict=True)):
-        leg = k + 1 if multi else None
-        obs = recording.planner_observer(rp.name, leg=leg, iteration_offset=offset)
-        recording.log_planner_input(rp.name, obstacles, leg=leg, iteration=offset)
+        obs = request.leg(k + 1 if multi else None)
         for ev in res.iterations:
             obs.on_iteration(ev)
         if recording.options.snapshots and res.iterations:
@@ -439,15 +442,8 @@ def record_progression(
                 bounds=bounds,
                 on_snapshot=obs.on_snapshot,
             )
-        offset = max(obs.last_iteration, offset + len(res.iterations))
-    recording.log_final_plan(
-        rp.name,
-        poses=np.asarray(rp.plan["poses"], dtype=np.float64).reshape(-1, 3),
-        start=rp.start.as_tuple(),
-        goal=rp.goal.as_tuple(),
-        iteration=offset + 1,
-        stamp_ns=stamp_ns,
-    )
+        obs.finish(poses=res.poses, cost=res.cost, total_s=res.total_s)
+    request.finish(poses=np.asarray(rp.plan["poses"], dtype=np.float64).reshape(-1, 3))
 
 
 def _rings(polys: Sequence[Any]) -> list[list[list[float]]]:

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 from pathlib import Path
 
 import numpy as np
@@ -401,7 +402,9 @@ def test_replay_log_outputs(logdir: Path, tmp_path: Path) -> None:
     assert rows["/map/obstacles"] >= 5  # map every second + request times
     assert rows["/plans/dock/nodes"] == 2 and rows["/plans/dock/best_path"] == 1
     assert rows["/plans/field/leg_03/safety_bounds"] == 2
-    assert rows["/metrics/dock/cost"] == 1 and rows["/metrics/field/t_ms"] == 6
+    assert rows["/metrics/dock/cost"] == 1 + 1  # one improvement + the static series style
+    leg_t_ms = [v for k, v in rows.items() if re.fullmatch(r"/metrics/field/leg_\d\d/t_ms", k)]
+    assert sum(leg_t_ms) == 6  # per-leg series, not one curve across legs
     assert rows["/map/plans/field/path"] == 1 and rows["/map/truth"] == 1
 
 
