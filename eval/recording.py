@@ -331,9 +331,9 @@ def build_blueprint(layout: BlueprintLayout) -> Any:
         size = 60.0
         if layout.map_bounds is not None:
             xmin, ymin, xmax, ymax = layout.map_bounds
-            size = min(max(xmax - xmin, ymax - ymin, 40.0), 200.0)
+            size = min(max(xmax - xmin, ymax - ymin, 30.0), 120.0)
         eye = rrb.EyeControls3D(
-            position=[x, y - 0.55 * size, 0.45 * size],
+            position=[x, y - 0.3 * size, 0.45 * size],
             look_target=[x, y, 0.0],
             eye_up=[0.0, 0.0, 1.0],
             tracking_entity="/world/vessel",
