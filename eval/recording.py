@@ -66,7 +66,8 @@ On ``planner_iteration`` and ``bag_time`` (the planner; waypoint legs under .../
   /metrics/<request>[/leg_<kk>]/cost        Scalars best cost so far (m) of the request / leg
   /metrics/<request>[/leg_<kk>]/t_ms        Scalars elapsed planning time (ms; planner_iteration
                                             only: on bag_time it is the x axis already)
-  /metrics/<request>/legs/cost_m|time_ms    BarChart per-leg cost (m) / planning time (ms)
+  /metrics/<request>/legs/cost_m|time_ms    BarChart per-leg cost (m) / planning time (ms) of
+                                            the legs so far (a row as each leg finishes)
 
 The blueprint (sent when the recording closes, so it knows the request times and extents):
 a tab per 2-D view (map, then a planner view per request; north up, zoomed on the content), a
@@ -871,14 +872,30 @@ class RequestRecorder:
             bounds=self.extent.bounds(),
         )
 
+    def log_leg_bars(self) -> None:
+        """Per-leg cost (m) and planning time (ms) bars of the legs finished so far (a waypoint
+        request), at the current time: the charts fill in leg by leg."""
+        if not self.multi or not self.leg_results:
+            return
+        rr = self.recording._rr
+        # abscissa = left bar edges: bar k spans [k - 0.5, k + 0.5], centred on tick k
+        legs = np.array([k for k, _, _ in self.leg_results], dtype=np.float64) - 0.5
+        cost = np.array([np.nan if c is None else c for _, c, _ in self.leg_results])
+        ms = np.array([t * 1e3 for _, _, t in self.leg_results])
+        self.recording.rec.log(
+            f"{self.metrics_root}/legs/cost_m", rr.BarChart(cost, abscissa=legs, color=C_PATH)
+        )
+        self.recording.rec.log(
+            f"{self.metrics_root}/legs/time_ms", rr.BarChart(ms, abscissa=legs, color=C_BEST)
+        )
+
     def finish(self, *, poses: ArrayLike) -> None:
-        """The final smoothed path of the whole request (all legs), after its last iteration;
-        per-leg bars for a waypoint request; the plan on the map at stamp + planning time."""
+        """The final smoothed path of the whole request (all legs), after its last iteration,
+        and the plan on the map at stamp + planning time."""
         if self._finished:
             return
         self._finished = True
         rec = self.recording
-        rr = rec._rr
         xy = np.asarray(poses, dtype=np.float64).reshape(-1, 3)[:, :2]
         final_it = self.next_offset + 1
         stamp = self.stamp(0.0)
@@ -886,19 +903,6 @@ class RequestRecorder:
         self.extent.add(xy)
         if not self.multi and len(xy) >= 2:
             rec._log_path(f"{self.root}/path", [xy])
-        if self.multi and self.leg_results:
-            # abscissa = left bar edges: bar k spans [k - 0.5, k + 0.5], centred on tick k
-            legs = np.array([k for k, _, _ in self.leg_results], dtype=np.float64) - 0.5
-            cost = np.array([np.nan if c is None else c for _, c, _ in self.leg_results])
-            ms = np.array([t * 1e3 for _, _, t in self.leg_results])
-            rec.rec.log(
-                f"{self.metrics_root}/legs/cost_m",
-                rr.BarChart(cost, abscissa=legs, color=C_PATH),
-            )
-            rec.rec.log(
-                f"{self.metrics_root}/legs/time_ms",
-                rr.BarChart(ms, abscissa=legs, color=C_BEST),
-            )
         if stamp is not None:
             rec._log_map_plan(self.request, xy, self.chain, stamp_ns=stamp, iteration=final_it)
         rec._next_iteration = final_it + 1
@@ -1037,6 +1041,7 @@ class PlannerObserver:
             )
         ctx.extent.add(xy)
         ctx.leg_results.append((self.leg or 1, cost, float(total_s)))
+        ctx.log_leg_bars()
         ctx.elapsed_s += float(total_s)
         ctx.next_offset = max(self.last_iteration, self.offset + self._events)
         ctx.prev_leg_root = self.root if self.leg is not None else None

@@ -342,12 +342,14 @@ def test_recording_round_trip(tmp_path: Path) -> None:
             [f"leg {leg}"]
         ]
     assert "/metrics/field/cost" not in tables
+    # the bars fill in leg by leg, as each leg finishes
     bars = tables["/metrics/field/legs/cost_m"]
-    assert bars["BarChart:values"].to_pylist()[0][0]["buffer"] == [5.0, 6.0]
-    assert bars["BarChart:abscissa"].to_pylist()[0][0]["buffer"] == [0.5, 1.5]
-    ms = tables["/metrics/field/legs/time_ms"]["BarChart:values"].to_pylist()[0][0]["buffer"]
+    assert [v[0]["buffer"] for v in bars["BarChart:values"].to_pylist()] == [[5.0], [5.0, 6.0]]
+    assert bars["BarChart:abscissa"].to_pylist()[-1][0]["buffer"] == [0.5, 1.5]
+    ms = tables["/metrics/field/legs/time_ms"]["BarChart:values"].to_pylist()[-1][0]["buffer"]
     assert ms == pytest.approx([100.0, 50.0])
-    assert bars[PLANNER_ITERATION].to_pylist() == [8]
+    assert bars[PLANNER_ITERATION].to_pylist() == [6, 7]
+    assert _ns(bars) == [T0 + 2 * S + S // 10, T0 + 2 * S + 15 * S // 100]
 
 
 def test_blueprint_in_the_file(tmp_path: Path) -> None:
