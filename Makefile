@@ -24,7 +24,7 @@ $(STAMP): pyproject.toml scripts/system-deps.sh
 	@touch $(STAMP)
 
 demo: setup
-	$(VENV)/bin/vvplan demo
+	$(VENV)/bin/vvplan demo --force
 
 test: setup
 	$(PY) -m pytest -q -n $(TEST_WORKERS) --dist loadfile
@@ -34,7 +34,7 @@ lint: setup
 	$(VENV)/bin/mypy planner
 
 bench: setup
-	$(VENV)/bin/vvplan bench --scenarios 100 --workers 1 --out runs/bench
+	$(VENV)/bin/vvplan bench --scenarios 100 --workers 1 --out runs/bench --force
 
 clean:
 	rm -rf $(VENV) runs .pytest_cache .mypy_cache .ruff_cache

@@ -14,7 +14,7 @@ import importlib
 import sys
 from collections.abc import Sequence
 
-from eval.errors import InputError
+from eval.errors import InputError, warning_channel
 
 # Order is the order shown by `vvplan --help`.
 COMMANDS = ("demo", "replay", "plan", "check", "compare", "bench", "synth", "info", "perceive")
@@ -30,11 +30,43 @@ def _load(name: str):  # type: ignore[no-untyped-def]
         raise
 
 
+def version_text() -> str:
+    """'vvplan X.Y.Z' plus the git commit of the source tree when it is a checkout."""
+    from importlib import metadata
+
+    try:
+        text = f"vvplan {metadata.version('vvplan')}"
+    except metadata.PackageNotFoundError:
+        text = "vvplan (not installed)"
+    from eval.manifest import git_info
+
+    g = git_info()
+    if g["sha"]:
+        text += f" (git {g['sha'][:12]}{', local changes' if g['dirty'] else ''})"
+    return text
+
+
+class _VersionAction(argparse.Action):
+    """--version, computed only when asked (git is not run for every command)."""
+
+    def __init__(self, option_strings: Sequence[str], dest: str = argparse.SUPPRESS,
+                 default: str = argparse.SUPPRESS, help: str | None = None) -> None:
+        super().__init__(option_strings=option_strings, dest=dest, default=default, nargs=0,
+                         help=help)
+
+    def __call__(self, parser: argparse.ArgumentParser, namespace: argparse.Namespace,
+                 values: object, option_string: str | None = None) -> None:
+        print(version_text())
+        parser.exit()
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="vvplan",
         description="Replay USV logs and evaluate anytime Visibility-Voronoi Dubins path plans.",
     )
+    parser.add_argument("--version", action=_VersionAction,
+                        help="print the vvplan version (and git commit) and exit")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
     for name in COMMANDS:
@@ -62,7 +94,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        return int(args._run(args) or 0)
+        with warning_channel(f"vvplan {args.command}"):
+            return int(args._run(args) or 0)
     except _user_errors() as exc:
         print(f"vvplan {args.command}: error: {exc}", file=sys.stderr)
         return 2

@@ -17,6 +17,16 @@ Per matched request:
 - time ratio: total planning time cand / base > `time_ratio` is a warning (a violation only with
   `fail_on_time`; machines are noisy).
 A request in BASE but not in CAND is a violation; one only in CAND is a warning.
+
+Replan runs (`vvplan replay --replan-hz`, eval/replan.py) also carry ``replans.json``; their
+replans are matched by request and tick (`compare_replans`):
+- replanning of a request missing in CAND, or a different number of ticks (another rate or
+  log), is a violation; replanning only in CAND is a warning;
+- per tick: a path found in one run and not in the other is a violation; a cost change >
+  `cost_rtol` or a Fréchet distance > `max_deviation_m` between the two ticks' paths is a
+  violation when both replans are optimal, a warning otherwise (an interrupted replan depends on
+  the machine's speed);
+- a failed plan check in CAND is a violation; more budget misses in CAND only warn.
 """
 
 from __future__ import annotations
@@ -73,23 +83,46 @@ class RequestDiff:
 
 
 @dataclass(frozen=True)
+class ReplanDiff:
+    """Replans of one request in two runs (eval/replan.py), matched tick by tick."""
+
+    key: str
+    base_replans: int | None
+    cand_replans: int | None
+    ticks_compared: int
+    base_budget_misses: int | None
+    cand_budget_misses: int | None
+    max_cost_rel: float | None
+    max_frechet_m: float | None
+    base_stability_m: float | None  # median Fréchet between consecutive plans
+    cand_stability_m: float | None
+    violations: tuple[str, ...] = ()
+    warnings: tuple[str, ...] = ()
+
+    @property
+    def ok(self) -> bool:
+        return not self.violations
+
+
+@dataclass(frozen=True)
 class CompareReport:
     base_dir: str
     cand_dir: str
     tolerances: CompareTolerances
     diffs: tuple[RequestDiff, ...] = field(default_factory=tuple)
+    replans: tuple[ReplanDiff, ...] = field(default_factory=tuple)
 
     @property
     def ok(self) -> bool:
-        return all(d.ok for d in self.diffs)
+        return all(d.ok for d in self.diffs) and all(r.ok for r in self.replans)
 
     @property
     def n_violations(self) -> int:
-        return sum(len(d.violations) for d in self.diffs)
+        return sum(len(d.violations) for d in (*self.diffs, *self.replans))
 
     @property
     def n_warnings(self) -> int:
-        return sum(len(d.warnings) for d in self.diffs)
+        return sum(len(d.warnings) for d in (*self.diffs, *self.replans))
 
     def to_json(self) -> dict[str, Any]:
         return {
@@ -100,6 +133,7 @@ class CompareReport:
             "n_warnings": self.n_warnings,
             "tolerances": asdict(self.tolerances),
             "requests": [{**{k: v for k, v in asdict(d).items()}, "ok": d.ok} for d in self.diffs],
+            "replans": [{**asdict(r), "ok": r.ok} for r in self.replans],
         }
 
 
@@ -280,6 +314,85 @@ def compare_plans(
     )
 
 
+def find_replans(run_dir: str | Path) -> dict[str, dict[str, Any]]:
+    """{request key: {"summary", "replans"}} from every replans.json under `run_dir` (keys as
+    in `find_plans`)."""
+    root = Path(run_dir)
+    out: dict[str, dict[str, Any]] = {}
+    for p in sorted(root.rglob("replans.json")):
+        try:
+            doc = json.loads(p.read_text(encoding="utf-8"))
+            reqs = doc["requests"]
+            if not isinstance(reqs, dict):
+                raise TypeError("requests is not an object")
+        except (OSError, UnicodeDecodeError, ValueError, KeyError, TypeError) as exc:
+            raise InputError(f"not a replans file of `vvplan replay --replan-hz` ({exc})",
+                             path=str(p)) from None
+        prefix = "/".join(p.relative_to(root).parts[:-1])
+        for name, entry in reqs.items():
+            out["/".join([prefix, name]) if prefix else name] = entry
+    return out
+
+
+def _replan_xy(r: Mapping[str, Any]) -> NDArray[np.float64]:
+    poses = r.get("poses") or []
+    return np.asarray(poses, dtype=np.float64).reshape(-1, 3)[:, :2] if poses else np.zeros((0, 2))
+
+
+def compare_replans(
+    key: str, base: Mapping[str, Any], cand: Mapping[str, Any], tol: CompareTolerances
+) -> ReplanDiff:
+    """One request's replans in two runs (rules in the module docstring)."""
+    viol: list[str] = []
+    warn: list[str] = []
+    bs, cs = base.get("summary") or {}, cand.get("summary") or {}
+    br, cr = list(base.get("replans") or []), list(cand.get("replans") or [])
+    if len(br) != len(cr):
+        viol.append(f"replan ticks {len(br)} -> {len(cr)} (rate {bs.get('rate_hz')} -> "
+                    f"{cs.get('rate_hz')} Hz)")
+    max_rel: float | None = None
+    max_fr: float | None = None
+    for b, c in zip(br, cr, strict=False):
+        tick = f"tick {b.get('tick')} (t {b.get('t_s')} s)"
+        bf, cf = b.get("cost_m") is not None, c.get("cost_m") is not None
+        if bf != cf:
+            viol.append(f"{tick}: path {'lost' if bf else 'gained'} ({b.get('status')} -> "
+                        f"{c.get('status')})")
+            continue
+        if not bf:
+            continue
+        strict = b.get("status") == c.get("status") == "optimal"
+        rel = abs(float(c["cost_m"]) - float(b["cost_m"])) / max(abs(float(b["cost_m"])), 1e-9)
+        max_rel = rel if max_rel is None else max(max_rel, rel)
+        ra = resample_polyline(_replan_xy(b), step_m=tol.resample_step_m,
+                               max_points=tol.max_resample_points)
+        rb = resample_polyline(_replan_xy(c), step_m=tol.resample_step_m,
+                               max_points=tol.max_resample_points)
+        fr = discrete_frechet_m(ra, rb) if len(ra) and len(rb) else None
+        if fr is not None:
+            max_fr = fr if max_fr is None else max(max_fr, fr)
+        if rel > tol.cost_rtol:
+            (viol if strict else warn).append(
+                f"{tick}: cost {b['cost_m']:.3f} -> {c['cost_m']:.3f} m ({100 * rel:.2f}%)"
+                + ("" if strict else f", {b.get('status')} -> {c.get('status')}"))
+        if fr is not None and fr > tol.max_deviation_m:
+            (viol if strict else warn).append(
+                f"{tick}: path deviation (Fréchet) {fr:.3f} m > {tol.max_deviation_m:g} m")
+    if (cs.get("check_failures") or 0) + (cs.get("truth_check_failures") or 0):
+        viol.append(f"{cs.get('check_failures', 0)} replan(s) fail the plan check, "
+                    f"{cs.get('truth_check_failures', 0)} the truth check")
+    bm, cm = bs.get("budget_misses"), cs.get("budget_misses")
+    if bm is not None and cm is not None and cm > bm:
+        warn.append(f"budget misses {bm} -> {cm} (timing-dependent)")
+
+    def _median(s: Mapping[str, Any]) -> float | None:
+        v = (s.get("stability_frechet_m") or {}).get("median")
+        return None if v is None else float(v)
+
+    return ReplanDiff(key, len(br), len(cr), min(len(br), len(cr)), bm, cm, max_rel, max_fr,
+                      _median(bs), _median(cs), tuple(viol), tuple(warn))
+
+
 def compare_runs(
     base_dir: str | Path, cand_dir: str | Path, tol: CompareTolerances = CompareTolerances()
 ) -> CompareReport:
@@ -329,11 +442,28 @@ def compare_runs(
             )
             continue
         diffs.append(compare_plans(key, _load_plan(base[key]), _load_plan(cand[key]), tol))
-    return CompareReport(str(base_dir), str(cand_dir), tol, tuple(diffs))
+    rb, rc = find_replans(base_dir), find_replans(cand_dir)
+    rdiffs: list[ReplanDiff] = []
+    for key in sorted(set(rb) | set(rc)):
+        if key not in rc:
+            rdiffs.append(ReplanDiff(key, len(rb[key].get("replans") or []), None, 0, None,
+                                     None, None, None, None, None,
+                                     violations=("replanning missing in candidate",)))
+        elif key not in rb:
+            rdiffs.append(ReplanDiff(key, None, len(rc[key].get("replans") or []), 0, None,
+                                     None, None, None, None, None,
+                                     warnings=("replanning new in candidate (no baseline)",)))
+        else:
+            rdiffs.append(compare_replans(key, rb[key], rc[key], tol))
+    return CompareReport(str(base_dir), str(cand_dir), tol, tuple(diffs), tuple(rdiffs))
 
 
 def _fmt(v: float | None, spec: str) -> str:
     return "-" if v is None else format(v, spec)
+
+
+def _fmt_int(v: int | None) -> str:
+    return "-" if v is None else str(v)
 
 
 def format_table(report: CompareReport) -> str:
@@ -354,11 +484,25 @@ def format_table(report: CompareReport) -> str:
         lines.append(
             f"{d.key:<28} {str(status):<24} {cost:>17} {dc:>8} {_fmt(d.frechet_m, '.3f'):>8} {t:>17} {flag:>4}"
         )
-    for d in report.diffs:
+    if report.replans:
+        lines.append(f"{'replanning':<28} {'replans':>9} {'budget misses':>14} "
+                     f"{'max Δcost':>10} {'max Fréchet':>12} {'stability m':>13}")
+        for r in report.replans:
+            flag = "FAIL" if r.violations else ("warn" if r.warnings else "ok")
+            lines.append(
+                f"{r.key:<28} {_fmt_int(r.base_replans)}/{_fmt_int(r.cand_replans):<4} "
+                f"{_fmt_int(r.base_budget_misses):>6}/{_fmt_int(r.cand_budget_misses):<7} "
+                f"{'-' if r.max_cost_rel is None else f'{100 * r.max_cost_rel:.2f}%':>10} "
+                f"{_fmt(r.max_frechet_m, '.3f'):>12} "
+                f"{_fmt(r.base_stability_m, '.2f'):>6}/{_fmt(r.cand_stability_m, '.2f'):<6} "
+                f"{flag:>4}")
+    for d in (*report.diffs, *report.replans):
         lines.extend(f"  FAIL {d.key}: {v}" for v in d.violations)
         lines.extend(f"  warn {d.key}: {w}" for w in d.warnings)
     verdict = "OK" if report.ok else "FAILED"
+    replans = f", {len(report.replans)} replanned" if report.replans else ""
     lines.append(
-        f"{verdict}: {len(report.diffs)} requests, {report.n_violations} violations, {report.n_warnings} warnings"
+        f"{verdict}: {len(report.diffs)} requests{replans}, {report.n_violations} violations, "
+        f"{report.n_warnings} warnings"
     )
     return "\n".join(lines)

@@ -132,13 +132,20 @@ def _rings_to_polygons(rings: Any, *, source: str) -> list[Polygon]:
                          "no obstacles", path=source, field="obstacles")
     obstacles: list[Polygon] = []
     for i, ring in enumerate(rings):
-        obstacles.extend(_polygon_parts(ring, source=source, fld=f"obstacles[{i}]"))
+        fld = f"obstacles[{i}]"
+        if isinstance(ring, dict):  # a truth file's object: {"id", "kind", "polygon": ring}
+            if "polygon" not in ring:
+                raise InputError("an obstacle object needs a 'polygon' ring [[x, y], ...]",
+                                 path=source, field=fld)
+            ring, fld = ring["polygon"], f"{fld}.polygon"
+        obstacles.extend(_polygon_parts(ring, source=source, fld=fld))
     return obstacles
 
 
 def obstacles_from_json(obj: Any, *, source: str) -> list[Polygon]:
     """Obstacle polygons from a JSON value: an object with an "obstacles" key (a scenario, a
-    truth file, a plan written by a replay run) or a bare list of rings."""
+    truth file, a plan written by a replay run) or a bare list. Each obstacle is a ring
+    [[x, y], ...] or, as in a `<log>.truth.json`, an object whose "polygon" is the ring."""
     if isinstance(obj, dict):
         if "obstacles" not in obj:
             raise InputError("missing key 'obstacles'; give a file with an obstacles list",

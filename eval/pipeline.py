@@ -47,7 +47,13 @@ import numpy as np
 import shapely
 
 from eval.errors import InputError
-from eval.manifest import build_manifest, finish_manifest, write_json_atomic
+from eval.manifest import (
+    build_manifest,
+    check_run_dir,
+    finish_manifest,
+    prepare_run_dir,
+    write_json_atomic,
+)
 from eval.metrics import MetricsFile, plan_metrics, throughput
 from eval.progress import progress_bar
 from eval.recording import Recording, RecordingOptions
@@ -73,6 +79,10 @@ class ReplayConfig:
                      obstacles grown by this (m).
     progress:        tqdm bars (None = only on a TTY).
     command:         the command line, for the manifest.
+    force:           a run folder that is not empty is refused unless force; with force only
+                     the files an earlier vvplan run wrote (its manifest's "outputs") are
+                     replaced, never other files (eval.manifest.check_run_dir).
+    replan_hz:       replan along the log at this rate (eval/replan.py); None = off.
     """
 
     out_dir: Path
@@ -85,6 +95,8 @@ class ReplayConfig:
     bounds_margin_m: float = 30.0
     progress: bool | None = None
     command: tuple[str, ...] = ()
+    force: bool = False
+    replan_hz: float | None = None
 
 
 @dataclass(frozen=True)
@@ -194,6 +206,9 @@ class LogOutcome:
                 c = m.get(key)
                 if c is not None and not c["ok"]:
                     return False
+        for r in (self.log_metrics.get("replans") or {}).values():  # eval/replan.py
+            if r.get("check_failures") or r.get("truth_check_failures"):
+                return False
         return True
 
     @property
@@ -647,7 +662,13 @@ def replay_log(
     truth, truth_path = _load_truth_beside(log_path)
     params = planner_params(spec.params, source=str(tasks_path))
     budget_s = budget_seconds(config.budget_ms, spec.params)
-    (out / "plans").mkdir(parents=True, exist_ok=True)
+    if not spec.requests:
+        raise InputError(
+            "the task file has no requests, so there is nothing to plan (a log written by "
+            "`vvplan synth --duration-s` shorter than a request's t_s has none); add a request",
+            path=str(tasks_path),
+            field="requests",
+        )
     for i, req in enumerate(spec.requests):
         if not _SAFE_NAME.fullmatch(req.name):
             raise InputError(
@@ -655,13 +676,15 @@ def replay_log(
                 path=str(tasks_path),
                 field=f"requests[{i}].name",
             )
-    # a run directory holds one run: drop what a previous run left
-    for stale in [*(out / "plans").glob("*.json"), out / "recording.rrd", out / "compare.json"]:
-        stale.unlink(missing_ok=True)
+    # a run folder holds one run: only files an earlier vvplan run wrote are replaced
+    outputs = planned_outputs(spec, config)
+    prepare_run_dir(out, outputs, force=config.force)
+    (out / "plans").mkdir(parents=True, exist_ok=True)
     manifest = build_manifest(
         command=config.command or sys.argv,
         params=_manifest_params(params, budget_s, config, spec),
         inputs=[p for p in (log_path, Path(tasks_path), truth_path) if p is not None],
+        outputs=outputs,
     )
     write_json_atomic(out / "manifest.json", manifest)
     planner = components.planner()
@@ -691,12 +714,16 @@ def replay_log(
             }
             metrics = MetricsFile(out / "metrics.json", log=log_info)
             names = [r.name for r in spec.requests]
+            ticks = _replan_ticks(spec, req_ns, end_ns, track=track, config=config,
+                                  tasks_path=tasks_path)
+            replans: list[Any] = []
             with _maybe_recording(config, out, f"vvplan:{log_path.stem}", names) as rec:
                 if rec is not None:
                     _record_static(rec, track, truth, start_ns, end_ns)
                 snap_ns = _snapshot_times(
                     req_ns, start_ns, end_ns, config.map_period_s if rec else None
                 )
+                snap_ns = sorted({*snap_ns, *(t for ts in ticks.values() for t in ts)})
                 pas = _perception_pass(
                     reader,
                     spec,
@@ -769,6 +796,13 @@ def replay_log(
                                 planner=planner,
                                 stamp_ns=t_ns,
                             )
+                        if req.name in ticks:  # replanning along the log (eval/replan.py)
+                            _replan(
+                                req, ticks[req.name], start_ns=start_ns, maps=maps, track=track,
+                                params=req_params, budget_s=req_budget_s, config=config,
+                                planner=planner, check_plan=check_plan, scenario_cls=Scenario,
+                                truth_polys=truth_polys, truth_clear=truth_clear, rec=rec,
+                                spec=spec, out=out, metrics=metrics, done=replans)
                         plan_bar.update(1)
         status = "ok"
     except KeyboardInterrupt as exc:
@@ -891,6 +925,57 @@ def _plan_one(
     return rp, record
 
 
+def _replan_ticks(
+    spec: Any, req_ns: Sequence[int], end_ns: int, *, track: Any, config: ReplayConfig,
+    tasks_path: Any,
+) -> dict[str, list[int]]:
+    """{request name: replan tick times} for the requests with replanning on."""
+    from eval.replan import replan_rate_hz, replan_ticks
+
+    out: dict[str, list[int]] = {}
+    for req, t_ns in zip(spec.requests, req_ns, strict=True):
+        hz = replan_rate_hz(config.replan_hz, {**spec.params, **(req.params or {})},
+                            source=str(tasks_path))
+        if hz is None:
+            continue
+        goal = req.waypoints[-1] if req.waypoints else req.goal
+        if goal is None:
+            continue  # request_chain reports it
+        out[req.name] = replan_ticks(track, t0_ns=t_ns, end_ns=end_ns, hz=hz,
+                                     goal=Pose2D.from_seq(goal))
+    return out
+
+
+def _replan(
+    req: Any, ticks: Sequence[int], *, start_ns: int, maps: Mapping[int, Any], track: Any,
+    params: PlannerParams, budget_s: float | None, config: ReplayConfig, planner: PlanFn,
+    check_plan: Callable[..., Any], scenario_cls: Any, truth_polys: list[Any] | None,
+    truth_clear: float, rec: Recording | None, spec: Any, out: Path, metrics: MetricsFile,
+    done: list[Any],
+) -> None:
+    """Replan one request along the log; write replans.csv/json, the summary to metrics.json
+    and the replans to the recording."""
+    from eval import replan as rpl
+
+    hz = rpl.replan_rate_hz(config.replan_hz, {**spec.params, **(req.params or {})})
+    wall0 = time.perf_counter()
+    res = rpl.replan_request(
+        req, ticks_ns=ticks, start_ns=start_ns, maps=maps, track=track, params=params,
+        budget_s=budget_s, rate_hz=float(hz or 0.0), planner=planner, plan_request=plan_request,
+        plan_bounds=plan_bounds, check_plan=check_plan, scenario_cls=scenario_cls,
+        bounds_margin_m=config.bounds_margin_m, truth_polys=truth_polys,
+        truth_clear_m=truth_clear,
+    )
+    wall_s = time.perf_counter() - wall0
+    done.append(res)
+    rpl.write_outputs(out, done)
+    summaries = dict(metrics.doc["log"].get("replans") or {})
+    summaries[req.name] = {**rpl.summarize(res), "wall_s": wall_s}
+    metrics.update_log(replans=summaries)
+    if rec is not None:
+        rpl.log_replans(rec.rec, res)
+
+
 def _load_truth_beside(log_path: Path) -> tuple[Any | None, Path | None]:
     try:
         from eval.truth import load_truth, truth_file_for
@@ -974,6 +1059,40 @@ def _run_one(log_path: str, config: ReplayConfig, components: Components) -> Log
         )
 
 
+TOP_OUTPUTS = ("manifest.json", "metrics.json", "compare.json")
+
+
+def planned_outputs(spec: Any, config: ReplayConfig) -> list[str]:
+    """The files a replay of one log writes, relative to its run folder."""
+    files = ["manifest.json", "metrics.json", "compare.json"]
+    files += [f"plans/{r.name}.json" for r in spec.requests]
+    if config.record:
+        files.append("recording.rrd")
+    from eval.replan import REPLAN_OUTPUTS  # listed even when off: an earlier run's are stale
+
+    files += list(REPLAN_OUTPUTS)
+    return files
+
+
+def _planned_for(log_path: str | Path, config: ReplayConfig) -> list[str]:
+    """planned_outputs of a log, or the fixed files only when its task file cannot be read
+    (replay_log then reports that error for the log)."""
+    from replay.errors import LogError
+    from replay.tasks import load_tasks, task_file_for
+
+    try:
+        tasks_path = config.tasks_path or task_file_for(Path(log_path))
+        if tasks_path is None or not Path(tasks_path).exists():
+            raise InputError("no task file")
+        return planned_outputs(load_tasks(tasks_path), config)
+    except (InputError, LogError, OSError):
+        return planned_outputs(_NoRequests(), config)
+
+
+class _NoRequests:
+    requests: tuple[Any, ...] = ()
+
+
 def log_out_dirs(log_paths: Sequence[str | Path], out_dir: Path) -> list[Path]:
     """DIR itself for one log; DIR/<log stem>/ each for many (stems must be unique)."""
     paths = [Path(p) for p in log_paths]
@@ -1012,11 +1131,20 @@ def replay_logs(
     if executor not in ("local", "ray"):
         raise InputError(f"--executor must be local or ray, got {executor!r}")
     outs = log_out_dirs(log_paths, Path(config.out_dir))
-    configs = [replace(config, out_dir=o) for o in outs]
+    # Output folders are checked (and earlier vvplan outputs removed) before any work starts;
+    # the per-log runs then only replace what this check allowed.
+    top = Path(config.out_dir)
+    planned = [_planned_for(p, config) for p in log_paths]
+    if len(outs) == 1:
+        prepare_run_dir(top, planned[0], force=config.force)
+    else:
+        nested = [f"{o.name}/{f}" for o, files in zip(outs, planned, strict=True) for f in files]
+        for o in outs:  # a per-log folder that is a file, or the baseline, is refused too
+            check_run_dir(o, [], force=True)
+        prepare_run_dir(top, [*TOP_OUTPUTS, *nested], force=config.force)
+    configs = [replace(config, out_dir=o, force=True) for o in outs]
     if len(outs) == 1 and executor == "local":
         return [replay_log(log_paths[0], configs[0], components=components)]
-    top = Path(config.out_dir)
-    top.mkdir(parents=True, exist_ok=True)
     manifest = build_manifest(
         command=config.command or sys.argv,
         params={
@@ -1025,8 +1153,10 @@ def replay_logs(
             "address": address,
             "budget_ms": config.budget_ms,
             "record": config.record,
+            "replan_hz": config.replan_hz,
         },
         inputs=[Path(p) for p in log_paths],
+        outputs=TOP_OUTPUTS,
     )
     write_json_atomic(top / "manifest.json", manifest)
     results: dict[int, LogOutcome] = {}
@@ -1045,8 +1175,12 @@ def replay_logs(
                 for i, (p, c) in enumerate(zip(log_paths, inner, strict=True)):
                     results[i] = _run_one(str(p), c, components)
                     bar.update(1)
+                    if results[i].status == "interrupted":
+                        break  # Ctrl-C stops the run; the logs not started are not started
             else:
                 _run_processes(log_paths, inner, workers, components, results, bar)
+        if any(o.status == "interrupted" for o in results.values()):
+            raise KeyboardInterrupt  # a worker saw Ctrl-C: the run is interrupted, not ok
         status = "ok"
     except KeyboardInterrupt:
         status = "interrupted"
@@ -1220,6 +1354,19 @@ def summary_table(outcomes: Sequence[LogOutcome]) -> str:
                 f"{'':<22} replay {lm['replay_x_realtime']:.1f}x real time, perception "
                 f"{_m(lm.get('perception_x_realtime'), '.1f')}x, {lm.get('scans')} scans, "
                 f"{lm.get('duration_s', 0):.1f} s of log"
+            )
+        for name, r in (lm.get("replans") or {}).items():
+            fr = r.get("stability_frechet_m") or {}
+            misses = "no budget" if r.get("budget_misses") is None else (
+                f"budget misses {r['budget_misses']}/{r['replans']}")
+            lines.append(
+                f"{'':<22} replan {name}: {r['replans']} replans at {r['rate_hz']:g} Hz "
+                f"(t {_m(r.get('first_t_s'), '.1f')}-{_m(r.get('last_t_s'), '.1f')} s), "
+                f"{r['paths_found']} with a path, {misses}, stability Fréchet median "
+                f"{_m(fr.get('median'))} / max {_m(fr.get('max'))} m, check failures "
+                f"{r['check_failures'] + r['truth_check_failures']}, goal "
+                + ("not reached" if r.get("reached_goal_t_s") is None
+                   else f"reached at {r['reached_goal_t_s']:.1f} s")
             )
     return "\n".join(lines)
 

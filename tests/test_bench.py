@@ -267,8 +267,10 @@ def test_bench_cli_budget_and_batch(tmp_path: Path) -> None:
     for r in rows:
         if r["status"] == "interrupted":
             assert r["overshoot_ms"] is not None
-    assert main(["bench", "--counts", "20", "--scenarios", "2", "--mode", "batch",
-                 "--out", str(out), "--no-plots"]) == 0
+    again = ["bench", "--counts", "20", "--scenarios", "2", "--mode", "batch",
+             "--out", str(out), "--no-plots"]
+    assert main(again) == 2  # a used folder needs --force (issue 14)
+    assert main([*again, "--force"]) == 0
     rows = [json.loads(x) for x in (out / "results.jsonl").read_text().splitlines()]
     assert len(rows) == 2 and all(r["mode"] == "batch" for r in rows)
 

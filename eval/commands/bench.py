@@ -25,6 +25,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from eval.commands._common import add_force_argument, budget_ms, check_ray_address
 from eval.errors import InputError
 
 HELP = "Run the paper's §5.2 random-scenario benchmark (timings, summary, Fig. 10/11 plots)."
@@ -32,6 +33,8 @@ HELP = "Run the paper's §5.2 random-scenario benchmark (timings, summary, Fig. 
 DEFAULT_COUNTS = (0, 25, 50, 100, 200, 250, 300, 400, 500)
 QUICK_COUNTS = (0, 5, 25, 50)
 QUICK_SCENARIOS = 2
+OUTPUTS = ("manifest.json", "results.jsonl", "summary.json", "fig10_mean_times.png",
+           "fig11_worst_case.png")
 
 
 def _counts(text: str) -> tuple[int, ...]:
@@ -53,7 +56,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="scenarios per count (default 1000)")
     p.add_argument("--seed", type=int, default=0, help="base seed (default 0)")
     p.add_argument("--budget-ms", type=float, default=None, metavar="MS",
-                   help="time budget per plan (default: none = run to completion)")
+                   help="time budget per plan; 0 = no budget (default: none = run to completion)")
     p.add_argument("--cap-s", type=float, default=None, metavar="S",
                    help="safety cap per plan in seconds (default none); rows that hit it are "
                         "marked capped and count as interrupted, not as optimal")
@@ -66,7 +69,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--address", default=None, metavar="ADDR",
                    help="Ray cluster address for --executor ray (default: start a local Ray)")
     p.add_argument("--out", type=Path, default=Path("runs/bench"), metavar="DIR",
-                   help="output directory (default runs/bench); results.jsonl is overwritten")
+                   help="output directory (default runs/bench); refused when not empty unless "
+                        "--force")
+    add_force_argument(p)
     p.add_argument("--scenario-file", type=Path, action="append", default=None, metavar="FILE",
                    help="plan these scenario JSON files instead of random ones (repeatable)")
     p.add_argument("--quick", action="store_true",
@@ -124,14 +129,13 @@ def _validate(args: argparse.Namespace) -> None:
         raise InputError(f"must be >= 1, got {args.scenarios}", field="--scenarios")
     if args.workers < 1:
         raise InputError(f"must be >= 1, got {args.workers}", field="--workers")
-    if args.budget_ms is not None and not args.budget_ms > 0:
-        raise InputError(f"must be > 0 ms, got {args.budget_ms}", field="--budget-ms")
+    args.budget_ms = budget_ms(args.budget_ms)  # 0 = no budget, as in every command
     if args.cap_s is not None and not args.cap_s > 0:
         raise InputError(f"must be > 0 s, got {args.cap_s}", field="--cap-s")
     if args.address and args.executor != "ray":
         raise InputError("--address needs --executor ray", field="--address")
-    if args.out.exists() and not args.out.is_dir():
-        raise InputError("exists and is not a directory; pick another --out", path=str(args.out))
+    if args.executor == "ray":
+        check_ray_address(args.address)
 
 
 def _peak_rss_mb(rows: list[dict[str, Any]]) -> dict[str, float | None]:
@@ -152,11 +156,16 @@ def run(args: argparse.Namespace) -> int:
 
     from eval.bench.report import format_table, plot_figures, summarize
     from eval.bench.runner import LocalExecutor, RayExecutor, environment_info, run_all
+    from eval.manifest import build_manifest, finish_manifest, prepare_run_dir, write_json_atomic
 
     _validate(args)
     jobs = _jobs(args)
+    prepare_run_dir(args.out, OUTPUTS, force=args.force)  # before any work
     env = environment_info()
-    args.out.mkdir(parents=True, exist_ok=True)
+    manifest = build_manifest(command=sys.argv, params={"budget_ms": args.budget_ms},
+                              inputs=[Path(p) for p in args.scenario_file or ()],
+                              outputs=OUTPUTS)
+    write_json_atomic(args.out / "manifest.json", manifest)
     executor = (RayExecutor(args.address, num_cpus=None if args.address else args.workers)
                 if args.executor == "ray" else LocalExecutor(args.workers))
     config = {
@@ -199,6 +208,8 @@ def run(args: argparse.Namespace) -> int:
         interrupted = True
     finally:
         bar.close()
+    write_json_atomic(args.out / "manifest.json", finish_manifest(
+        manifest, status="interrupted" if interrupted else "ok"))
     summary = summarize(rows)
     summary.update(config=config, environment=env, peak_rss=_peak_rss_mb(rows),
                    complete=not interrupted, rows=len(rows), jobs=len(jobs))

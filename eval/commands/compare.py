@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 
 HELP = "compare the plans of two replay runs (status, cost, path deviation, time); exit 1 on regressions"
 
@@ -51,6 +52,27 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def _check_compare_json(path: Path) -> None:
+    """compare.json is replaced only when vvplan wrote it (a report of ours, or listed in the
+    run's manifest); a user's file of that name is never overwritten."""
+    import json
+
+    from eval.errors import InputError
+    from eval.manifest import owned_outputs
+
+    if not path.exists() and not path.is_symlink():
+        return
+    if "compare.json" in owned_outputs(path.parent):
+        return
+    try:
+        doc = json.loads(path.read_text(encoding="utf-8"))
+        ours = isinstance(doc, dict) and {"base_dir", "cand_dir", "tolerances"} <= set(doc)
+    except (OSError, UnicodeDecodeError, ValueError):
+        ours = False
+    if not ours:
+        raise InputError("exists and was not written by vvplan; move it away", path=str(path))
+
+
 def run(args: argparse.Namespace) -> int:
     from eval.compare import CompareTolerances, compare_runs, format_table
     from eval.errors import InputError
@@ -67,6 +89,7 @@ def run(args: argparse.Namespace) -> int:
         fail_on_time=args.fail_on_time,
         strict_status=args.strict_status,
     )
+    _check_compare_json(Path(args.cand_dir) / "compare.json")
     report = compare_runs(args.base_dir, args.cand_dir, tol)
     doc = report.to_json()
     write_json_atomic(f"{args.cand_dir}/compare.json", doc)

@@ -16,6 +16,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from eval.commands._common import add_force_argument
+
 HELP = "replay the shipped RobotX 2018 logs, plan, check, compare to the baseline, print the paper's figures"
 
 REPO = Path(__file__).resolve().parents[2]
@@ -54,7 +56,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         type=float,
         default=None,
         metavar="MS",
-        help="planning budget per plan (default: the task files' budget_ms)",
+        help="planning budget per plan in ms (default: the task files' budget_ms); 0 = no "
+        "budget (run to completion)",
     )
     parser.add_argument(
         "--workers",
@@ -64,6 +67,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="logs replayed in parallel (default 1: cleaner planner timings)",
     )
     parser.add_argument("--no-recording", action="store_true", help="skip the rerun recordings")
+    add_force_argument(parser)
 
 
 def _ms(v: Any) -> str:
@@ -205,11 +209,13 @@ def _update_baseline(out: Path, baseline: Path, outcomes: list[Any]) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from eval.commands._common import budget_ms
     from eval.compare import compare_runs, format_table
     from eval.errors import InputError
     from eval.manifest import write_json_atomic
     from eval.pipeline import ReplayConfig, replay_logs, summary_table
 
+    budget_ms(args.budget_ms)  # 0 = no budget, as in every command
     logs_dir = Path(args.logs_dir)
     logs = [logs_dir / f"{s}.mcap" for s in LOG_STEMS]
     for p in logs:
@@ -226,6 +232,7 @@ def run(args: argparse.Namespace) -> int:
         record=not args.no_recording,
         truth_margin_m=TRUTH_MARGIN_M,
         command=tuple(sys.argv),
+        force=args.force,
     )
     print(f"vvplan demo: replaying {', '.join(p.name for p in logs)} -> {out}/", flush=True)
     outcomes = replay_logs(logs, config, workers=args.workers)

@@ -24,13 +24,24 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     import json
     import warnings
+    from pathlib import Path
 
     from replay.info import format_info, log_info
     from replay.reader import LogWarning
 
+    logs: list[str] = []
+    seen: set[Path] = set()
+    for p in args.log:  # the same file twice would count every message twice
+        key = Path(p).resolve()
+        if key in seen:
+            warnings.warn(f"{p} is given more than once; counted once", UserWarning,
+                          stacklevel=1)
+            continue
+        seen.add(key)
+        logs.append(p)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", LogWarning)  # they are part of the output below
-        info = log_info(args.log[0] if len(args.log) == 1 else args.log, check=args.check)
+        info = log_info(logs[0] if len(logs) == 1 else logs, check=args.check)
     if args.json:
         print(json.dumps(info.to_json(), indent=2))
     else:

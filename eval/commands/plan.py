@@ -10,7 +10,6 @@ plan file is still written), 2 bad input.
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 
 HELP = "plan a scenario with the anytime V-V Dubins planner and write the plan JSON"
@@ -24,7 +23,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--mode", choices=("anytime", "batch"), default="anytime",
                         help="anytime roadmap (Alg. 3, default) or batch roadmap (Alg. 2)")
     parser.add_argument("--budget-ms", type=float, default=None, metavar="MS",
-                        help="planning time budget in milliseconds (default: run to completion)")
+                        help="planning time budget in milliseconds; 0 = no budget (default: run "
+                             "to completion)")
     parser.add_argument("--profile", action="store_true",
                         help="print the stage profile (seconds per stage) to stderr")
 
@@ -32,16 +32,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     import json
 
-    from eval.errors import InputError
+    from eval.commands._common import budget_ms
     from eval.formats import load_scenario, write_plan
+    from eval.manifest import check_output_file
     from planner.api import plan
     from planner.termination import Deadline
     from planner.types import PlanStatus
 
-    if args.budget_ms is not None and not (math.isfinite(args.budget_ms) and args.budget_ms > 0):
-        raise InputError(f"--budget-ms must be a finite number > 0, got {args.budget_ms}")
+    budget = budget_ms(args.budget_ms)
+    if args.output != "-":  # an unusable output path fails now, not after the planning
+        check_output_file(args.output, flag="-o")
     scen = load_scenario(args.scenario)
-    term = None if args.budget_ms is None else Deadline(args.budget_ms / 1000.0)
+    term = None if budget is None else Deadline(budget / 1000.0)
     res = plan(list(scen.obstacles), scen.start, scen.goal, params=scen.params, mode=args.mode,
                termination=term, bounds=scen.bounds)
     out = res.to_json()

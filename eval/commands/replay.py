@@ -4,7 +4,10 @@ a rerun recording and a manifest."""
 from __future__ import annotations
 
 import argparse
+import math
 import sys
+
+from eval.commands._common import add_force_argument
 
 HELP = "replay logs: perceive obstacles, plan each task request, write plans/metrics/recording"
 
@@ -30,7 +33,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         type=float,
         default=None,
         metavar="MS",
-        help="planning budget per plan in ms (default: the task file's budget_ms; 0 = to completion)",
+        help="planning budget per plan in ms (default: the task file's budget_ms); 0 = no "
+        "budget (run to completion)",
     )
     parser.add_argument(
         "--workers", type=int, default=1, metavar="N", help="logs replayed in parallel (default 1)"
@@ -45,6 +49,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--address", default=None, metavar="A", help="Ray cluster address (with --executor ray)"
     )
     parser.add_argument("--no-recording", action="store_true", help="do not write recording.rrd")
+    parser.add_argument(
+        "--replan-hz",
+        type=float,
+        default=None,
+        metavar="H",
+        help="also replan along the log: from each request's t_s until the vessel reaches the "
+        "goal (or the log ends), H times per second of log time, from the vessel pose on the "
+        "map of that moment (default: the task file's params.replan_hz, else off; 0 = off)",
+    )
+    add_force_argument(parser)
     parser.add_argument(
         "--map-period-s",
         type=float,
@@ -61,6 +75,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
+    from eval.commands._common import budget_ms, check_ray_address
     from eval.errors import InputError
     from eval.manifest import dumps_json
     from eval.pipeline import ReplayConfig, exit_code, replay_logs, summary_table
@@ -69,6 +84,12 @@ def run(args: argparse.Namespace) -> int:
         raise InputError("--address needs --executor ray")
     if not args.map_period_s >= 0:
         raise InputError(f"--map-period-s must be >= 0, got {args.map_period_s}")
+    budget_ms(args.budget_ms)  # the same meaning as in plan / bench / demo
+    if args.replan_hz is not None and not (math.isfinite(args.replan_hz) and args.replan_hz >= 0):
+        raise InputError(f"must be a rate >= 0 (0 = off), got {args.replan_hz:g}",
+                         field="--replan-hz")
+    if args.executor == "ray":
+        check_ray_address(args.address)
     config = ReplayConfig(
         out_dir=Path(args.out),
         tasks_path=None if args.tasks is None else Path(args.tasks),
@@ -76,6 +97,8 @@ def run(args: argparse.Namespace) -> int:
         record=not args.no_recording,
         map_period_s=args.map_period_s,
         command=tuple(sys.argv),
+        force=args.force,
+        replan_hz=args.replan_hz,
     )
     outcomes = replay_logs(
         args.logs, config, workers=args.workers, executor=args.executor, address=args.address

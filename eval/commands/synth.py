@@ -70,6 +70,13 @@ def run(args: argparse.Namespace) -> int:
         raise InputError("must be >= 0", field="--seed")
     if args.duration_s is not None and not args.duration_s > 0:
         raise InputError("must be > 0", field="--duration-s")
+    late: list[str] = []
+    if args.duration_s is not None:
+        from eval.synth.scenes import get_scene
+
+        for r in get_scene(args.scene).requests:
+            if float(r["t_s"]) > args.duration_s:  # eval/synth/generate.py drops these
+                late.append(f"{r['name']!r} at t_s {float(r['t_s']):g} s")
     if args.azimuth_step_deg is not None and not 0.01 <= args.azimuth_step_deg <= 10:
         raise InputError("must be between 0.01 and 10", field="--azimuth-step-deg")
     if out.exists() or (out.is_symlink()):
@@ -79,6 +86,14 @@ def run(args: argparse.Namespace) -> int:
     if not out.parent.is_dir():
         raise InputError("output folder does not exist", path=str(out.parent))
 
+    if late:  # a short log for perception / replay tests is fine, but never silently
+        import warnings
+
+        warnings.warn(
+            f"--duration-s {args.duration_s:g} s leaves no log after request(s) "
+            f"{', '.join(late)}; the task file will not have them, so `vvplan replay` has "
+            "nothing to plan (give a --duration-s past the request time)",
+            UserWarning, stacklevel=1)
     pattern = BeamPattern() if args.azimuth_step_deg is None else BeamPattern(az_step_deg=args.azimuth_step_deg)
     bar = None
     if not args.quiet and sys.stderr.isatty():
