@@ -258,14 +258,14 @@ def check_run_dir(
     root = Path(run_dir)
     if root.exists() and not root.is_dir():
         raise InputError(f"is a file, not a folder; give a folder for {flag}", path=str(root))
-    if not root.exists():
-        return []
-    if is_baseline_dir(root):
+    if any(is_baseline_dir(p) for p in (root, *root.resolve().parents)):
         raise InputError(
-            "is the golden baseline; only `vvplan demo --update-baseline` writes it; "
+            "is (in) the golden baseline; only `vvplan demo --update-baseline` writes it; "
             f"pick another {flag}",
             path=str(root),
         )
+    if not root.exists():
+        return []
     present = _files_under(root)
     if not present:
         return []
