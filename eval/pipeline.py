@@ -1035,10 +1035,13 @@ def _record_static(
 # ------------------------------------------------------------------------------ many logs
 def _run_one(log_path: str, config: ReplayConfig, components: Components) -> LogOutcome:
     """Worker entry: replay one log; bad input and crashes become a failed LogOutcome."""
+    from eval.errors import warning_channel
     from replay.errors import LogError
 
     try:
-        return replay_log(log_path, config, components=components)
+        # one concise line per warning, also in worker processes (no CLI around them)
+        with warning_channel(f"vvplan replay: {Path(log_path).name}"):
+            return replay_log(log_path, config, components=components)
     except (InputError, LogError) as exc:
         return LogOutcome(
             log=log_path,
