@@ -800,8 +800,7 @@ def replay_log(
                             _replan(
                                 req, ticks[req.name], start_ns=start_ns, maps=maps, track=track,
                                 params=req_params, budget_s=req_budget_s, config=config,
-                                planner=planner, check_plan=check_plan, scenario_cls=Scenario,
-                                truth_polys=truth_polys, truth_clear=truth_clear, rec=rec,
+                                planner=planner, truth_polys=truth_polys, truth_clear=truth_clear, rec=rec,
                                 spec=spec, out=out, metrics=metrics, done=replans)
                         plan_bar.update(1)
         status = "ok"
@@ -949,7 +948,7 @@ def _replan_ticks(
 def _replan(
     req: Any, ticks: Sequence[int], *, start_ns: int, maps: Mapping[int, Any], track: Any,
     params: PlannerParams, budget_s: float | None, config: ReplayConfig, planner: PlanFn,
-    check_plan: Callable[..., Any], scenario_cls: Any, truth_polys: list[Any] | None,
+    truth_polys: list[Any] | None,
     truth_clear: float, rec: Recording | None, spec: Any, out: Path, metrics: MetricsFile,
     done: list[Any],
 ) -> None:
@@ -961,8 +960,7 @@ def _replan(
     wall0 = time.perf_counter()
     res = rpl.replan_request(
         req, ticks_ns=ticks, start_ns=start_ns, maps=maps, track=track, params=params,
-        budget_s=budget_s, rate_hz=float(hz or 0.0), planner=planner, plan_request=plan_request,
-        plan_bounds=plan_bounds, check_plan=check_plan, scenario_cls=scenario_cls,
+        budget_s=budget_s, rate_hz=float(hz or 0.0), planner=planner,
         bounds_margin_m=config.bounds_margin_m, truth_polys=truth_polys,
         truth_clear_m=truth_clear,
     )

@@ -204,19 +204,17 @@ def replan_request(
     budget_s: float | None,
     rate_hz: float,
     planner: Callable[..., Any],
-    plan_request: Callable[..., Any],
-    plan_bounds: Callable[..., tuple[float, float, float, float]],
-    check_plan: Callable[..., Any],
-    scenario_cls: Any,
     bounds_margin_m: float,
     truth_polys: list[Any] | None,
     truth_clear_m: float,
     goal_tolerance_m: float = DEFAULT_GOAL_TOLERANCE_M,
 ) -> RequestReplans:
-    """Replan one request at every tick (see the module docstring). plan_request, plan_bounds,
-    check_plan and scenario_cls are eval.pipeline's / eval.check's / eval.formats' (passed in
-    so that this module does not import the pipeline)."""
+    """Replan one request at every tick (see the module docstring) with `planner` (a PlanFn:
+    ReusingPlanner, or a stand-in in tests)."""
+    from eval.check import check_plan
     from eval.compare import discrete_frechet_m, resample_polyline
+    from eval.formats import Scenario
+    from eval.pipeline import plan_bounds, plan_request  # the pipeline imports us lazily too
 
     wps = [Pose2D.from_seq(w) for w in (request.waypoints or [])]
     goal = wps[-1] if wps else Pose2D.from_seq(request.goal)
@@ -253,8 +251,8 @@ def replan_request(
         rp = plan_request(sub, obstacles=polys, start=start, params=params, budget_s=budget_s,
                           bounds=bounds, planner=planner)
         plan = rp.plan
-        scen = scenario_cls(bounds=bounds, obstacles=tuple(polys), start=rp.start, goal=rp.goal,
-                            params=params, extra={}, source=f"{request.name}@{t_s:.2f}s")
+        scen = Scenario(bounds=bounds, obstacles=tuple(polys), start=rp.start, goal=rp.goal,
+                        params=params, extra={}, source=f"{request.name}@{t_s:.2f}s")
         check = check_plan(scen, plan)
         truth_ok = None
         if truth_polys is not None:
