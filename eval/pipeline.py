@@ -800,7 +800,8 @@ def replay_log(
                             _replan(
                                 req, ticks[req.name], start_ns=start_ns, maps=maps, track=track,
                                 params=req_params, budget_s=req_budget_s, config=config,
-                                planner=planner, truth_polys=truth_polys, truth_clear=truth_clear, rec=rec,
+                                planner=planner, truth_polys=truth_polys,
+                                previous=(obstacles, tuple(rp.plan["bounds"])), truth_clear=truth_clear, rec=rec,
                                 spec=spec, out=out, metrics=metrics, done=replans)
                         plan_bar.update(1)
         status = "ok"
@@ -950,7 +951,7 @@ def _replan(
     params: PlannerParams, budget_s: float | None, config: ReplayConfig, planner: PlanFn,
     truth_polys: list[Any] | None,
     truth_clear: float, rec: Recording | None, spec: Any, out: Path, metrics: MetricsFile,
-    done: list[Any],
+    done: list[Any], previous: tuple[Sequence[Any], tuple[float, float, float, float]],
 ) -> None:
     """Replan one request along the log; write replans.csv/json, the summary to metrics.json
     and the replans to the recording."""
@@ -962,7 +963,7 @@ def _replan(
         req, ticks_ns=ticks, start_ns=start_ns, maps=maps, track=track, params=params,
         budget_s=budget_s, rate_hz=float(hz or 0.0), planner=planner,
         bounds_margin_m=config.bounds_margin_m, truth_polys=truth_polys,
-        truth_clear_m=truth_clear,
+        truth_clear_m=truth_clear, previous=previous,
     )
     wall_s = time.perf_counter() - wall0
     done.append(res)

@@ -208,9 +208,11 @@ def replan_request(
     truth_polys: list[Any] | None,
     truth_clear_m: float,
     goal_tolerance_m: float = DEFAULT_GOAL_TOLERANCE_M,
+    previous: tuple[Sequence[Any], tuple[float, float, float, float]] | None = None,
 ) -> RequestReplans:
     """Replan one request at every tick (see the module docstring) with `planner` (a PlanFn:
-    ReusingPlanner, or a stand-in in tests)."""
+    ReusingPlanner, or a stand-in in tests). `previous` = (obstacles, bounds) of the planner's
+    last call (the request's own plan), so that the first tick can reuse it too."""
     from eval.check import check_plan
     from eval.compare import discrete_frechet_m, resample_polyline
     from eval.formats import Scenario
@@ -221,8 +223,8 @@ def replan_request(
     remaining = list(wps)
     out = RequestReplans(request=request.name,
                          budget_ms=None if budget_s is None else budget_s * 1e3, rate_hz=rate_hz)
-    prev_polys: list[Any] | None = None
-    prev_bounds: tuple[float, float, float, float] | None = None
+    prev_polys: list[Any] | None = None if previous is None else list(previous[0])
+    prev_bounds = None if previous is None else tuple(previous[1])
     prev_xy: np.ndarray | None = None
     for k, t_ns in enumerate(ticks_ns):
         t_s = (t_ns - start_ns) * 1e-9
@@ -236,9 +238,10 @@ def replan_request(
         # waypoints the vessel has come within tolerance of are done (the goal stays)
         while len(remaining) > 1 and _dist(start, remaining[0]) <= goal_tolerance_m:
             remaining.pop(0)
-        changed = prev_polys is None or not _same_polygons(prev_polys, polys)
-        if not changed and prev_polys is not None:
+        same = prev_polys is not None and _same_polygons(prev_polys, polys)
+        if same and prev_polys is not None:
             polys = prev_polys  # the same objects: ReusingPlanner keeps its roadmap base
+        changed = k == 0 or not same  # against the previous replan (the first has none)
         sub = _SubRequest(request.name, None if remaining else request.goal,
                           [list(p.as_tuple()) for p in remaining] if remaining else None)
         chain = [start, *remaining] if remaining else [start, goal]
@@ -247,7 +250,7 @@ def replan_request(
             bounds = prev_bounds
         else:
             bounds = plan_bounds(chain, polys, margin_m=bounds_margin_m)
-        reused = not changed and bounds == prev_bounds
+        reused = same and bounds == prev_bounds  # the planner's previous call had these
         rp = plan_request(sub, obstacles=polys, start=start, params=params, budget_s=budget_s,
                           bounds=bounds, planner=planner)
         plan = rp.plan

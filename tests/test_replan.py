@@ -150,10 +150,13 @@ def test_the_roadmap_is_reused_while_the_map_does_not_change(
     replay_log(logdir / "tiny.mcap", _cfg(out, record=False),
                components=Components(plan=None, perceive_log=fake_perceive))
     reps = json.loads((out / "replans.json").read_text())["requests"]["dock"]["replans"]
-    assert [r["reused"] for r in reps] == [False, True, True, True]
+    # the first replan reuses the request's own planner (same map and bounds), the others the
+    # previous replan's
+    assert [r["reused"] for r in reps] == [True, True, True, True]
+    assert [r["map_changed"] for r in reps] == [True, False, False, False]
     assert all(r["check_ok"] for r in reps)
-    # one VVPlanner for the dock request and all 4 replans (same map, same bounds), one for
-    # the field request (other bounds): 2, not 6
+    # one VVPlanner for the dock request and all 4 replans, one for the field request (other
+    # bounds): 2, not 6
     assert len(built) == 2
 
 
@@ -177,7 +180,7 @@ def test_a_changing_map_is_replanned_on(logdir: Path, tmp_path: Path) -> None:
                components=Components(plan=fake_plan, perceive_log=growing))
     reps = json.loads((out / "replans.json").read_text())["requests"]["dock"]["replans"]
     assert [r["map_changed"] for r in reps] == [True, False, True, False]
-    assert [r["reused"] for r in reps] == [False, True, False, True]
+    assert [r["reused"] for r in reps] == [True, True, False, True]
 
 
 def test_compare_understands_replan_runs(logdir: Path, tmp_path: Path, capsys) -> None:
