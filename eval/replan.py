@@ -32,8 +32,9 @@ Outputs in the run folder (REPLAN_OUTPUTS):
 between this plan and the part of the previous plan still ahead of the vessel: the previous
 plan cut at its pose nearest to this tick's start. It is how far the intended path moved.
 
-`met_budget`: a path was found and the planner returned within the budget (total time <=
-budget); None when the request has no budget (run to completion).
+`met_budget`: a path was found and the planner returned within the budget (each leg's total
+time <= the budget, which is per leg as for the request's own plan); None when the request has
+no budget (run to completion).
 
 Recording (`log_replans`, timeline `replan_tick` = tick index, each row also stamped on
 `bag_time` at the tick's log time):
@@ -273,8 +274,9 @@ def replan_request(
         timing = plan.get("timing") or {}
         total_s = timing.get("total_s")
         found = bool(len(poses))
-        met = None if budget_s is None else bool(found and total_s is not None
-                                                 and total_s <= budget_s)
+        # the budget is per leg (as for the request's own plan): every leg within it
+        met = None if budget_s is None else bool(
+            found and all(float(leg.total_s) <= budget_s for leg in rp.legs))
         row = _row(
             request.name, k, t_s, str(plan["status"]),
             cost_m=plan.get("cost"),

@@ -127,6 +127,12 @@ def test_flag_overrides_task_file_and_budget_misses(logdir: Path, tmp_path: Path
     assert all(r["met_budget"] is False for r in doc["dock"]["replans"])
     field = doc["field"]["replans"]
     assert field and all(len(r["poses"]) > 0 and r["check_ok"] for r in field)
+    # the budget is per leg: 3 legs of 3 ms each meet a 5 ms budget though they sum to 9 ms
+    out5 = tmp_path / "five"
+    replay_log(logdir / "tiny.mcap", _cfg(out5, replan_hz=2.0, budget_ms=5, record=False),
+               components=FAKES)
+    field = json.loads((out5 / "replans.json").read_text())["requests"]["field"]["replans"]
+    assert all(r["total_ms"] > 5 and r["met_budget"] is True for r in field)
     out0 = tmp_path / "off"
     replay_log(logdir / "tiny.mcap", _cfg(out0, replan_hz=0.0, record=False), components=FAKES)
     assert not (out0 / "replans.csv").exists()  # 0 = off, whatever the task file says
