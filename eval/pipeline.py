@@ -969,6 +969,7 @@ def _replan(
     metrics.update_log(replans=summaries)
     if rec is not None:
         rpl.log_replans(rec.rec, res)
+        rec.note_replans(req.name)
 
 
 def _load_truth_beside(log_path: Path) -> tuple[Any | None, Path | None]:

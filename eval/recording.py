@@ -69,11 +69,16 @@ On ``planner_iteration`` and ``bag_time`` (the planner; waypoint legs under .../
   /metrics/<request>/legs/cost_m|time_ms    BarChart per-leg cost (m) / planning time (ms) of
                                             the legs so far (a row as each leg finishes)
 
+Replanning along the log (eval/replan.py, `log_replans`) adds /map/replan/<request>/... and
+/metrics/replan/<request>/{cost_m,total_ms,frechet_prev_m} on its own `replan_tick` timeline
+(and bag_time); the pipeline tells the Recording (`note_replans`) so the blueprint plots them.
+
 The blueprint (sent when the recording closes, so it knows the request times and extents):
 a tab per 2-D view (map, then a planner view per request; north up, zoomed on the content), a
 3-D view that follows the vessel, and plot tabs (per request: best cost against planning time;
-per waypoint request: cost and time per leg as bars; perceived objects). The time panel is on
-bag_time, following, so the viewer opens at the end of the log with everything visible.
+per waypoint request: cost and time per leg as bars; per replanned request: cost, planning
+time and Fréchet distance, one plot each; perceived objects). The time panel is on bag_time,
+following, so the viewer opens at the end of the log with everything visible.
 """
 
 from __future__ import annotations
@@ -274,6 +279,7 @@ class BlueprintLayout:
     map_bounds: tuple[float, float, float, float] | None = None
     vessel_pose: tuple[float, float, float] | None = None  # x, y, yaw_rad (last logged)
     lidar_accumulate_s: float = 3.0
+    replans: tuple[str, ...] = ()  # requests replanned along the log (eval/replan.py)
 
 
 def _north_up_bounds(bounds: tuple[float, float, float, float] | None) -> Any:
@@ -322,6 +328,19 @@ def build_blueprint(layout: BlueprintLayout) -> Any:
             series = [f"/metrics/{e}/cost"]
             title = f"{r.name}: best cost (m) vs planning time"
         plots.append(rrb.TimeSeriesView(name=title, origin=f"/metrics/{e}", contents=series))
+    for name in layout.replans:  # eval.replan.log_replans: one series per figure
+        for leaf, what in (
+            ("cost_m", "cost (m)"),
+            ("total_ms", "planning time (ms)"),
+            ("frechet_prev_m", "Fréchet to the previous plan (m)"),
+        ):
+            plots.append(
+                rrb.TimeSeriesView(
+                    name=f"replans: {name} {what}",
+                    origin=f"/metrics/replan/{name}",
+                    contents=[f"/metrics/replan/{name}/{leaf}"],
+                )
+            )
     plots.append(rrb.TimeSeriesView(name="perceived objects", origin="/metrics/perception"))
 
     eye = None
@@ -419,6 +438,7 @@ class Recording:
         self._next_iteration = 0
         self._requests: dict[str, RequestView] = {n: RequestView(n) for n in request_names}
         self._vessel_pose: tuple[float, float, float] | None = None
+        self._replans: list[str] = []
         self.map_extent = Extent()
         self.counts: dict[str, int] = {}
         self.rec.log("/world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
@@ -762,7 +782,13 @@ class Recording:
             map_bounds=self.map_extent.bounds(),
             vessel_pose=self._vessel_pose,
             lidar_accumulate_s=self.options.lidar_accumulate_s,
+            replans=tuple(self._replans),
         )
+
+    def note_replans(self, request: str) -> None:
+        """`request`'s replans were logged (eval.replan.log_replans): give them plot views."""
+        if request not in self._replans:
+            self._replans.append(request)
 
     def close(self) -> None:
         """Send the final blueprint, flush and disconnect (idempotent)."""

@@ -447,3 +447,20 @@ def test_request_needs_a_start_and_a_goal() -> None:
             rec.begin_request("x", stamp_ns=None, chain=[(0.0, 0.0, 0.0)])
     finally:
         rec.close()
+
+
+def test_replanned_requests_get_their_plots(tmp_path: Path) -> None:
+    """Requests replanned along the log (eval.replan.log_replans) get a view per figure:
+    cost, planning time and Fréchet distance on separate axes."""
+    path = tmp_path / "replan.rrd"
+    with Recording(path, recording_id="replan") as rec:
+        rec.note_replans("dock")
+        rec.note_replans("dock")  # once per request
+    _, _, rd = _tables(path)
+    views = _views(_blueprint(rd))
+    replan = {k: v["query"] for k, v in views.items() if k.startswith("replans: ")}
+    assert replan == {
+        "replans: dock cost (m)": ["/metrics/replan/dock/cost_m"],
+        "replans: dock planning time (ms)": ["/metrics/replan/dock/total_ms"],
+        "replans: dock Fréchet to the previous plan (m)": ["/metrics/replan/dock/frechet_prev_m"],
+    }
