@@ -73,6 +73,7 @@ class ReplayConfig:
                      obstacles grown by this (m).
     progress:        tqdm bars (None = only on a TTY).
     command:         the command line, for the manifest.
+    variant:         planner variant, "default" or "paper" (planner.types.PlannerOptions).
     """
 
     out_dir: Path
@@ -85,6 +86,7 @@ class ReplayConfig:
     bounds_margin_m: float = 30.0
     progress: bool | None = None
     command: tuple[str, ...] = ()
+    variant: str = "default"
 
 
 @dataclass(frozen=True)
@@ -202,8 +204,11 @@ class LogOutcome:
 
 
 # ------------------------------------------------------------------------------ helpers
-def planner_params(params: Mapping[str, Any], *, source: str) -> PlannerParams:
-    """PlannerParams from a task file's params (d_min, d_safe, turn_radius; defaults §5.1)."""
+def planner_params(
+    params: Mapping[str, Any], *, source: str, variant: str = "default"
+) -> PlannerParams:
+    """PlannerParams from a task file's params (d_min, d_safe, turn_radius; defaults §5.1) with
+    the option set of `variant`."""
     kw: dict[str, float] = {}
     for key, attr in (
         ("d_min", "d_min_m"),
@@ -213,7 +218,7 @@ def planner_params(params: Mapping[str, Any], *, source: str) -> PlannerParams:
         if params.get(key) is not None:
             kw[attr] = float(params[key])
     try:
-        return PlannerParams(**kw)
+        return PlannerParams.for_variant(variant, **kw)
     except ValueError as exc:
         raise InputError(str(exc), path=source, field="params") from exc
 
@@ -531,6 +536,8 @@ def _manifest_params(
             "d_sg_m": params.d_sg_m,
             "buffer_quad_segs": params.buffer_quad_segs,
             "sample_step_m": params.sample_step_m,
+            "variant": params.variant,
+            "options": params.options.to_json(),
         },
         "budget_ms": None if budget_s is None else budget_s * 1e3,
         "truth_clearance_m": params.d_min_m - config.truth_margin_m,
@@ -645,7 +652,7 @@ def replay_log(
         )
     spec = load_tasks(tasks_path)
     truth, truth_path = _load_truth_beside(log_path)
-    params = planner_params(spec.params, source=str(tasks_path))
+    params = planner_params(spec.params, source=str(tasks_path), variant=config.variant)
     budget_s = budget_seconds(config.budget_ms, spec.params)
     (out / "plans").mkdir(parents=True, exist_ok=True)
     for i, req in enumerate(spec.requests):
@@ -736,7 +743,9 @@ def replay_log(
                         req_params, req_budget_s = params, budget_s
                         if req.params:
                             merged = {**spec.params, **req.params}
-                            req_params = planner_params(merged, source=str(tasks_path))
+                            req_params = planner_params(
+                                merged, source=str(tasks_path), variant=config.variant
+                            )
                             req_budget_s = budget_seconds(config.budget_ms, merged)
                         rp, record = _plan_one(
                             req,
@@ -857,6 +866,8 @@ def _plan_one(
                 "turn_radius": params.turn_radius_m,
                 "budget_ms": None if budget_s is None else budget_s * 1e3,
             },
+            "variant": params.variant,
+            "planner_options": params.options.to_json(),
             "bounds": list(bounds),
             "obstacles": _rings(obstacles),
             "obstacle_ids": [int(o.id) for o in getattr(omap, "obstacles", ())],

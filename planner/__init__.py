@@ -9,7 +9,9 @@ Usable on its own with shapely polygons and numpy: imports nothing from replay/p
 from planner.api import VVPlanner, plan
 from planner.termination import Cancel, Deadline, MaxIterations, any_of, deadline, max_iterations
 from planner.types import (
+    VARIANTS,
     IterationEvent,
+    PlannerOptions,
     PlannerParams,
     PlanResult,
     PlanStatus,
@@ -25,10 +27,12 @@ __all__ = [
     "MaxIterations",
     "PlanResult",
     "PlanStatus",
+    "PlannerOptions",
     "PlannerParams",
     "Pose2D",
     "RoadmapSnapshot",
     "TerminationReason",
+    "VARIANTS",
     "VVPlanner",
     "any_of",
     "deadline",

@@ -2,9 +2,13 @@
 
 Batch: every group is refined and added at once, then A* and smoothing.
 
+Every departure from the paper below is a PlannerOptions field (planner/types.py: ours and the
+paper's value side by side); `PlannerParams.for_variant("paper")` switches them all off.
+
 Anytime (our reading of Alg. 3, see DESIGN.md):
     l.2   CD = AABB of every object grown by the B buffer distance   (CollisionChecker)
-    l.3   q = objects sorted by distance to the segment n_s–n_g (ties: object index)
+    l.3   q = objects sorted by distance to the segment n_s–n_g (ties: object index;
+          options.object_order = "terminals": by distance to the nearer of n_s, n_g)
     loop  pop the front object (skipping objects whose group is in R or that were pruned),
           add its whole group: nodes, V′, tangents with every group in R, e_s, e_g,
           VoronoiTangents; collision checks against CD refine hit AABBs to B′ polygons;
@@ -12,7 +16,7 @@ Anytime (our reading of Alg. 3, see DESIGN.md):
           every object o with max(0, |n_s o| − db) + max(0, |o n_g| − db) ≥ c (admissible:
           any path touching b_o is at least that long).
     stop  q empty → optimal; termination condition → interrupted (best path so far).
-Deferred V′ (our addition; the final roadmap is unchanged): the V′ of an added group is queued
+Deferred V′ (our addition, options.deferred_vprime; the final roadmap is unchanged): the V′ of an added group is queued
 rather than built at once, unless b meets the start/goal relief region SG (a start or goal
 inside b needs it). Before the first path a queued V′ is built once the object queue has moved
 `_VPRIME_DEFER_FACTOR`·d_safe beyond the group's distance to n_s–n_g; after it, V′ and objects
@@ -20,17 +24,20 @@ are taken in queue order, and a V′ whose group bound (min over its objects of 
 is ≥ c is dropped. Most first paths go around groups, so this skips pyvoronoi for groups the
 first path never needs (500 random objects: median time to first path −32 %, same final
 paths). A V′ step is an iteration of its own (it emits an event); every V′ that is due is built
-in that one step. After the first path an iteration adds up to `_GROUPS_PER_STEP` (6) groups,
+in that one step. After the first path an iteration adds up to options.groups_per_step (6)
+groups,
 the next unpruned ones in queue order (one A* and one smoothing per step, not per group; the
 groups that pruning would have dropped mid-step only add work, never change the optimum).
 Early no-path stop: the paper stops once the objects within 2r of n_s / n_g are in R and n_s
 (or n_g) still has no edge. Taken literally that is not sound (a farther node can still be
-reachable), so we stop only on a PROOF, which never reports no_path where batch finds a path:
+reachable), so by default (options.termination = "escape_proof") we stop only on a PROOF,
+which never reports no_path where batch finds a path ("paper": the rule as written,
+`_paper_stop`):
 - n_s and n_g lie on different sides of an interior ring (hole) of an added group's K union
   (boxed-in start or goal);
 - planner/escape.py: n_s (n_g) has no edge, every group within 6r is in R, and no
   "arc + straight" motion from it reaches 4r without entering B′ (so no future edge can exist).
-Edge pruning (extends the paper's insight 3 from objects to edges): once a bound c exists, an
+Edge pruning (options.edge_pruning; extends the paper's insight 3 from objects to edges): once a bound c exists, an
 edge u → v with |n_s u| + len(u, v) + |v n_g| ≥ c, or a boundary vertex with |n_s v| + |v n_g|
 ≥ c, is not generated — it cannot lie on a path cheaper than c, so the optimum is unchanged.
 
@@ -75,11 +82,11 @@ _CAND_STEP_M = 0.5
 # Deferred V′: before the first path, a group's V′ is added once the queue has reached objects
 # this many d_safe farther from the segment n_s–n_g than the group (after it: in queue order).
 _VPRIME_DEFER_FACTOR: float | None = 2.0
-# After the first path, this many groups (next in queue order, not pruned) are added per step:
-# one A* and at most one smoothing per step instead of per group. 500 random objects: 1 / 6 /
-# 12 on the slowest draws (min of 2 runs): time to optimal 1.00 / 1.13 / 1.22 s, 1.75 / 0.66 /
-# 0.82 s, 0.47 / 0.36 / 0.33 s; total time 20-50 % lower with 6 or 12.
-_GROUPS_PER_STEP = 6
+# After the first path, PlannerOptions.groups_per_step (6) groups (next in queue order, not
+# pruned) are added per step: one A* and at most one smoothing per step instead of per group.
+# 500 random objects: 1 / 6 / 12 on the slowest draws (min of 2 runs): time to optimal 1.00 /
+# 1.13 / 1.22 s, 1.75 / 0.66 / 0.82 s, 0.47 / 0.36 / 0.33 s; total time 20-50 % lower with 6
+# or 12.
 # A smoothing running when the termination condition fires may finish within this (s).
 _SMOOTH_GRACE_S = 0.010
 
@@ -204,8 +211,8 @@ class _Query:
         self.smoother = Smoother(obs.polys, p, self.checker.in_bounds)
         t = self.clock()
         for key, pose in ((0, self.start), (1, self.goal)):
-            if turning_circles_blocked(obs, pose, turn_radius_m=p.turn_radius_m,
-                                       bounds=pl.bounds):
+            if p.options.manoeuvre_nodes and turning_circles_blocked(
+                    obs, pose, turn_radius_m=p.turn_radius_m, bounds=pl.bounds):
                 probe = pose if key == 0 else Pose2D(pose.x, pose.y, pose.heading_rad + math.pi)
                 turn, arc, straight = manoeuvres(obs, probe, turn_radius_m=p.turn_radius_m,
                                                  bounds=pl.bounds)
@@ -251,7 +258,7 @@ class _Query:
                 return          # out of time mid-smoothing: keep what was emitted before
             if sm.ok:
                 self.best_cost = res.cost
-                if self.mode == "anytime":
+                if self.mode == "anytime" and self.p.options.edge_pruning:
                     rm.bound = res.cost * (1 + 1e-9) + 1e-9
                 self.best_edges = res.edge_ids
                 self.emitted = sm
@@ -316,6 +323,26 @@ class _Query:
                 return True
         return False
 
+    def _paper_stop(self, in_r: np.ndarray) -> bool:
+        """§5.2 as written (PlannerOptions.termination = "paper"), checked after every group
+        step: no path yet, there ARE objects within 2r of n_s (n_g), all of them are in R, and
+        no edge leaves n_s (reaches n_g). The paper explains the rule for terminals close to
+        objects ("if there are objects within a 2r distance of n_s or n_g, then they will be
+        added to R first"), so a terminal with no object within 2r never triggers it (read
+        literally, the condition would then hold vacuously and stop the search after its first
+        group whenever that group's nodes are hidden from n_s). Not sound — a farther node may
+        still be reachable — which the ablation measures."""
+        if self.emitted is not None:
+            return False
+        two_r = 2.0 * self.p.turn_radius_m
+        obs = self.obs
+        for key, pose, has_edge in ((0, self.start, self.rm.has_out_edge),
+                                    (1, self.goal, self.rm.has_in_edge)):
+            near = np.unique(obs.group_of[obs.distances(pose.x, pose.y) <= two_r])
+            if len(near) and bool(np.all(in_r[near])) and not has_edge(key):
+                return True
+        return False
+
     def _emit(self) -> None:
         self.iteration += 1
         ev = IterationEvent(iteration=self.iteration, t_s=self._elapsed(),
@@ -368,9 +395,16 @@ class _Query:
             self._emit()
             self.cond.on_iteration()
             return self._result(PlanStatus.OPTIMAL, TerminationReason.COMPLETED)
-        seg = shapely.LineString([(self.start.x, self.start.y), (self.goal.x, self.goal.y)]) \
-            if self.start.distance_to(self.goal) > 0 else shapely.Point(self.start.x, self.start.y)
-        dist = shapely.distance(obs.polys, seg)
+        opts = self.p.options
+        if opts.object_order == "segment":
+            seg = shapely.LineString([(self.start.x, self.start.y),
+                                      (self.goal.x, self.goal.y)]) \
+                if self.start.distance_to(self.goal) > 0 \
+                else shapely.Point(self.start.x, self.start.y)
+            dist = shapely.distance(obs.polys, seg)
+        else:                                              # §5.2: distance to n_s and n_g
+            dist = np.minimum(obs.distances(self.start.x, self.start.y),
+                              obs.distances(self.goal.x, self.goal.y))
         queue = np.lexsort((np.arange(obs.n), dist))      # Alg. 3 l.3
         lb = obs.lower_bounds(self.start, self.goal)
         in_r = np.zeros(obs.n_groups, dtype=bool)
@@ -378,7 +412,9 @@ class _Query:
         # deferred V′ (module docstring): heap of (key, group) and the group's path bound
         vq: list[tuple[float, int]] = []
         vq_lb: dict[int, float] = {}
+        defer = opts.deferred_vprime and _VPRIME_DEFER_FACTOR is not None
         defer_m = (_VPRIME_DEFER_FACTOR or 0.0) * self.p.d_safe_m
+        per_step = opts.groups_per_step
         sg = obs.sg
         # the direct curve n_s → n_g may already be a path
         self._search_and_smooth()
@@ -415,10 +451,10 @@ class _Query:
                 continue
             gs = [int(obs.group_of[queue[pos]])]           # l.5–6 overlaps(o_best)
             keys = [key_obj]
-            if self.emitted is not None and _GROUPS_PER_STEP > 1:
+            if self.emitted is not None and per_step > 1:
                 # after the first path: the next few groups in one step (one search)
                 p2 = pos + 1
-                while len(gs) < _GROUPS_PER_STEP and p2 < len(queue):
+                while len(gs) < per_step and p2 < len(queue):
                     o = int(queue[p2])
                     g2 = int(obs.group_of[o])
                     if not in_r[g2] and g2 not in gs and lb[o] < self.best_cost:
@@ -431,7 +467,7 @@ class _Query:
                 in_r[g] = True
                 if not self._may_have_vprime(g):
                     continue                               # nothing to build, now or later
-                if _VPRIME_DEFER_FACTOR is None or obs.group(g).b.intersects(sg):
+                if not defer or obs.group(g).b.intersects(sg):
                     now.add(g)                             # a start / goal inside b needs it
                 else:
                     later.append((key, g))
@@ -443,7 +479,8 @@ class _Query:
                 heapq.heappush(vq, (key, g))
                 vq_lb[g] = float(lb[obs.members[g]].min())
             self._search_and_smooth()                      # A*, bound c, smoothing
-            if self._proven_no_path(gs) or self._trapped(in_r):
+            if (self._paper_stop(in_r) if opts.termination == "paper"
+                    else self._proven_no_path(gs) or self._trapped(in_r)):
                 self._emit()
                 return self._result(PlanStatus.NO_PATH, TerminationReason.NO_PATH_PROVEN)
             self._emit()

@@ -18,7 +18,7 @@ of the 1.5 m d_min). The final path is re-checked with exact distances to the OR
 obstacles (planner/smoothing.py), which keeps the d_min guarantee.
 
 Groups: objects whose d_safe buffers (polygons) intersect — or leave between them a free
-channel narrower than `channel_width_m` (1 m) — form one group, and one b ∈ B is the union of the
+channel narrower than `channel_width_m` (1 m; 0 in the paper variant) — form one group, and one b ∈ B is the union of the
 group's buffers (connected components, computed once up front; b may then be a MultiPolygon).
 The pairs are decided from the objects themselves where bounds on the buffers settle them, and
 by the buffer polygons only in a narrow band (`group_labels`), so setup buffers a few objects;
@@ -68,14 +68,12 @@ def buffer_distance(d_m: float, quad_segs: int, margin_m: float = _MARGIN_M) -> 
     return d_m / math.cos(math.pi / (4 * quad_segs)) + margin_m
 
 
-_CHANNEL_M = 1.0         # free slivers narrower than this between two b's join their groups
-
-
 def channel_width_m(params: PlannerParams) -> float:
-    """Free channels narrower than this between two b's join their groups: `_CHANNEL_M` = 1 m,
-    capped at r (measured: joining up to r = 2.5 m made V′ ~30 % slower at 500 random objects
-    for no gain on the RobotX field, whose slivers are 0.3–0.45 m wide at their narrowest)."""
-    return min(_CHANNEL_M, params.turn_radius_m)
+    """Free channels narrower than this between two b's join their groups:
+    `options.channel_width_m` (1 m ours, 0 = the paper's overlapping buffers only), capped at r
+    (measured: joining up to r = 2.5 m made V′ ~30 % slower at 500 random objects for no gain on
+    the RobotX field, whose slivers are 0.3–0.45 m wide at their narrowest)."""
+    return min(params.options.channel_width_m, params.turn_radius_m)
 
 
 def relief_region(params: PlannerParams, start: Pose2D, goal: Pose2D) -> shapely.Geometry:
@@ -83,9 +81,11 @@ def relief_region(params: PlannerParams, start: Pose2D, goal: Pose2D) -> shapely
     (inscribed 64-gon: removes slightly LESS than the disc) united with the vessel's two
     turning discs (radius r, tangent to the pose, i.e. centred r to port and r to starboard).
 
-    Our reading sizes SG as a disc of diameter max(4r, d_safe) (PlannerParams.d_sg_m; the
-    paper's formula is lost in our copy) and the paper notes that SG "should be
-    dependent on the chosen motion curve". Every Dubins curve leaving n_s (arriving at n_g)
+    §3.4 sizes SG as "two circular regions with diameter d_SG centered on n_s and n_g, where
+    d_SG is the larger value of 3 * r … and d_safe", and notes that SG "should be dependent on
+    the chosen motion curve". Ours (PlannerParams.d_sg_m, PlannerOptions.sg_diameter_r and
+    sg_turning_discs) uses max(4r, d_safe) and the turning discs; the paper variant the bare
+    discs of max(3r, d_safe). Every Dubins curve leaving n_s (arriving at n_g)
     starts (ends) with an arc on one of the two turning circles, which reach 2r from the pose —
     outside a 1.5r disc. With a start deep inside b (docking, the lawn-mower waypoints of the
     RobotX field) the only feasible first manoeuvre can be such a turn, which the bare disc
@@ -101,7 +101,7 @@ def relief_region(params: PlannerParams, start: Pose2D, goal: Pose2D) -> shapely
         if r_sg > 0:
             centres.append((p.x, p.y))
             radii.append(r_sg)
-        if r > 0:
+        if r > 0 and params.options.sg_turning_discs:
             nx, ny = -math.sin(p.heading_rad), math.cos(p.heading_rad)
             for side in (1.0, -1.0):
                 centres.append((p.x + side * r * nx, p.y + side * r * ny))

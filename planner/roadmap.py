@@ -412,7 +412,17 @@ class Roadmap:
         self._sync()
         src_l: list[NDArray[np.int64]] = []
         dst_l: list[NDArray[np.int64]] = []
-        if len(nv["xy"]):
+        if self.params.options.terminal_edges == "all":
+            # Alg. 2 l.7–8 / Alg. 3 l.11–12 as written: e_s = Dubins(n_s, n_B) and
+            # e_g = Dubins(n_B, n_g) to EVERY boundary node of the new groups
+            bn_all = np.concatenate(new_bn) if new_bn else np.empty(0, np.int64)
+            for sn in self.start_nodes:
+                src_l.append(np.full(len(bn_all), sn, np.int64))
+                dst_l.append(bn_all)
+            for gn in self.goal_nodes:
+                src_l.append(bn_all)
+                dst_l.append(np.full(len(bn_all), gn, np.int64))
+        elif len(nv["xy"]):
             s_nodes = np.array(self.start_nodes, dtype=np.int64)
             g_nodes = np.array(self.goal_nodes, dtype=np.int64)
             s_xy = np.stack([self.nx[s_nodes], self.ny[s_nodes]], axis=1)
@@ -429,7 +439,7 @@ class Roadmap:
             dst_l.append(g_nodes[i])
         # ... and to EVERY boundary node (both directions) within d_SG of n_s / n_g: a start or
         # goal inside b (docking) has no supporting line to its own b.
-        for bn in new_bn:
+        for bn in new_bn if self.params.options.terminal_edges == "tangent" else []:
             xy = np.stack([self.nx[bn], self.ny[bn]], axis=1) if len(bn) else np.empty((0, 2))
             near_s = bn[np.hypot(xy[:, 0] - self.start.x, xy[:, 1] - self.start.y) <= self.local_m]
             near_g = bn[np.hypot(xy[:, 0] - self.goal.x, xy[:, 1] - self.goal.y) <= self.local_m]
@@ -642,7 +652,8 @@ class Roadmap:
         both usable to enter (continuing past P) and to leave."""
         grp = self.obs.group(g)
         vp: VPrime = build_vprime(grp, self.obs.polys[grp.objects], self.obs.sg_ports,
-                                  cache=self.obs.vprime_cache)
+                                  cache=self.obs.vprime_cache,
+                                  concavity=self.params.options.concavity_vprime)
         if vp.empty:
             return
         pts = vp.points
@@ -661,6 +672,8 @@ class Roadmap:
                                              deg[ds[:, 1]])
         k_out = out_order[first_out[ds[k_in, 1]] + j]
         keep = ds[k_out, 1] != ds[k_in, 0]
+        if not self.params.options.directed_vprime:
+            keep[:] = True      # the paper's undirected V′: turning back at v is allowed too
         # V′ inside b was checked against K; bridge pieces (outside b, voronoi.py) against B′
         br = np.concatenate([vp.bridge, vp.bridge])[k_out] if len(vp.bridge) else \
             np.zeros(len(k_out), dtype=bool)

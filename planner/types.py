@@ -35,6 +35,124 @@ class Pose2D:
         return math.hypot(other.x - self.x, other.y - self.y)
 
 
+VARIANTS = ("default", "paper")
+
+
+@dataclass(frozen=True, slots=True)
+class PlannerOptions:
+    """Every place where the planner departs from the paper's text, as a named option.
+
+    Each field gives OUR default first and the PAPER's value second (`PlannerOptions.paper()`),
+    with the section it comes from. `default()` is today's behaviour; `paper()` is the
+    algorithm as the paper states it, as closely as the text allows (where it is silent we say
+    what we chose). `for_variant(name)` resolves "default" / "paper"; `variant` names a set.
+
+    sg_diameter_r      default 4.0 | paper 3.0 (§3.4: "d_SG is the larger value of 3 * r … and
+                       d_safe"). d_SG = max(sg_diameter_r · r, d_safe) unless
+                       PlannerParams.sg_diameter_m is set. Ours: 4r is the smallest disc that
+                       holds both turning circles of the pose (room for any Dubins approach).
+    sg_turning_discs   default True | paper False (§3.4: SG is "two circular regions"). Ours
+                       unites each SG disc with the pose's two turning discs (radius r), so a
+                       start/goal deep inside b may begin/end with a full turn.
+    termination        default "escape_proof" | paper "paper" (§5.2). "paper": stop with no_path
+                       once every object within 2r of n_s (n_g) is in R and no edge leaves n_s
+                       (reaches n_g). "escape_proof": stop only on a proof (a hole of K separates
+                       n_s and n_g, or no "arc + straight" motion gets 4r away; escape.py).
+    object_order       default "segment" | paper "segment" (§4: "sort(O) sorts the objects
+                       starting with the object closest to the line segment from n_s to n_g";
+                       §5.2 speaks of "distance to n_s and n_g"). "terminals" = min(distance to
+                       n_s, distance to n_g). Not a departure; an option for the study.
+    deferred_vprime    default True | paper False (Alg. 3 l.15 builds V′ with its group). Ours
+                       queues a group's V′ until the object queue is 2·d_safe past it (before
+                       the first path) or until its turn in queue order (after it).
+    manoeuvre_nodes    default True | paper False (not in the paper). Free "arc, then straight
+                       to 4r" motions from a boxed-in n_s (into n_g) become roadmap nodes.
+    channel_width_m    default 1.0 | paper 0.0 (§4: a group is the 2·d_safe-reachable objects,
+                       i.e. buffers that overlap). Ours also joins groups whose buffers leave a
+                       free channel narrower than this (capped at r) and keeps the medial axis
+                       through the channel as V′ "bridges" (voronoi.py).
+    concavity_vprime   default True | paper False (§3.2: V′ only between objects). Ours keeps
+                       the centreline of a concavity of ONE object (θ-medial axis, medial.py).
+    groups_per_step    default 6 | paper 1 (Alg. 3 adds one group per loop). Ours adds up to
+                       this many groups per step after the first path (one A* per step).
+    directed_vprime    default True | paper False (the paper's V′ is an undirected graph).
+                       Ours never continues along V′ back the way it came (no reversal).
+    edge_pruning       default True | paper False (insight 3 prunes objects only). Ours also
+                       skips edges u → v with |n_s u| + len + |v n_g| ≥ the best cost.
+    terminal_edges     default "tangent" | paper "all" (Alg. 2 l.7–8, Alg. 3 l.11–12: e_s =
+                       Dubins(n_s, n_B)). "all": every boundary node; "tangent": boundary nodes
+                       on a supporting line from n_s / to n_g, plus every one within d_SG.
+    """
+
+    sg_diameter_r: float = 4.0
+    sg_turning_discs: bool = True
+    termination: str = "escape_proof"
+    object_order: str = "segment"
+    deferred_vprime: bool = True
+    manoeuvre_nodes: bool = True
+    channel_width_m: float = 1.0
+    concavity_vprime: bool = True
+    groups_per_step: int = 6
+    directed_vprime: bool = True
+    edge_pruning: bool = True
+    terminal_edges: str = "tangent"
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.sg_diameter_r, (int, float)) and math.isfinite(self.sg_diameter_r)
+                and self.sg_diameter_r >= 0):
+            raise ValueError(f"PlannerOptions.sg_diameter_r must be >= 0, got {self.sg_diameter_r!r}")
+        if self.termination not in ("escape_proof", "paper"):
+            raise ValueError("PlannerOptions.termination must be 'escape_proof' or 'paper', "
+                             f"got {self.termination!r}")
+        if self.object_order not in ("segment", "terminals"):
+            raise ValueError("PlannerOptions.object_order must be 'segment' or 'terminals', "
+                             f"got {self.object_order!r}")
+        if not (isinstance(self.channel_width_m, (int, float))
+                and math.isfinite(self.channel_width_m) and self.channel_width_m >= 0):
+            raise ValueError("PlannerOptions.channel_width_m must be >= 0, "
+                             f"got {self.channel_width_m!r}")
+        if not (isinstance(self.groups_per_step, int) and self.groups_per_step >= 1):
+            raise ValueError("PlannerOptions.groups_per_step must be an integer >= 1, "
+                             f"got {self.groups_per_step!r}")
+        if self.terminal_edges not in ("tangent", "all"):
+            raise ValueError("PlannerOptions.terminal_edges must be 'tangent' or 'all', "
+                             f"got {self.terminal_edges!r}")
+
+    @classmethod
+    def default(cls) -> PlannerOptions:
+        """Today's planner (every departure on)."""
+        return cls()
+
+    @classmethod
+    def paper(cls) -> PlannerOptions:
+        """The paper's algorithm as written (every departure off)."""
+        return cls(sg_diameter_r=3.0, sg_turning_discs=False, termination="paper",
+                   object_order="segment", deferred_vprime=False, manoeuvre_nodes=False,
+                   channel_width_m=0.0, concavity_vprime=False, groups_per_step=1,
+                   directed_vprime=False, edge_pruning=False, terminal_edges="all")
+
+    @classmethod
+    def for_variant(cls, name: str) -> PlannerOptions:
+        """The option set of a variant name ("default" or "paper")."""
+        if name == "default":
+            return cls.default()
+        if name == "paper":
+            return cls.paper()
+        raise ValueError(f"unknown planner variant {name!r}; use one of {', '.join(VARIANTS)}")
+
+    @property
+    def variant(self) -> str:
+        """"default" / "paper" when the options are exactly that set, else "custom"."""
+        if self == PlannerOptions.default():
+            return "default"
+        if self == PlannerOptions.paper():
+            return "paper"
+        return "custom"
+
+    def to_json(self) -> dict[str, Any]:
+        return {f: getattr(self, f) for f in self.__dataclass_fields__}
+
+
 @dataclass(frozen=True, slots=True)
 class PlannerParams:
     """Planner parameters (paper §3, eq. 2: d_safe > d_min; §5.1 values as defaults).
@@ -44,11 +162,13 @@ class PlannerParams:
     turn_radius_m:   minimum turn radius r of the Dubins motion model.
     buffer_quad_segs: shapely quad_segs used for every buffer (4 -> a disc is a 16-gon).
     sample_step_m:   spacing of the poses in the emitted path (<= 0.1 m by the plan format).
-    sg_diameter_m:   diameter of the start/goal relief discs SG (None = max(4 r, d_safe), §3.4;
-                     the paper's formula is lost in our copy of the text. 4 r is the smallest disc
-                     that holds both turning circles of the pose, i.e. room for any Dubins
-                     approach; with 3 r a waypoint beside a V′ edge, heading 38° off it, had no
-                     approach — RobotX field leg 5).
+    sg_diameter_m:   diameter of the start/goal relief discs SG (None = max(k r, d_safe) with
+                     k = options.sg_diameter_r: 4 ours, 3 the paper's §3.4 "the larger value of
+                     3 * r … and d_safe"). 4 r is the smallest disc that holds both turning
+                     circles of the pose, i.e. room for any Dubins approach; with 3 r a waypoint
+                     beside a V′ edge, heading 38° off it, had no approach — RobotX field leg 5).
+    options:         the departures from the paper (PlannerOptions; default = ours). Build a
+                     named variant with `PlannerParams.for_variant("paper", d_min_m=...)`.
     """
 
     d_min_m: float = 1.5
@@ -57,6 +177,7 @@ class PlannerParams:
     buffer_quad_segs: int = 4
     sample_step_m: float = 0.05
     sg_diameter_m: float | None = None
+    options: PlannerOptions = PlannerOptions()
 
     def __post_init__(self) -> None:
         for name in ("d_min_m", "d_safe_m", "turn_radius_m", "sample_step_m"):
@@ -71,13 +192,27 @@ class PlannerParams:
             raise ValueError("PlannerParams.buffer_quad_segs must be >= 1")
         if self.sg_diameter_m is not None and not self.sg_diameter_m >= 0:
             raise ValueError("PlannerParams.sg_diameter_m must be >= 0 or None")
+        if not isinstance(self.options, PlannerOptions):
+            raise TypeError("PlannerParams.options must be a PlannerOptions, "
+                            f"got {type(self.options).__name__}")
+
+    @classmethod
+    def for_variant(cls, variant: str, **kw: Any) -> PlannerParams:
+        """Params with the option set of a named variant ("default" or "paper")."""
+        return cls(**kw, options=PlannerOptions.for_variant(variant))
+
+    @property
+    def variant(self) -> str:
+        """The variant name of `options` ("default", "paper" or "custom")."""
+        return self.options.variant
 
     @property
     def d_sg_m(self) -> float:
-        """Start/goal relief diameter d_SG = max(4 r, d_safe) unless set explicitly."""
+        """Start/goal relief diameter d_SG = max(k r, d_safe) unless set explicitly
+        (k = options.sg_diameter_r: 4 ours, 3 the paper's)."""
         if self.sg_diameter_m is not None:
             return self.sg_diameter_m
-        return max(4.0 * self.turn_radius_m, self.d_safe_m)
+        return max(self.options.sg_diameter_r * self.turn_radius_m, self.d_safe_m)
 
 
 class PlanStatus(str, enum.Enum):

@@ -124,19 +124,20 @@ _NO_SEGMENTS = (np.empty((0, 2)), np.empty((0, 2)), np.empty(0, dtype=bool))
 
 def build_vprime(group: Group, polys: NDArray[np.object_], relief: shapely.Geometry, *,
                  cache: dict[int, tuple[NDArray[np.float64], NDArray[np.float64],
-                                        NDArray[np.bool_]]] | None = None
-                 ) -> VPrime:
+                                        NDArray[np.bool_]]] | None = None,
+                 concavity: bool = True) -> VPrime:
     """V′ of one group (see module docstring). `polys` are the group's original objects.
 
     `relief` is the (slightly shrunk) start/goal relief region SG: V′ is split where it crosses
     its boundary and those crossings become ports. `cache` (keyed by group id) keeps the
     query-independent part — the Voronoi pieces clipped to b — between queries on the same
-    map; the relief split and ports are per query.
+    map; the relief split and ports are per query. `concavity=False` (the paper variant,
+    PlannerOptions.concavity_vprime) keeps only edges between different objects.
     """
     if cache is not None and group.gid in cache:
         a, b, bridge = cache[group.gid]
     else:
-        a, b, bridge = _clipped_pieces(group, polys)
+        a, b, bridge = _clipped_pieces(group, polys, concavity=concavity)
         if cache is not None:
             cache[group.gid] = (a, b, bridge)
     if not len(a):
@@ -144,11 +145,12 @@ def build_vprime(group: Group, polys: NDArray[np.object_], relief: shapely.Geome
     return _finish(group, a, b, bridge, relief)
 
 
-def _clipped_pieces(group: Group, polys: NDArray[np.object_]
+def _clipped_pieces(group: Group, polys: NDArray[np.object_], *, concavity: bool = True
                     ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_]]:
     """Straight pieces (a[i] → b[i]) of the group's V′ clipped to b, and their bridge flags
     (query-independent)."""
-    if len(group.objects) < 2 and group.k.area >= 0.999 * group.k.convex_hull.area:
+    if len(group.objects) < 2 and (not concavity
+                                   or group.k.area >= 0.999 * group.k.convex_hull.area):
         return _NO_SEGMENTS  # one convex object: no gap, no V′
     segs = _site_segments(group.k)
     if len(segs) < 2:
@@ -169,7 +171,7 @@ def _clipped_pieces(group: Group, polys: NDArray[np.object_]
     c1 = dia.cell
     c2 = dia.cell[dia.twin]
     same = owner[cd[c1, 0]] == owner[cd[c2, 0]]
-    chk = np.flatnonzero(keep & same)
+    chk = np.flatnonzero(keep & same) if concavity else np.empty(0, dtype=np.int64)
     if len(chk):
         # A concavity of ONE object (a dock's bay) is a gap too when its two sites face each
         # other (θ-medial-axis criterion, planner/medial.py); spokes of convex corners are not.

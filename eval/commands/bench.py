@@ -15,6 +15,13 @@ one (anytime or batch, optionally under a time budget) and writes into --out DIR
 A table (median, p90, p99, max per count, in ms) goes to stdout; a progress bar to stderr when it
 is a terminal. Exit 0; 1 when a scenario raised an error or failed --check; 2 bad input; 130 on
 Ctrl-C (after writing the summary of the rows done).
+
+`--variant paper|default` plans with that option set (planner/types.py PlannerOptions).
+`--ablate` runs the ablation study instead (eval/bench/ablation.py): the §5.2 scenes (--counts,
+default 100,300; --scenarios per count, default 10), the RobotX 2018 scenes and the hard
+families (--family-seeds per family, default 5) with the paper variant, the default and the
+default with each departure switched off; writes ablation.jsonl, ablation_summary.json and
+ablation.md (the README's tables) into --out and prints the tables.
 """
 
 from __future__ import annotations
@@ -30,6 +37,9 @@ from eval.errors import InputError
 HELP = "Run the paper's §5.2 random-scenario benchmark (timings, summary, Fig. 10/11 plots)."
 
 DEFAULT_COUNTS = (0, 25, 50, 100, 200, 250, 300, 400, 500)
+ABLATE_COUNTS = (100, 300)
+ABLATE_SCENARIOS = 10
+ABLATE_FAMILY_SEEDS = 5
 QUICK_COUNTS = (0, 5, 25, 50)
 QUICK_SCENARIOS = 2
 
@@ -79,6 +89,17 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--d-safe", type=float, default=None, metavar="M", help="d_safe (default 5)")
     p.add_argument("--turn-radius", type=float, default=None, metavar="M",
                    help="minimum turn radius r (default 2.5)")
+    p.add_argument("--variant", choices=("default", "paper"), default="default",
+                   help="planner variant: ours (default) or the paper's algorithm as written")
+    p.add_argument("--ablate", action="store_true",
+                   help="run the ablation study (paper, default, default minus each departure) "
+                        f"on the §5.2 scenes (--counts, default {','.join(map(str, ABLATE_COUNTS))}; "
+                        f"--scenarios, default {ABLATE_SCENARIOS}), the RobotX scenes and the hard "
+                        "families")
+    p.add_argument("--family-seeds", type=int, default=None, metavar="N",
+                   help=f"--ablate: scenes per hard family (default {ABLATE_FAMILY_SEEDS})")
+    p.add_argument("--no-robotx", action="store_true",
+                   help="--ablate: leave out the RobotX scenes")
 
 
 def _params(args: argparse.Namespace):  # -> PlannerParams
@@ -91,12 +112,14 @@ def _params(args: argparse.Namespace):  # -> PlannerParams
         if v is not None:
             kw[name] = v
     try:
-        return PlannerParams(**kw)
+        return PlannerParams.for_variant(args.variant, **kw)
     except ValueError as exc:
         raise InputError(f"{exc}; fix --d-min/--d-safe/--turn-radius", field="params") from None
 
 
 def _jobs(args: argparse.Namespace):  # -> list[BenchJob]
+    from dataclasses import replace
+
     from eval.bench.runner import BenchJob, make_jobs
 
     params = _params(args)
@@ -107,7 +130,8 @@ def _jobs(args: argparse.Namespace):  # -> list[BenchJob]
         for i, path in enumerate(args.scenario_file):
             scen = load_scenario(path)  # validates early: bad file -> InputError, exit 2
             jobs.append(BenchJob(count=len(scen.obstacles), index=i, seed=args.seed,
-                                 mode=args.mode, budget_ms=args.budget_ms, params=scen.params,
+                                 mode=args.mode, budget_ms=args.budget_ms,
+                                 params=replace(scen.params, options=params.options),
                                  scenario_path=str(path), check=args.check,
                                  cap_s=args.cap_s))
         return jobs
@@ -130,6 +154,17 @@ def _validate(args: argparse.Namespace) -> None:
         raise InputError(f"must be > 0 s, got {args.cap_s}", field="--cap-s")
     if args.address and args.executor != "ray":
         raise InputError("--address needs --executor ray", field="--address")
+    if args.family_seeds is not None and args.family_seeds < 0:
+        raise InputError(f"must be >= 0, got {args.family_seeds}", field="--family-seeds")
+    if args.ablate:
+        for flag, bad in (("--executor ray", args.executor == "ray"),
+                          ("--budget-ms", args.budget_ms is not None),
+                          ("--mode batch", args.mode != "anytime"),
+                          ("--scenario-file", bool(args.scenario_file)),
+                          ("--variant", args.variant != "default")):
+            if bad:
+                raise InputError(f"{flag} does not apply to --ablate (it plans every variant "
+                                 "anytime to completion, locally)", field="--ablate")
     if args.out.exists() and not args.out.is_dir():
         raise InputError("exists and is not a directory; pick another --out", path=str(args.out))
 
@@ -154,6 +189,8 @@ def run(args: argparse.Namespace) -> int:
     from eval.bench.runner import LocalExecutor, RayExecutor, environment_info, run_all
 
     _validate(args)
+    if args.ablate:
+        return _run_ablation(args)
     jobs = _jobs(args)
     env = environment_info()
     args.out.mkdir(parents=True, exist_ok=True)
@@ -214,4 +251,66 @@ def run(args: argparse.Namespace) -> int:
         what = r.get("error") or f"check failed: {', '.join(r.get('check_violations', []))}"
         print(f"scenario count={r['count']} index={r['index']} "
               f"seed={r.get('scenario_seed')}: {what}", file=sys.stderr)
+    return 1 if bad else 0
+
+
+def _run_ablation(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from eval.bench.ablation import (
+        ablation_scenes,
+        ablation_variants,
+        format_ablation,
+        make_ablation_jobs,
+        run_ablation,
+        summarize_ablation,
+    )
+    from eval.bench.runner import environment_info
+
+    counts = args.counts if args.counts is not None else ABLATE_COUNTS
+    n = args.scenarios if args.scenarios is not None else ABLATE_SCENARIOS
+    fam = args.family_seeds if args.family_seeds is not None else ABLATE_FAMILY_SEEDS
+    scenes = ablation_scenes(counts, n, fam, seed=args.seed, robotx=not args.no_robotx)
+    variants = ablation_variants()
+    jobs = make_ablation_jobs(scenes, variants, cap_s=args.cap_s)
+    env = environment_info()
+    args.out.mkdir(parents=True, exist_ok=True)
+    rows: list[dict[str, Any]] = []
+    bar = tqdm(total=len(jobs), desc="ablate", unit="plan", disable=not sys.stderr.isatty(),
+               file=sys.stderr, dynamic_ncols=True)
+    path = args.out / "ablation.jsonl"
+    interrupted = False
+    try:
+        with path.open("w", encoding="utf-8") as fh:
+            for job, row in zip(jobs, run_ablation(jobs, workers=args.workers), strict=False):
+                row.update(options=job.options.to_json(), git_sha=env["git_sha"])
+                fh.write(json.dumps(row) + "\n")
+                fh.flush()
+                rows.append(row)
+                bar.update(1)
+    except KeyboardInterrupt:
+        interrupted = True
+    finally:
+        bar.close()
+    summary = summarize_ablation(rows)
+    config = {"counts": list(counts), "scenarios_per_count": n, "family_seeds": fam,
+              "robotx": not args.no_robotx, "seed": args.seed, "cap_s": args.cap_s,
+              "workers": args.workers, "variants": {k: v.to_json() for k, v in variants},
+              "argv": sys.argv}
+    (args.out / "ablation_summary.json").write_text(
+        json.dumps({"config": config, "environment": env, "complete": not interrupted,
+                    "rows": len(rows), "jobs": len(jobs), "summary": summary}, indent=2) + "\n",
+        encoding="utf-8")
+    table = format_ablation(summary)
+    (args.out / "ablation.md").write_text(table + "\n", encoding="utf-8")
+    print(table)
+    print(f"wrote {path} ({len(rows)}/{len(jobs)} plans), {args.out / 'ablation_summary.json'}, "
+          f"{args.out / 'ablation.md'}")
+    if interrupted:
+        raise KeyboardInterrupt
+    bad = [r for r in rows if r.get("status") == "error"
+           or (r.get("found") and not r.get("check_ok"))]
+    for r in bad[:10]:
+        what = r.get("error") or f"check failed: {', '.join(r.get('check_violations', []))}"
+        print(f"{r['set']} / {r['scene']} / {r['variant']}: {what}", file=sys.stderr)
     return 1 if bad else 0

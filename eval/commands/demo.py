@@ -64,6 +64,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="logs replayed in parallel (default 1: cleaner planner timings)",
     )
     parser.add_argument("--no-recording", action="store_true", help="skip the rerun recordings")
+    parser.add_argument(
+        "--variant",
+        choices=("default", "paper"),
+        default="default",
+        help="planner variant (default: ours; paper: the paper's algorithm as written — the "
+        "baseline comparison is then shown but does not fail the demo)",
+    )
 
 
 def _ms(v: Any) -> str:
@@ -226,7 +233,10 @@ def run(args: argparse.Namespace) -> int:
         record=not args.no_recording,
         truth_margin_m=TRUTH_MARGIN_M,
         command=tuple(sys.argv),
+        variant=args.variant,
     )
+    if args.update_baseline and args.variant != "default":
+        raise InputError("the baseline holds the default variant's plans; drop --variant")
     print(f"vvplan demo: replaying {', '.join(p.name for p in logs)} -> {out}/", flush=True)
     outcomes = replay_logs(logs, config, workers=args.workers)
     print(summary_table(outcomes))
@@ -264,8 +274,11 @@ def run(args: argparse.Namespace) -> int:
         write_json_atomic(out / "compare.json", report.to_json())
         print(f"\nCompared with the baseline {baseline}/ (vvplan compare {baseline} {out}):")
         print(format_table(report))
-        if not report.ok:
+        if not report.ok and args.variant == "default":
             rc = 1
+        elif args.variant != "default":
+            print(f"(variant {args.variant}: differences from the default's baseline are expected "
+                  "and do not fail the demo)")
     else:
         print(f"\nno baseline at {baseline}/; create it with `vvplan demo --update-baseline`")
     if not args.no_recording:

@@ -1,7 +1,9 @@
-"""`vvplan plan SCENARIO.json [-o PLAN.json] [--mode batch|anytime] [--budget-ms MS] [--profile]`.
+"""`vvplan plan SCENARIO.json [-o PLAN.json] [--mode batch|anytime] [--budget-ms MS] [--profile]
+[--variant default|paper]`.
 
 Plans one scenario with the V–V planner and writes the plan format of DESIGN.md
-(PlanResult.to_json()). Without -o the plan JSON goes to stdout (`-o -` too), so it pipes; the
+(PlanResult.to_json()) plus "variant" and "planner_options" (the resolved PlannerOptions:
+`--variant paper` is the paper's algorithm as written, planner/types.py). Without -o the plan JSON goes to stdout (`-o -` too), so it pipes; the
 one-line summary and the --profile stage table go to stderr. Exit codes: 0 a path was found,
 3 no path (status no_path / invalid_start / invalid_goal, or interrupted before any path; the
 plan file is still written), 2 bad input.
@@ -25,33 +27,41 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="anytime roadmap (Alg. 3, default) or batch roadmap (Alg. 2)")
     parser.add_argument("--budget-ms", type=float, default=None, metavar="MS",
                         help="planning time budget in milliseconds (default: run to completion)")
+    parser.add_argument("--variant", choices=("default", "paper"), default="default",
+                        help="planner variant: ours (default) or the paper's algorithm as "
+                             "written (d_SG = max(3r, d_safe) discs, §5.2 termination, ...)")
     parser.add_argument("--profile", action="store_true",
                         help="print the stage profile (seconds per stage) to stderr")
 
 
 def run(args: argparse.Namespace) -> int:
     import json
+    from dataclasses import replace
 
     from eval.errors import InputError
     from eval.formats import load_scenario, write_plan
     from planner.api import plan
     from planner.termination import Deadline
-    from planner.types import PlanStatus
+    from planner.types import PlannerOptions, PlanStatus
 
     if args.budget_ms is not None and not (math.isfinite(args.budget_ms) and args.budget_ms > 0):
         raise InputError(f"--budget-ms must be a finite number > 0, got {args.budget_ms}")
     scen = load_scenario(args.scenario)
+    params = replace(scen.params, options=PlannerOptions.for_variant(args.variant))
     term = None if args.budget_ms is None else Deadline(args.budget_ms / 1000.0)
-    res = plan(list(scen.obstacles), scen.start, scen.goal, params=scen.params, mode=args.mode,
+    res = plan(list(scen.obstacles), scen.start, scen.goal, params=params, mode=args.mode,
                termination=term, bounds=scen.bounds)
     out = res.to_json()
+    out["variant"] = params.variant
+    out["planner_options"] = params.options.to_json()
     if args.output == "-":
         sys.stdout.write(json.dumps(out) + "\n")
     else:
         write_plan(args.output, out)
     cost = "-" if res.cost is None else f"{res.cost:.3f} m"
     first = "-" if res.first_path_s is None else f"{res.first_path_s * 1000:.1f} ms"
-    print(f"vvplan plan: {res.status.value} ({res.termination.value}), cost {cost}, first path "
+    print(f"vvplan plan [{params.variant}]: {res.status.value} ({res.termination.value}), "
+          f"cost {cost}, first path "
           f"{first}, total {res.total_s * 1000:.1f} ms, objects added "
           f"{res.stats.get('objects_added', 0)}/{len(scen.obstacles)}, nodes "
           f"{res.stats.get('nodes', 0)}, edges {res.stats.get('edges', 0)}", file=sys.stderr)

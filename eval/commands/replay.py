@@ -56,6 +56,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--json", action="store_true", help="print the outcomes as JSON instead of a table"
     )
+    parser.add_argument(
+        "--variant",
+        choices=("default", "paper"),
+        default="default",
+        help="planner variant: ours (default) or the paper's algorithm as written",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -76,6 +82,7 @@ def run(args: argparse.Namespace) -> int:
         record=not args.no_recording,
         map_period_s=args.map_period_s,
         command=tuple(sys.argv),
+        variant=args.variant,
     )
     outcomes = replay_logs(
         args.logs, config, workers=args.workers, executor=args.executor, address=args.address
