@@ -502,3 +502,29 @@ def test_progress_bars_only_on_a_terminal(capsys) -> None:
     with progress_bar(total=3, desc="scans", enabled=True) as bar:
         bar.update(3)
     assert "scans" in capsys.readouterr().err
+
+
+def test_plan_files_and_manifest_record_the_variant(logdir: Path, tmp_path: Path) -> None:
+    """Issue 16: `--variant paper` reaches the planner and is recorded with its options."""
+    from planner.types import PlannerOptions
+
+    seen = []
+
+    def spying_plan(obstacles, start, goal, **kw):
+        seen.append(kw["params"].options)
+        return fake_plan(obstacles, start, goal, **kw)
+
+    for variant in ("default", "paper"):
+        out = tmp_path / variant
+        seen.clear()
+        replay_log(logdir / "tiny.mcap", _cfg(out, record=False, variant=variant),
+                   components=Components(plan=spying_plan, perceive_log=fake_perceive))
+        want = PlannerOptions.for_variant(variant)
+        assert seen and all(o == want for o in seen)
+        for name in ("dock", "field"):
+            plan = json.loads((out / "plans" / f"{name}.json").read_text())
+            assert plan["variant"] == variant and plan["planner_options"] == want.to_json()
+        man = json.loads((out / "manifest.json").read_text())
+        assert man["params"]["planner"]["variant"] == variant
+        assert man["params"]["planner"]["options"] == want.to_json()
+        assert man["params"]["planner"]["d_sg_m"] == (10.0 if variant == "default" else 7.5)

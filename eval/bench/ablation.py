@@ -243,7 +243,7 @@ def summarize_ablation(rows: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
         out.append({
             "set": set_name, "variant": variant, "scenes": len(rs), "solved": len(solved),
             "gained": gained, "lost": lost,
-            "false_no_path_stops": sum(
+            "early_no_path": sum(
                 1 for r in rs if r.get("termination") == "no_path_proven"
                 and by_scene_default.get((r["set"], r["scene"]), {}).get("found")),
             "first_path_ms_median": _median_ms([r["first_path_s"] for r in solved
@@ -283,8 +283,8 @@ def format_ablation(summary: Sequence[dict[str, Any]]) -> str:
             share = ("-" if s["inside_dsafe_mean"] is None
                      else f"{100.0 * s['inside_dsafe_mean']:.1f} %")
             extra = f"+{s['gained']} / −{s['lost']}"
-            if s["false_no_path_stops"]:
-                extra += f" ({s['false_no_path_stops']} early no_path)"
+            if s["early_no_path"]:
+                extra += f" ({s['early_no_path']} early no_path)"
             if s["capped"]:
                 extra += f", {s['capped']} capped"
             lines.append(

@@ -4,7 +4,8 @@ The §5.2 random scenes rarely put an object near the start or the goal, so they
 the parts of the planner that matter in harbours: relief at the terminals, V′ through gaps and
 concavities, early no-path stops. Three seeded families do (d_min 1.5 m, d_safe 5 m, r 2.5 m
 unless `params` says otherwise; every start and goal is more than d_min + 0.3 m from every
-obstacle, so a scene is never invalid by construction):
+obstacle — the docking goal excepted: it keeps half the bay width, 1.6–2.0 m, as in the paper's
+3.2 m bay — so a scene is never invalid by construction):
 
 - `docking_bay`: a U-shaped floating dock as ONE polygon (2 m thick walls, bay 3.2–4.0 m wide and
   6 m deep, random orientation), the goal at the bay centre facing in, the start 30–45 m in front
