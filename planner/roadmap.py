@@ -5,7 +5,8 @@ ring of b, in both travel directions (+1: obstacle to port, heading = the ring's
 the bisector of the two adjacent edge directions; −1: the reverse). V′ is a DIRECTED graph:
 one node per directed V′ segment u → v, at v with the heading of u → v, continuing only to
 v → w with w ≠ u (no reversal on the spot — a position-only V′ node let A* turn back on V′, a
-motion no vessel can make, and the smoother then rejected the path). Ports (entry points
+motion no vessel can make, and the smoother then rejected the path; PlannerOptions.
+directed_vprime = False, the paper variant, allows w = u like the paper's undirected V′). Ports (entry points
 n_{B,V′} on ∂b, relief-boundary crossings) are such directed nodes; V′ nodes inside the relief
 region SG are joined to n_s and n_g by Dubins curves (§3.4: a start inside b joins V′ there).
 
@@ -26,7 +27,8 @@ Edges (directed; cost = length in metres; every edge is validity-checked before 
   e_s / e_g (tangent nodes, ports, the direct curves) like n_s / n_g. Restricting
   e_s / e_g to TANGENT boundary nodes (instead of every n_B) follows the visibility-graph
   argument that the last straight piece of an optimal approach to a convex vertex is a
-  supporting line; it cuts the Dubins checks by ~30× and is the same rule in batch and anytime;
+  supporting line; it cuts the Dubins checks by ~30× and is the same rule in batch and anytime
+  (PlannerOptions.terminal_edges = "all", the paper variant: Dubins to every n_B, Alg. 2 l.7–8);
 - V′ pieces: straight, in the direction of travel, checked against K of their group only (they
   lie in b); V′ bridges outside b (voronoi.py) are checked against B′.
 

@@ -214,3 +214,23 @@ def test_default_params_are_the_default_variant_and_plan_identically() -> None:
     b = plan(list(sc.obstacles), sc.start, sc.goal, bounds=sc.bounds,
              params=PlannerParams.for_variant("default"))
     assert np.array_equal(a.poses, b.poses) and a.stats == b.stats
+
+
+def test_paper_termination_rule_cannot_stop_a_start_boxed_in_by_the_area_edge() -> None:
+    """§5.2 random scene n = 300, index 5, seed 0 (ablation scene n300_5): the start is
+    0.5 m from the operating area's northern edge, heading out of it, and no object is within
+    2r — so the paper's rule never fires and the run goes on over the whole queue (the ablation
+    capped it at 30 s), while the escape proof stops after one group."""
+    from eval.bench.scenarios import scenario_seed
+    from planner.termination import MaxIterations
+
+    sc = random_scenario(300, seed=scenario_seed(0, 300, 5))
+    ours = plan(list(sc.obstacles), sc.start, sc.goal, params=sc.params, bounds=sc.bounds)
+    assert (ours.status, ours.termination) == (PlanStatus.NO_PATH,
+                                               TerminationReason.NO_PATH_PROVEN)
+    assert ours.stats["objects_added"] == 1
+    rule = _with(sc.params, dataclasses.replace(PlannerOptions(), termination="paper"))
+    res = plan(list(sc.obstacles), sc.start, sc.goal, params=rule, bounds=sc.bounds,
+               termination=MaxIterations(5))
+    assert (res.status, res.termination) == (PlanStatus.INTERRUPTED,
+                                             TerminationReason.ITERATION_CAP)

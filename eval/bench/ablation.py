@@ -8,9 +8,12 @@ Variants (`ablation_variants`): "default" (PlannerOptions.default()), "paper"
 Scenes (`ablation_scenes`), in three sets:
 - "§5.2 random": `counts` × `n_random` random scenarios of the paper's benchmark
   (eval/bench/scenarios.py, seed `scenario_seed(seed, count, i)` as in `vvplan bench`);
-- "RobotX 2018": data/scenarios/robotx2018_dock.json (the paper's Fig. 8 scene) and the nine
-  obstacle-field legs perceived from data/logs/robotx2018_field.mcap
-  (tests/data/field_legs/field_leg{1..9}.json, the files tests/test_planner_field.py plans);
+- "RobotX 2018": data/scenarios/robotx2018_dock.json (the paper's Fig. 8 scene, hand-made: the
+  dock as three separate blocks), the docking request on the map PERCEIVED from
+  data/logs/robotx2018_dock.mcap (the scenario embedded in data/baseline/robotx2018_dock/plans/
+  dock.json: the dock is one concave polygon there) and the nine obstacle-field legs perceived
+  from data/logs/robotx2018_field.mcap (tests/data/field_legs/field_leg{1..9}.json, the files
+  tests/test_planner_field.py plans);
 - "hard families": `n_family` seeds of each family of eval/bench/families.py (docking bay,
   narrow channel, boxed-in start).
 
@@ -56,6 +59,7 @@ __all__ = [
 
 REPO = Path(__file__).resolve().parents[2]
 DOCK_SCENE = REPO / "data" / "scenarios" / "robotx2018_dock.json"
+DOCK_PERCEIVED = REPO / "data" / "baseline" / "robotx2018_dock" / "plans" / "dock.json"
 FIELD_LEGS = REPO / "tests" / "data" / "field_legs"
 SETS = ("§5.2 random", "RobotX 2018", "hard families")
 
@@ -98,9 +102,13 @@ class SceneSpec:
             return random_scenario(self.count,
                                    seed=scenario_seed(self.seed, self.count, self.index))
         if self.kind == "file":
+            import warnings
+
             from eval.formats import load_scenario
 
-            return load_scenario(str(self.path))
+            with warnings.catch_warnings():     # a perceived outline repaired on every load
+                warnings.simplefilter("ignore", UserWarning)
+                return load_scenario(str(self.path))
         from eval.bench.families import family_scenario
 
         return family_scenario(str(self.family), self.seed)
@@ -113,12 +121,15 @@ def ablation_scenes(counts: Sequence[int], n_random: int, n_family: int, *, seed
     if robotx:
         from eval.errors import InputError
 
-        files = [DOCK_SCENE] + [FIELD_LEGS / f"field_leg{i}.json" for i in range(1, 10)]
+        files = [DOCK_SCENE, DOCK_PERCEIVED] + [FIELD_LEGS / f"field_leg{i}.json"
+                                                for i in range(1, 10)]
         for f in files:
             if not f.exists():
                 raise InputError("RobotX scene missing (a vvplan source checkout ships it); "
                                  "run from the repository", path=str(f))
-        out += [SceneSpec(SETS[1], f.stem, "file", path=str(f)) for f in files]
+        names = ["robotx2018_dock", "robotx2018_dock_perceived"] + [f.stem for f in files[2:]]
+        out += [SceneSpec(SETS[1], n, "file", path=str(f)) for n, f in zip(names, files,
+                                                                           strict=True)]
     from eval.bench.families import FAMILIES
 
     out += [SceneSpec(SETS[2], f"{name}_{s}", "family", family=name, seed=s)

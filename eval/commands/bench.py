@@ -18,7 +18,7 @@ Ctrl-C (after writing the summary of the rows done).
 
 `--variant paper|default` plans with that option set (planner/types.py PlannerOptions).
 `--ablate` runs the ablation study instead (eval/bench/ablation.py): the §5.2 scenes (--counts,
-default 100,300; --scenarios per count, default 10), the RobotX 2018 scenes and the hard
+default 100,300,500; --scenarios per count, default 10), the RobotX 2018 scenes and the hard
 families (--family-seeds per family, default 5) with the paper variant, the default and the
 default with each departure switched off; writes ablation.jsonl, ablation_summary.json and
 ablation.md (the README's tables) into --out and prints the tables.
@@ -37,7 +37,7 @@ from eval.errors import InputError
 HELP = "Run the paper's §5.2 random-scenario benchmark (timings, summary, Fig. 10/11 plots)."
 
 DEFAULT_COUNTS = (0, 25, 50, 100, 200, 250, 300, 400, 500)
-ABLATE_COUNTS = (100, 300)
+ABLATE_COUNTS = (100, 300, 500)
 ABLATE_SCENARIOS = 10
 ABLATE_FAMILY_SEEDS = 5
 QUICK_COUNTS = (0, 5, 25, 50)
