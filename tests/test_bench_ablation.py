@@ -157,3 +157,15 @@ def test_summary_counts_gains_losses_and_cost_ratio() -> None:
 def test_bench_ablate_rejects_flags_that_do_not_apply(capsys) -> None:
     assert main(["bench", "--ablate", "--budget-ms", "10"]) == 2
     assert "--budget-ms does not apply to --ablate" in capsys.readouterr().err
+
+
+def test_bench_variant_rows(tmp_path: Path) -> None:
+    out = tmp_path / "b"
+    assert main(["bench", "--counts", "10", "--scenarios", "2", "--variant", "paper", "--check",
+                 "--out", str(out), "--no-plots"]) == 0
+    rows = [json.loads(x) for x in (out / "results.jsonl").read_text().splitlines()]
+    assert all(r["variant"] == "paper" for r in rows)
+    assert all(r["params"]["options"] == PlannerOptions.paper().to_json() for r in rows)
+    assert all(r["check_ok"] for r in rows if r["found"])
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["config"]["variant"] == "paper"

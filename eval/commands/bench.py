@@ -202,6 +202,7 @@ def run(args: argparse.Namespace) -> int:
             (sum(j.count == c for j in jobs) for c in {j.count for j in jobs}), default=0),
         "seed": args.seed,
         "mode": args.mode,
+        "variant": args.variant,
         "budget_ms": args.budget_ms,
         "cap_s": args.cap_s,
         "workers": args.workers,
@@ -221,6 +222,7 @@ def run(args: argparse.Namespace) -> int:
             for row in run_all(executor, jobs):
                 row.update(
                     seed=args.seed,
+                    variant=jobs[len(rows)].params.variant,
                     params=asdict(jobs[len(rows)].params),
                     git_sha=env["git_sha"],
                     versions=env["versions"],
