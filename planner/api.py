@@ -16,18 +16,18 @@ Anytime (our reading of Alg. 3, see DESIGN.md):
           every object o with max(0, |n_s o| − db) + max(0, |o n_g| − db) ≥ c (admissible:
           any path touching b_o is at least that long).
     stop  q empty → optimal; termination condition → interrupted (best path so far).
-Deferred V′ (our addition, options.deferred_vprime; the final roadmap is unchanged): the V′ of an added group is queued
-rather than built at once, unless b meets the start/goal relief region SG (a start or goal
-inside b needs it). Before the first path a queued V′ is built once the object queue has moved
-`_VPRIME_DEFER_FACTOR`·d_safe beyond the group's distance to n_s–n_g; after it, V′ and objects
-are taken in queue order, and a V′ whose group bound (min over its objects of the bound below)
-is ≥ c is dropped. Most first paths go around groups, so this skips pyvoronoi for groups the
-first path never needs (500 random objects: median time to first path −32 %, same final
-paths). A V′ step is an iteration of its own (it emits an event); every V′ that is due is built
-in that one step. After the first path an iteration adds up to options.groups_per_step (6)
-groups,
-the next unpruned ones in queue order (one A* and one smoothing per step, not per group; the
-groups that pruning would have dropped mid-step only add work, never change the optimum).
+Deferred V′ (our addition, options.deferred_vprime; the final roadmap is unchanged): the V′ of
+an added group is queued rather than built at once, unless b meets the start/goal relief region
+SG (a start or goal inside b needs it). Before the first path a queued V′ is built once the
+object queue has moved `_VPRIME_DEFER_FACTOR`·d_safe beyond the group's distance to n_s–n_g;
+after it, V′ and objects are taken in queue order, and a V′ whose group bound (min over its
+objects of the bound below) is ≥ c is dropped. Most first paths go around groups, so this skips
+pyvoronoi for groups the first path never needs (500 random objects: median time to first path
+−32 %, same final paths). A V′ step is an iteration of its own (it emits an event); every V′
+that is due is built in that one step. After the first path an iteration adds up to
+options.groups_per_step (6) groups, the next unpruned ones in queue order (one A* and one
+smoothing per step, not per group; the groups that pruning would have dropped mid-step only add
+work, never change the optimum).
 Early no-path stop: the paper stops once the objects within 2r of n_s / n_g are in R and n_s
 (or n_g) still has no edge. Taken literally that is not sound (a farther node can still be
 reachable), so by default (options.termination = "escape_proof") we stop only on a PROOF,
@@ -37,9 +37,10 @@ which never reports no_path where batch finds a path ("paper": the rule as writt
   (boxed-in start or goal);
 - planner/escape.py: n_s (n_g) has no edge, every group within 6r is in R, and no
   "arc + straight" motion from it reaches 4r without entering B′ (so no future edge can exist).
-Edge pruning (options.edge_pruning; extends the paper's insight 3 from objects to edges): once a bound c exists, an
-edge u → v with |n_s u| + len(u, v) + |v n_g| ≥ c, or a boundary vertex with |n_s v| + |v n_g|
-≥ c, is not generated — it cannot lie on a path cheaper than c, so the optimum is unchanged.
+Edge pruning (options.edge_pruning; extends the paper's insight 3 from objects to edges): once
+a bound c exists, an edge u → v with |n_s u| + len(u, v) + |v n_g| ≥ c, or a boundary vertex
+with |n_s v| + |v n_g| ≥ c, is not generated — it cannot lie on a path cheaper than c, so the
+optimum is unchanged.
 
 Because every edge depends only on its two nodes and the true B′, the anytime roadmap is the
 batch roadmap restricted to the added groups, and pruning only removes groups that cannot
@@ -330,8 +331,10 @@ class _Query:
         objects ("if there are objects within a 2r distance of n_s or n_g, then they will be
         added to R first"), so a terminal with no object within 2r never triggers it (read
         literally, the condition would then hold vacuously and stop the search after its first
-        group whenever that group's nodes are hidden from n_s). Not sound — a farther node may
-        still be reachable — which the ablation measures."""
+        group whenever that group's nodes are hidden from n_s). Not sound in principle — a
+        farther node may still be reachable; in the ablation (README) it never reported no_path
+        where a path exists, but it cannot stop a terminal trapped with no object within 2r
+        (a start facing the operating area's edge), which then runs over the whole queue."""
         if self.emitted is not None:
             return False
         two_r = 2.0 * self.p.turn_radius_m

@@ -18,8 +18,8 @@ of the 1.5 m d_min). The final path is re-checked with exact distances to the OR
 obstacles (planner/smoothing.py), which keeps the d_min guarantee.
 
 Groups: objects whose d_safe buffers (polygons) intersect — or leave between them a free
-channel narrower than `channel_width_m` (1 m; 0 in the paper variant) — form one group, and one b ∈ B is the union of the
-group's buffers (connected components, computed once up front; b may then be a MultiPolygon).
+channel narrower than `channel_width_m` (1 m; 0 in the paper variant) — form one group, and
+one b ∈ B is the union of the group's buffers (connected components, computed once up front; b may then be a MultiPolygon).
 The pairs are decided from the objects themselves where bounds on the buffers settle them, and
 by the buffer polygons only in a narrow band (`group_labels`), so setup buffers a few objects;
 the others are buffered when their group is refined (`Obstacles.b_of`). B polygons of different

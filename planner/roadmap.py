@@ -6,8 +6,8 @@ the bisector of the two adjacent edge directions; −1: the reverse). V′ is a 
 one node per directed V′ segment u → v, at v with the heading of u → v, continuing only to
 v → w with w ≠ u (no reversal on the spot — a position-only V′ node let A* turn back on V′, a
 motion no vessel can make, and the smoother then rejected the path; PlannerOptions.
-directed_vprime = False, the paper variant, allows w = u like the paper's undirected V′). Ports (entry points
-n_{B,V′} on ∂b, relief-boundary crossings) are such directed nodes; V′ nodes inside the relief
+directed_vprime = False, the paper variant, allows w = u like the paper's undirected V′).
+Ports (entry points n_{B,V′} on ∂b, relief-boundary crossings) are such directed nodes; V′ nodes inside the relief
 region SG are joined to n_s and n_g by Dubins curves (§3.4: a start inside b joins V′ there).
 
 Edges (directed; cost = length in metres; every edge is validity-checked before it enters R):

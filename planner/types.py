@@ -100,7 +100,8 @@ class PlannerOptions:
     def __post_init__(self) -> None:
         if not (isinstance(self.sg_diameter_r, (int, float)) and math.isfinite(self.sg_diameter_r)
                 and self.sg_diameter_r >= 0):
-            raise ValueError(f"PlannerOptions.sg_diameter_r must be >= 0, got {self.sg_diameter_r!r}")
+            raise ValueError("PlannerOptions.sg_diameter_r must be >= 0, "
+                             f"got {self.sg_diameter_r!r}")
         if self.termination not in ("escape_proof", "paper"):
             raise ValueError("PlannerOptions.termination must be 'escape_proof' or 'paper', "
                              f"got {self.termination!r}")

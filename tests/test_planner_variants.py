@@ -81,8 +81,8 @@ def test_paper_sg_is_two_bare_discs_of_diameter_3r() -> None:
     ours = relief_region(PlannerParams(), s, g)
     assert ours.contains(port)
     # ours with d_SG 4r and the turning discs; with the discs off only the 5 m discs remain
-    bare4 = relief_region(_with(PlannerParams(),
-                                dataclasses.replace(PlannerOptions(), sg_turning_discs=False)), s, g)
+    no_turn = dataclasses.replace(PlannerOptions(), sg_turning_discs=False)
+    bare4 = relief_region(_with(PlannerParams(), no_turn), s, g)
     assert bare4.area < ours.area
     assert bare4.area == pytest.approx(2 * math.pi * 5.0 ** 2, rel=0.01)
     # the planner's collision geometry uses it

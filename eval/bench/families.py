@@ -95,7 +95,8 @@ def docking_bay(seed: int, *, params: PlannerParams | None = None):
     goal = Pose2D(cx, cy, theta)                          # at the bay centre, facing in
     a = theta + math.pi + float(rng.uniform(-math.pi / 3, math.pi / 3))
     d = float(rng.uniform(30.0, 45.0))
-    start = Pose2D(cx + d * math.cos(a), cy + d * math.sin(a), float(rng.uniform(-math.pi, math.pi)))
+    start = Pose2D(cx + d * math.cos(a), cy + d * math.sin(a),
+                   float(rng.uniform(-math.pi, math.pi)))
     obstacles = [dock]
     lo_x, hi_x = sorted((start.x, cx))
     lo_y, hi_y = sorted((start.y, cy))

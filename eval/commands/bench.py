@@ -93,7 +93,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="planner variant: ours (default) or the paper's algorithm as written")
     p.add_argument("--ablate", action="store_true",
                    help="run the ablation study (paper, default, default minus each departure) "
-                        f"on the §5.2 scenes (--counts, default {','.join(map(str, ABLATE_COUNTS))}; "
+                        "on the §5.2 scenes (--counts, default "
+                        f"{','.join(map(str, ABLATE_COUNTS))}; "
                         f"--scenarios, default {ABLATE_SCENARIOS}), the RobotX scenes and the hard "
                         "families")
     p.add_argument("--family-seeds", type=int, default=None, metavar="N",

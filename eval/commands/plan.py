@@ -3,10 +3,10 @@
 
 Plans one scenario with the V–V planner and writes the plan format of DESIGN.md
 (PlanResult.to_json()) plus "variant" and "planner_options" (the resolved PlannerOptions:
-`--variant paper` is the paper's algorithm as written, planner/types.py). Without -o the plan JSON goes to stdout (`-o -` too), so it pipes; the
-one-line summary and the --profile stage table go to stderr. Exit codes: 0 a path was found,
-3 no path (status no_path / invalid_start / invalid_goal, or interrupted before any path; the
-plan file is still written), 2 bad input.
+`--variant paper` is the paper's algorithm as written, planner/types.py). Without -o the plan
+JSON goes to stdout (`-o -` too), so it pipes; the one-line summary and the --profile stage
+table go to stderr. Exit codes: 0 a path was found, 3 no path (status no_path / invalid_start /
+invalid_goal, or interrupted before any path; the plan file is still written), 2 bad input.
 """
 
 from __future__ import annotations
