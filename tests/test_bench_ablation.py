@@ -169,3 +169,17 @@ def test_bench_variant_rows(tmp_path: Path) -> None:
     assert all(r["check_ok"] for r in rows if r["found"])
     summary = json.loads((out / "summary.json").read_text())
     assert summary["config"]["variant"] == "paper"
+
+
+def test_bench_ablate_keeps_an_earlier_run_unless_force(tmp_path: Path, capsys) -> None:
+    out = tmp_path / "abl"
+    args = ["bench", "--ablate", "--counts", "5", "--scenarios", "1", "--family-seeds", "0",
+            "--no-robotx", "--out", str(out)]
+    assert main(args) == 0
+    first = (out / "ablation.jsonl").read_text()
+    assert main(args) == 2                                   # refused: the folder holds a run
+    assert "--force" in capsys.readouterr().err
+    assert (out / "ablation.jsonl").read_text() == first
+    man = json.loads((out / "manifest.json").read_text())
+    assert man["status"] == "ok" and "ablation.md" in man["outputs"]
+    assert main([*args, "--force"]) == 0
