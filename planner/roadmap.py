@@ -5,8 +5,9 @@ ring of b, in both travel directions (+1: obstacle to port, heading = the ring's
 the bisector of the two adjacent edge directions; −1: the reverse). V′ is a DIRECTED graph:
 one node per directed V′ segment u → v, at v with the heading of u → v, continuing only to
 v → w with w ≠ u (no reversal on the spot — a position-only V′ node let A* turn back on V′, a
-motion no vessel can make, and the smoother then rejected the path). Ports (entry points
-n_{B,V′} on ∂b, relief-boundary crossings) are such directed nodes; V′ nodes inside the relief
+motion no vessel can make, and the smoother then rejected the path; PlannerOptions.
+directed_vprime = False, the paper variant, allows w = u like the paper's undirected V′).
+Ports (entry points n_{B,V′} on ∂b, relief-boundary crossings) are such directed nodes; V′ nodes inside the relief
 region SG are joined to n_s and n_g by Dubins curves (§3.4: a start inside b joins V′ there).
 
 Edges (directed; cost = length in metres; every edge is validity-checked before it enters R):
@@ -26,7 +27,8 @@ Edges (directed; cost = length in metres; every edge is validity-checked before 
   e_s / e_g (tangent nodes, ports, the direct curves) like n_s / n_g. Restricting
   e_s / e_g to TANGENT boundary nodes (instead of every n_B) follows the visibility-graph
   argument that the last straight piece of an optimal approach to a convex vertex is a
-  supporting line; it cuts the Dubins checks by ~30× and is the same rule in batch and anytime;
+  supporting line; it cuts the Dubins checks by ~30× and is the same rule in batch and anytime
+  (PlannerOptions.terminal_edges = "all", the paper variant: Dubins to every n_B, Alg. 2 l.7–8);
 - V′ pieces: straight, in the direction of travel, checked against K of their group only (they
   lie in b); V′ bridges outside b (voronoi.py) are checked against B′.
 
@@ -412,7 +414,17 @@ class Roadmap:
         self._sync()
         src_l: list[NDArray[np.int64]] = []
         dst_l: list[NDArray[np.int64]] = []
-        if len(nv["xy"]):
+        if self.params.options.terminal_edges == "all":
+            # Alg. 2 l.7–8 / Alg. 3 l.11–12 as written: e_s = Dubins(n_s, n_B) and
+            # e_g = Dubins(n_B, n_g) to EVERY boundary node of the new groups
+            bn_all = np.concatenate(new_bn) if new_bn else np.empty(0, np.int64)
+            for sn in self.start_nodes:
+                src_l.append(np.full(len(bn_all), sn, np.int64))
+                dst_l.append(bn_all)
+            for gn in self.goal_nodes:
+                src_l.append(bn_all)
+                dst_l.append(np.full(len(bn_all), gn, np.int64))
+        elif len(nv["xy"]):
             s_nodes = np.array(self.start_nodes, dtype=np.int64)
             g_nodes = np.array(self.goal_nodes, dtype=np.int64)
             s_xy = np.stack([self.nx[s_nodes], self.ny[s_nodes]], axis=1)
@@ -429,7 +441,7 @@ class Roadmap:
             dst_l.append(g_nodes[i])
         # ... and to EVERY boundary node (both directions) within d_SG of n_s / n_g: a start or
         # goal inside b (docking) has no supporting line to its own b.
-        for bn in new_bn:
+        for bn in new_bn if self.params.options.terminal_edges == "tangent" else []:
             xy = np.stack([self.nx[bn], self.ny[bn]], axis=1) if len(bn) else np.empty((0, 2))
             near_s = bn[np.hypot(xy[:, 0] - self.start.x, xy[:, 1] - self.start.y) <= self.local_m]
             near_g = bn[np.hypot(xy[:, 0] - self.goal.x, xy[:, 1] - self.goal.y) <= self.local_m]
@@ -642,7 +654,8 @@ class Roadmap:
         both usable to enter (continuing past P) and to leave."""
         grp = self.obs.group(g)
         vp: VPrime = build_vprime(grp, self.obs.polys[grp.objects], self.obs.sg_ports,
-                                  cache=self.obs.vprime_cache)
+                                  cache=self.obs.vprime_cache,
+                                  concavity=self.params.options.concavity_vprime)
         if vp.empty:
             return
         pts = vp.points
@@ -661,6 +674,8 @@ class Roadmap:
                                              deg[ds[:, 1]])
         k_out = out_order[first_out[ds[k_in, 1]] + j]
         keep = ds[k_out, 1] != ds[k_in, 0]
+        if not self.params.options.directed_vprime:
+            keep[:] = True      # the paper's undirected V′: turning back at v is allowed too
         # V′ inside b was checked against K; bridge pieces (outside b, voronoi.py) against B′
         br = np.concatenate([vp.bridge, vp.bridge])[k_out] if len(vp.bridge) else \
             np.zeros(len(k_out), dtype=bool)
