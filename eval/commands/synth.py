@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 from eval.errors import InputError
@@ -34,6 +35,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--azimuth-step-deg", type=float, default=None,
         help="lidar azimuth resolution in degrees (default 0.4)",
     )
+    parser.add_argument(
+        "--sensors", choices=("vvplan", "vrx"), default="vvplan",
+        help="sensor suite: vvplan (four lidars, /lidar/*, /gps/fix, /imu/data; default) or vrx "
+        "(VRX WAM-V names: one 16-beam 360 deg lidar at 10 Hz, GPS, IMU, frames wamv/*, sim-time "
+        "stamps; the task file names no topics)",
+    )
     parser.add_argument("-o", "--output", required=True, type=Path, help="output log path (must not exist)")
     parser.add_argument("--force", action="store_true", help="overwrite an existing output")
     parser.add_argument("-q", "--quiet", action="store_true", help="no progress bar or summary")
@@ -50,7 +57,7 @@ def _remove(path: Path) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from eval.synth.generate import FORMAT_SUFFIX, synthesize
-    from eval.synth.lidar import BeamPattern
+    from eval.synth.suites import get_suite
 
     out: Path = args.output
     if args.fmt is None:
@@ -79,7 +86,9 @@ def run(args: argparse.Namespace) -> int:
     if not out.parent.is_dir():
         raise InputError("output folder does not exist", path=str(out.parent))
 
-    pattern = BeamPattern() if args.azimuth_step_deg is None else BeamPattern(az_step_deg=args.azimuth_step_deg)
+    pattern = get_suite(args.sensors).pattern
+    if args.azimuth_step_deg is not None:
+        pattern = replace(pattern, az_step_deg=args.azimuth_step_deg)
     bar = None
     if not args.quiet and sys.stderr.isatty():
         from tqdm import tqdm
@@ -98,6 +107,7 @@ def run(args: argparse.Namespace) -> int:
         res = synthesize(
             args.scene, out, fmt=args.fmt, seed=args.seed, duration_s=args.duration_s,
             ins_noise=args.ins_noise == "on", pattern=pattern, progress=progress,
+            suite=args.sensors,
         )
     except BaseException:
         # Never leave a half-written log behind (Ctrl-C or error).

@@ -5,7 +5,8 @@ log is produced in windows of one lidar period (0.1 s): per window the vessel st
 at every event time, the four lidars are ray cast, and the window's messages are written in log
 time order, so memory does not grow with the duration.
 
-Topics and rates: /lidar/{front,rear,port,starboard}/points PointCloud2 10 Hz (stamps staggered
+Topics and rates (the default "vvplan" sensor suite; `eval/synth/suites.py` has the others, e.g.
+"vrx" with VRX's names, one 360 deg lidar and sim-time stamps): /lidar/{front,rear,port,starboard}/points PointCloud2 10 Hz (stamps staggered
 0/25/50/75 ms), /gps/fix NavSatFix 10 Hz (status 2 = GBAS/RTK-like fix, sigma 2 cm horizontal /
 4 cm vertical), /imu/data Imu 50 Hz (orientation in ENU; gyro white noise 0.002 rad/s, accel
 0.02 m/s^2), /tf_static once at t = 0 (base_link -> lidar_*, gps, imu). With ins_noise=False,
@@ -36,8 +37,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from eval.synth.lidar import DEFAULT_MOUNTS, BeamPattern, LidarSimulator
+from eval.synth.lidar import DEFAULT_MOUNTS, BeamPattern, LidarMount, LidarSimulator
 from eval.synth.scenes import Scene, get_scene
+from eval.synth.suites import VVPLAN_START_NS, SensorSuite, get_suite
 from eval.synth.vessel import (
     VESSEL_LENGTH_M,
     VESSEL_WIDTH_M,
@@ -50,9 +52,7 @@ from eval.truth import TruthObstacle, truth_document, truth_path_for_output, wri
 from replay.types import Attitude, LidarScan, NavFix, StaticTransform
 from replay.writers import LogWriter, open_writer
 
-LOG_START_NS = 1_544_738_400_000_000_000  # 2018-12-13T22:00:00Z (RobotX 2018 finals week)
-GPS_TOPIC = "/gps/fix"
-IMU_TOPIC = "/imu/data"
+LOG_START_NS = VVPLAN_START_NS  # 2018-12-13T22:00:00Z (the default suite's start)
 GPS_RATE_HZ = 10
 IMU_RATE_HZ = 50
 TRUTH_RATE_HZ = 10
@@ -63,7 +63,6 @@ IMU_SIGMA_YAW_RAD = float(np.radians(0.03))
 INS_CORRELATION_S = 10.0
 GYRO_SIGMA_RAD_S = 0.002
 ACCEL_SIGMA_M_S2 = 0.02
-IMU_TRANSLATION_M = (0.0, 0.0, 0.3)
 PLANNER_PARAMS = {"d_min": 1.5, "d_safe": 5.0, "turn_radius": 2.5, "budget_ms": 1000}
 FORMAT_SUFFIX = {"mcap": ".mcap", "ros1": ".bag", "ros2-db3": "", "ros2-mcap": ""}
 
@@ -90,13 +89,10 @@ def tasks_path_for_output(log_path: str | Path) -> Path:
 
 
 def _static_transforms(stamp_ns: int) -> list[StaticTransform]:
-    tfs = [m.static_transform(stamp_ns) for m in DEFAULT_MOUNTS]
-    tfs.append(StaticTransform(stamp_ns, "base_link", "gps", (0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 1.0)))
-    tfs.append(StaticTransform(stamp_ns, "base_link", "imu", IMU_TRANSLATION_M, (0.0, 0.0, 0.0, 1.0)))
-    return tfs
+    return get_suite("vvplan").static_transforms(stamp_ns)
 
 
-def _lidar_info(pattern: BeamPattern) -> dict[str, Any]:
+def _lidar_info(pattern: BeamPattern, mounts: tuple[LidarMount, ...] = DEFAULT_MOUNTS) -> dict[str, Any]:
     mounts = {
         m.name: {
             "topic": m.topic,
@@ -105,22 +101,18 @@ def _lidar_info(pattern: BeamPattern) -> dict[str, Any]:
             "rpy_rad": [round(float(a), 9) for a in m.rpy_rad],
             "stamp_offset_s": m.phase_s,
         }
-        for m in DEFAULT_MOUNTS
+        for m in mounts
     }
     return {"mounts": mounts, "pattern": asdict(pattern)}
 
 
-def _tasks_document(scene: Scene, duration_s: float) -> dict[str, Any]:
+def _tasks_document(scene: Scene, duration_s: float, suite: SensorSuite | None = None) -> dict[str, Any]:
     requests = [r for r in scene.requests if float(r["t_s"]) <= duration_s]
+    topics = (suite or get_suite("vvplan")).task_topics()
     doc: dict[str, Any] = {
         "scene": scene.name,
         "datum": dict(scene.datum),
-        "topics": {
-            "lidar": [m.topic for m in DEFAULT_MOUNTS],
-            "fix": GPS_TOPIC,
-            "imu": IMU_TOPIC,
-            "odom": None,
-        },
+        **({"topics": topics} if topics is not None else {}),
         "params": dict(PLANNER_PARAMS),
         "requests": requests,
         "heading_convention": "ENU yaw in radians: 0 = east, counter-clockwise positive",
@@ -171,6 +163,7 @@ def _imu_events(
     st: VesselState,
     rng: np.random.Generator | None,
     ori_error: OrientationError | None = None,
+    suite: SensorSuite | None = None,
 ) -> list[Event]:
     """Imu messages at t_ns (relative to the log start): orientation, body rates and specific
     force of the true state, plus noise when rng is given (one (n, 9) normal draw: columns 0-2
@@ -185,15 +178,16 @@ def _imu_events(
     )
     gyro = st.body_rate_rad_s + noise[:, 3:6] * GYRO_SIGMA_RAD_S
     acc = st.body_accel_m_s2 + noise[:, 6:9] * ACCEL_SIGMA_M_S2
+    suite = suite or get_suite("vvplan")
     events: list[Event] = []
     for j in range(n):
-        stamp = LOG_START_NS + int(t_ns[j])
+        stamp = suite.start_ns + int(t_ns[j])
         qx, qy, qz, qw = (float(v) for v in q[j])
         gx, gy, gz = (float(v) for v in gyro[j])
         ax, ay, az = (float(v) for v in acc[j])
-        att = Attitude(stamp, "imu", qx, qy, qz, qw, gz)
+        att = Attitude(stamp, suite.imu_frame, qx, qy, qz, qw, gz)
         emit = partial(
-            w.write_attitude, IMU_TOPIC, att, angular_velocity_rad_s=(gx, gy, gz),
+            w.write_attitude, suite.imu_topic, att, angular_velocity_rad_s=(gx, gy, gz),
             linear_acceleration_m_s2=(ax, ay, az), orientation_covariance=_ORI_COV,
             angular_velocity_covariance=_GYRO_COV, linear_acceleration_covariance=_ACC_COV,
         )
@@ -207,6 +201,7 @@ def _gps_events(
     st: VesselState,
     rng: np.random.Generator | None,
     datum: dict[str, float],
+    suite: SensorSuite | None = None,
 ) -> list[Event]:
     """NavSatFix messages at t_ns: the base_link origin (+ noise when rng is given, one (n, 3)
     normal draw) converted ENU -> WGS-84 about the datum with pymap3d (float64 throughout)."""
@@ -225,11 +220,12 @@ def _gps_events(
             datum["lat"], datum["lon"], datum.get("alt", 0.0),
         )
     )
+    suite = suite or get_suite("vvplan")
     events: list[Event] = []
     for j in range(n):
-        stamp = LOG_START_NS + int(t_ns[j])
-        fix = NavFix(stamp, "gps", float(lat[j]), float(lon[j]), float(alt[j]), 2, _GPS_COV)
-        events.append((stamp, 0, partial(w.write_fix, GPS_TOPIC, fix)))
+        stamp = suite.start_ns + int(t_ns[j])
+        fix = NavFix(stamp, suite.gps_frame, float(lat[j]), float(lon[j]), float(alt[j]), 2, _GPS_COV)
+        events.append((stamp, 0, partial(w.write_fix, suite.gps_topic, fix)))
     return events
 
 
@@ -251,31 +247,35 @@ def synthesize(
     pattern: BeamPattern | None = None,
     compression: str = "zstd",
     progress: Callable[[float], None] | None = None,
+    suite: str = "vvplan",
 ) -> SynthResult:
     """Write `scene_name`'s log to out_path (format `fmt`), plus `.tasks.json` and `.truth.json`.
 
     duration_s defaults to the scene's (dock 70 s, field 105 s); a longer duration keeps the
     vessel driving its loop. Requests after the end of the log are left out of the task file.
-    `progress(t_s)` is called after every written second of log time.
+    `progress(t_s)` is called after every written second of log time. `suite` names the sensor
+    setup (`eval/synth/suites.py`: "vvplan" or "vrx"); `pattern` defaults to the suite's.
     """
     scene = get_scene(scene_name)
+    sensors = get_suite(suite)
+    start_ns = sensors.start_ns
     duration = float(scene.default_duration_s if duration_s is None else duration_s)
     if not duration > 0:
         raise ValueError("duration_s must be > 0")
-    pattern = pattern or BeamPattern()
+    pattern = pattern or sensors.pattern
     out = Path(out_path)
     _, ss_lidar, ss_ins = np.random.SeedSequence(seed).spawn(3)
     rng_lidar = np.random.default_rng(ss_lidar)
     rng_ins = np.random.default_rng(ss_ins)
     ori_error = OrientationError(rng_ins, step_s=1.0 / IMU_RATE_HZ) if ins_noise else None
     motion = true_motion(scene, seed)
-    sim = LidarSimulator(scene.objects, pattern=pattern)
+    sim = LidarSimulator(scene.objects, pattern=pattern, mounts=sensors.mounts)
     period_ns = int(round(1e9 / pattern.rate_hz))
     duration_ns = int(round(duration * 1e9))
     n_windows = -(-duration_ns // period_ns)
     imu_step = 1_000_000_000 // IMU_RATE_HZ
     gps_step = 1_000_000_000 // GPS_RATE_HZ
-    mount_offsets = [int(round(m.phase_s * 1e9)) for m in DEFAULT_MOUNTS]
+    mount_offsets = [int(round(m.phase_s * 1e9)) for m in sensors.mounts]
     # Scans after the last fix would have no pose to interpolate (readers do not extrapolate):
     # the recorder stops the lidars with the last fix.
     last_fix_ns = ((duration_ns - 1) // gps_step) * gps_step
@@ -283,7 +283,7 @@ def synthesize(
     scans = points = 0
     next_progress_ns = 1_000_000_000
     with open_writer(out, fmt, compression=compression) as w:
-        w.write_static_tf(_static_transforms(LOG_START_NS), log_time_ns=LOG_START_NS)
+        w.write_static_tf(sensors.static_transforms(start_ns), log_time_ns=start_ns)
         for k in range(n_windows):
             w0, w1 = k * period_ns, min((k + 1) * period_ns, duration_ns)
             imu_t = np.arange(-(-w0 // imu_step) * imu_step, w1, imu_step, dtype=np.int64)
@@ -299,16 +299,16 @@ def synthesize(
                 for i, so in enumerate(outs):
                     if not lid_ok[i]:
                         continue
-                    t_ns = LOG_START_NS + int(lid_t[i])
+                    t_ns = start_ns + int(lid_t[i])
                     scan = LidarScan(t_ns, so.mount.frame_id, so.mount.topic, so.points)
                     events.append((t_ns, 2 + i, partial(w.write_scan, scan.topic, scan, ring=so.ring)))
                     scans += 1
                     points += len(so.points)
 
             events += _imu_events(w, imu_t, motion.state(imu_t / 1e9), rng_ins if ins_noise else None,
-                                  ori_error)
-            events += _gps_events(w, gps_t, motion.state(gps_t / 1e9), rng_ins if ins_noise else None,
-                                  scene.datum)
+                                  ori_error, sensors)
+            events += _gps_events(w, gps_t, sensors.antenna_state(motion.state(gps_t / 1e9)),
+                                  rng_ins if ins_noise else None, scene.datum, sensors)
             events.sort(key=lambda e: (e[0], e[1]))
             for _, _, write in events:
                 write()
@@ -319,18 +319,18 @@ def synthesize(
 
     # -- tasks + truth (small) --
     tasks_path = tasks_path_for_output(out)
-    write_json(tasks_path, _tasks_document(scene, duration))
+    write_json(tasks_path, _tasks_document(scene, duration, sensors))
     t_truth = np.arange(0, duration_ns, 1_000_000_000 // TRUTH_RATE_HZ, dtype=np.int64) / 1e9
     st = motion.state(t_truth)
     traj = np.column_stack([t_truth, st.x, st.y, st.yaw_rad])
     obstacles = [TruthObstacle(o.id, o.kind, o.footprint(), o.height_m) for o in scene.objects]
     extra = {
         "vessel": {"length_m": VESSEL_LENGTH_M, "width_m": VESSEL_WIDTH_M,
-                   "speed_m_s": scene.speed_m_s, "frame": "base_link: x forward, y left, z up, "
-                   "origin at the hull centre on the waterline"},
-        "lidars": _lidar_info(pattern),
-        "log": {"format": fmt, "start_ns": LOG_START_NS, "duration_s": duration,
+                   "speed_m_s": scene.speed_m_s, "frame": sensors.vessel_note()},
+        "lidars": _lidar_info(pattern, sensors.mounts),
+        "log": {"format": fmt, "start_ns": start_ns, "duration_s": duration,
                 "ins_noise": bool(ins_noise), "messages": message_count},
+        **({"sensor_suite": suite} if suite != "vvplan" else {}),
         "scene_extra": scene.extra,
         "notes": scene.notes,
     }
