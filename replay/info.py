@@ -32,11 +32,17 @@ class LogInfo:
     message_count: int
     topics: tuple[TopicSummary, ...]
     warnings: tuple[str, ...]
+    count_mismatches: tuple[str, ...] = ()
 
     def to_json(self) -> dict[str, Any]:
         d = asdict(self)
-        d["start_utc"] = _utc(self.start_ns)
-        d["end_utc"] = _utc(self.end_ns)
+        empty = self.message_count == 0
+        # A log without messages has no time span: null, not 1970-01-01.
+        d["start_ns"] = None if empty else self.start_ns
+        d["end_ns"] = None if empty else self.end_ns
+        d["start_utc"] = None if empty else _utc(self.start_ns)
+        d["end_utc"] = None if empty else _utc(self.end_ns)
+        d["count_mismatches"] = list(self.count_mismatches)
         d["topics"] = [asdict(t) for t in self.topics]
         d["warnings"] = list(self.warnings)
         return d
@@ -59,7 +65,8 @@ def _size(path: Path) -> int:
 
 def log_info(log: str | Path | LogReader, *, check: bool = False) -> LogInfo:
     """Summarise a log. `check=True` also reads every message (decompressing and CRC-checking
-    each chunk) so that damage shows up in `warnings`."""
+    each chunk) so that damage shows up in `warnings`. Message counts that disagree with a ROS2
+    bag's metadata.yaml are in `count_mismatches` (and `warnings`)."""
     reader = open_log(log) if not isinstance(log, LogReader) else log
     try:
         infos = reader.scan_topics()
@@ -88,6 +95,7 @@ def log_info(log: str | Path | LogReader, *, check: bool = False) -> LogInfo:
             message_count=sum(t.count for t in topics),
             topics=tuple(topics),
             warnings=tuple(reader.warnings),
+            count_mismatches=tuple(getattr(reader, "count_mismatches", ())),
         )
     finally:
         if not isinstance(log, LogReader):

@@ -321,9 +321,9 @@ def open_log(path: str | Path | Sequence[str | Path]) -> LogReader:
             raise LogFormatError(
                 f"{p}: looks like a ROS2 sqlite3 bag but is not named *.db3; rename it"
             )
-        from replay.backends.rosbags_any import RosbagsLog
+        from replay.backends.ros2_sqlite import Ros2SqliteLog
 
-        return RosbagsLog([p], format_name="ros2-db3")
+        return Ros2SqliteLog(p)
     kind = {".bag": "ROS1 bag", ".mcap": "MCAP file", ".db3": "ROS2 sqlite3 bag"}.get(p.suffix)
     if kind:
         raise LogFormatError(

@@ -17,7 +17,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--check",
         action="store_true",
-        help="also read every message (decompress + CRC-check each chunk) and report damage",
+        help="also read every message (decompress + CRC-check each chunk) and report damage; "
+        "exit 1 when message counts disagree with the bag's metadata.yaml",
     )
 
 
@@ -35,4 +36,10 @@ def run(args: argparse.Namespace) -> int:
         print(json.dumps(info.to_json(), indent=2))
     else:
         print(format_info(info))
+    if args.check and info.count_mismatches:
+        import sys
+
+        print(f"vvplan info: {len(info.count_mismatches)} topic(s) whose message count disagrees "
+              "with metadata.yaml (the storage's count is shown)", file=sys.stderr)
+        return 1
     return 0

@@ -80,7 +80,11 @@ def open_ros2_dir(path: Path) -> LogReader:
         log = McapLog(files[0], display_path=path)
         log.format_name = "ros2-mcap"
         return log
-    return RosbagsLog([path], format_name=f"ros2-{storage or '?'}")
+    if storage in ("sqlite3", ""):
+        from replay.backends.ros2_sqlite import Ros2SqliteLog
+
+        return Ros2SqliteLog(path)
+    return RosbagsLog([path], format_name=f"ros2-{storage}")
 
 
 class RosbagsLog(LogReader):

@@ -1,0 +1,98 @@
+"""Logs this project did not write: every log in ../shared/real-logs (ROS1 bags, ROS2 sqlite3 and
+mcap bags with metadata versions 1-7, zstd file compression, split bags, an empty bag, plain MCAP)
+read by `vvplan info --json` and compared with MANIFEST.json's independent reference (counts,
+types, time span). CI has ../shared beside the clone; VVPLAN_SHARED overrides the location."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+SHARED = Path(os.environ.get("VVPLAN_SHARED", Path(__file__).resolve().parents[1].parent / "shared"))
+REAL = SHARED / "real-logs"
+MANIFEST = REAL / "MANIFEST.json"
+
+needs_real = pytest.mark.skipif(not MANIFEST.is_file(), reason=f"{MANIFEST} not present")
+
+
+def _entries() -> list[dict[str, Any]]:
+    if not MANIFEST.is_file():
+        return []
+    return list(json.loads(MANIFEST.read_text())["logs"])
+
+
+def _info_json(log: Path, capsys: pytest.CaptureFixture[str], *extra: str) -> tuple[int, dict[str, Any]]:
+    from eval.cli import main
+
+    rc = main(["info", str(log), "--json", *extra])
+    out = capsys.readouterr().out
+    return rc, json.loads(out)
+
+
+@needs_real
+def test_manifest_lists_twelve_logs() -> None:
+    assert len(_entries()) == 12
+
+
+@needs_real
+@pytest.mark.parametrize("entry", _entries(), ids=lambda e: e["name"])
+def test_info_matches_the_reference(entry: dict[str, Any], capsys: pytest.CaptureFixture[str]) -> None:
+    ref = entry["reference"]
+    rc, info = _info_json(REAL / entry["log"], capsys)
+    assert rc == 0
+    counts = {t["name"]: t["count"] for t in info["topics"]}
+    types = {t["name"]: t["msgtype"] for t in info["topics"]}
+    assert counts == ref["counts"]
+    assert types == ref["types"]
+    assert info["message_count"] == ref["total"]
+    assert (info["start_ns"], info["end_ns"]) == (ref["start_ns"], ref["end_ns"])
+
+
+@needs_real
+@pytest.mark.parametrize("entry", _entries(), ids=lambda e: e["name"])
+def test_every_message_reads_back(entry: dict[str, Any]) -> None:
+    """A raw pass yields exactly the reference counts (what replay would see), no traceback."""
+    from replay import open_log
+
+    with open_log(REAL / entry["log"]) as r:
+        seen: dict[str, int] = {}
+        for topic, _t, _type, _data in r.raw_messages():
+            seen[topic] = seen.get(topic, 0) + 1
+    assert seen == {k: v for k, v in entry["reference"]["counts"].items() if v}
+
+
+@needs_real
+def test_metadata_disagreements_are_warnings(capsys: pytest.CaptureFixture[str]) -> None:
+    """r2_v1: metadata.yaml names other types (test_msgs/BasicTypes) and fewer topics than the
+    storage; the storage wins and the difference is a warning."""
+    rc, info = _info_json(REAL / "r2_v1_cdr_sqlite", capsys)
+    assert rc == 0
+    text = "\n".join(info["warnings"])
+    assert "test_msgs/BasicTypes" in text and "using the storage's" in text
+    assert "/clock" in text  # in the storage, not in metadata.yaml
+
+
+@needs_real
+def test_count_mismatch_fails_info_check(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    bag = tmp_path / "talker"
+    shutil.copytree(REAL / "r2_v4_talker_sqlite", bag)
+    meta = bag / "metadata.yaml"
+    meta.write_text(meta.read_text().replace("message_count: 10\n", "message_count: 12\n", 1))
+    rc, info = _info_json(bag, capsys)
+    assert rc == 0 and info["count_mismatches"] and "12" in info["count_mismatches"][0]
+    rc, _ = _info_json(bag, capsys, "--check")
+    assert rc == 1
+    rc, _ = _info_json(REAL / "r2_v4_talker_sqlite", capsys, "--check")
+    assert rc == 0
+
+
+@needs_real
+def test_empty_bag_has_no_time_span(capsys: pytest.CaptureFixture[str]) -> None:
+    rc, info = _info_json(REAL / "r2_v4_empty_sqlite", capsys)
+    assert rc == 0 and info["message_count"] == 0
+    assert info["start_ns"] is None and info["start_utc"] is None
