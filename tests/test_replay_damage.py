@@ -84,7 +84,9 @@ def test_mcap_with_nothing_intact_is_corrupt(tmp_path: Path) -> None:
     path, _ = write_log(tmp_path / "log", "ros2-mcap")  # a single 1 MiB-bounded chunk
     f = next(path.glob("*.mcap"))
     data = f.read_bytes()
-    f.write_bytes(data[: len(data) // 2])
+    # Cut inside the chunk's header: no record of it can be recovered (a cut further in is
+    # stream-decompressed: tests/test_replay_damage_foreign.py).
+    f.write_bytes(data[:60])
     with (
         pytest.raises(LogCorruptError, match="nothing could be salvaged") as exc,
         pytest.warns(LogWarning),

@@ -126,6 +126,55 @@ def _decompress_chunk(chunk: Chunk) -> bytes:
     return data
 
 
+_OP_CHUNK = 0x06
+
+
+def _stream_decompress(compression: str, data: bytes) -> bytes:
+    """Whatever a zstd / lz4 frame that was cut off still decodes to (stream decompression:
+    the blocks before the cut), or the bytes themselves when uncompressed."""
+    if compression == "zstd":
+        import zstandard
+
+        out: bytes = zstandard.ZstdDecompressor().decompressobj().decompress(data)
+        return out
+    if compression == "lz4":
+        import lz4.frame
+
+        dec = lz4.frame.LZ4FrameDecompressor()
+        got: bytes = dec.decompress(data)
+        return got
+    if compression == "":
+        return data
+    raise ValueError(f"unsupported chunk compression {compression!r}")
+
+
+def _salvage_cut_chunk(f: IO[bytes], offset: int) -> tuple[list[Any], str] | None:
+    """The records of a chunk record at `offset` that the file cuts off: its header fields are
+    read, what is left of its compressed records is stream-decompressed and parsed up to the
+    cut. None when no chunk starts at `offset` or its header is incomplete."""
+    f.seek(offset)
+    head = f.read(9)
+    if len(head) < 9 or head[0] != _OP_CHUNK:
+        return None
+    fixed = f.read(8 + 8 + 8 + 4 + 4)
+    if len(fixed) < 32:
+        return None
+    _start, _end, _usize, _crc, clen = struct.unpack("<QQQII", fixed)
+    if clen > 64:
+        return None
+    compression = f.read(clen).decode("ascii", "replace")
+    rlen = f.read(8)
+    if len(rlen) < 8:
+        return None
+    data = f.read(_U64.unpack(rlen)[0])
+    try:
+        raw = _stream_decompress(compression, data)
+    except Exception:  # noqa: BLE001 - a frame damaged at its very start decodes to nothing
+        return None
+    inner, problem = _parse_chunk(raw)
+    return inner, problem or "cut at the end of its decodable data"
+
+
 def _parse_chunk(data: bytes) -> tuple[list[Any], str | None]:
     """Strictly parse a decompressed chunk: Schema, Channel and (channel_id, log_time, payload)
     tuples (payload a memoryview). Stops at the first record that cannot be right (unknown
@@ -465,8 +514,11 @@ class McapLog(LogReader):
                 last_t = t_ns
                 yield cid, t_ns, data
 
+        rec_end = 8  # end of the last whole top-level record (after the magic at first)
         try:
             for rec in reader.records:
+                if isinstance(rec, Header):
+                    rec_end = f.tell()
                 if isinstance(rec, Schema):
                     self._schemas[rec.id] = rec
                 elif isinstance(rec, Channel):
@@ -476,7 +528,7 @@ class McapLog(LogReader):
                     take(rec)
                 elif isinstance(rec, Chunk):
                     yield from flush(rec.message_start_time)
-                    end_byte = f.tell()
+                    end_byte = rec_end = f.tell()
                     try:
                         inner, problem = _parse_chunk(_decompress_chunk(rec))
                     except Exception as exc:  # noqa: BLE001 - a bad chunk: skip it, keep reading
@@ -510,7 +562,27 @@ class McapLog(LogReader):
                             )
                 elif isinstance(rec, (DataEnd, Footer)):
                     break
+                if not isinstance(rec, Chunk):
+                    rec_end = f.tell()
         except Exception as exc:  # noqa: BLE001 - EndOfFile, RecordLengthLimitExceeded, garbage
+            salvaged = _salvage_cut_chunk(f, rec_end)
+            if salvaged is not None:
+                inner, problem = salvaged
+                n_msgs = 0
+                for x in inner:
+                    if isinstance(x, Schema):
+                        self._schemas[x.id] = x
+                    elif isinstance(x, Channel):
+                        self._channels[x.id] = x
+                    else:
+                        n_msgs += 1
+                        take(Message(channel_id=x[0], log_time=x[1], data=x[2], publish_time=0,
+                                     sequence=0))
+                self._warn(
+                    key=("cut",),
+                    message=f"{self.path}: the chunk at byte {rec_end} is cut off; {n_msgs} message(s) "
+                    f"recovered from what its compressed data still decodes to ({problem})",
+                )
             yield from flush(None)
             where = (
                 f"replayed up to t={self._rel_s(last_t)}"

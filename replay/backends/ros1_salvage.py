@@ -52,8 +52,11 @@ def _fields(header: bytes) -> dict[str, bytes]:
     return out
 
 
-def _records(buf: bytes | memoryview) -> Iterator[tuple[dict[str, bytes], memoryview, int]]:
-    """(header fields, data, end offset) of each record in an in-memory buffer."""
+def _records(buf: bytes | memoryview) -> Iterator[tuple[dict[str, bytes] | None, memoryview, int]]:
+    """(header fields, data, end offset) of each record in an in-memory buffer. A record whose
+    lengths are sound but whose header fields are not (a flipped bit) comes with header None, so
+    the caller can skip just that record; broken lengths raise ValueError (nothing after them
+    can be found)."""
     view = memoryview(buf)
     pos = 0
     while pos < len(view):
@@ -62,7 +65,11 @@ def _records(buf: bytes | memoryview) -> Iterator[tuple[dict[str, bytes], memory
         (hlen,) = struct.unpack_from("<I", view, pos)
         if hlen > len(view) - pos - 8:
             raise ValueError(f"record header at byte {pos} runs past the end")
-        header = _fields(bytes(view[pos + 4 : pos + 4 + hlen]))
+        header: dict[str, bytes] | None
+        try:
+            header = _fields(bytes(view[pos + 4 : pos + 4 + hlen]))
+        except (ValueError, struct.error):
+            header = None
         (dlen,) = struct.unpack_from("<I", view, pos + 4 + hlen)
         dstart = pos + 8 + hlen
         if dlen > len(view) - dstart:
@@ -180,7 +187,7 @@ class Ros1SalvageLog(LogReader):
                 (dlen,) = struct.unpack("<I", dlen_b)
                 if dlen > self._size - pos - 8 - hlen:
                     raise ValueError("file ends inside a record's data")
-                op = header["op"][0]
+                op = header["op"][0] if header.get("op") else None
                 data = f.read(dlen)
             except (ValueError, KeyError, IndexError, struct.error, OSError) as exc:
                 where = (
@@ -195,6 +202,13 @@ class Ros1SalvageLog(LogReader):
                 )
                 return
             rec_start, pos = pos, pos + 8 + hlen + dlen
+            if op is None:  # lengths fine, header fields damaged: skip this record only
+                self._warn(
+                    key=("badop", rec_start),
+                    message=f"{self.path}: record at byte {rec_start} has a damaged header "
+                    "(no op field); skipped",
+                )
+                continue
             if op == OP_CONNECTION:
                 try:
                     self._connection(header, memoryview(data))
@@ -205,14 +219,26 @@ class Ros1SalvageLog(LogReader):
                     )
             elif op == OP_CHUNK:
                 batch: list[tuple[int, int, bytes]] = []
+                broken = 0
                 try:
                     raw = _decompress(header["compression"].decode("ascii", "replace"))(data)
                     for h, d, _end in _records(raw):
-                        hop = h["op"][0]
-                        if hop == OP_CONNECTION:
-                            self._connection(h, d)
-                        elif hop == OP_MSG_DATA:
-                            batch.append((_time_ns(h["time"]), _u32(h["conn"]), bytes(d)))
+                        try:
+                            hop = h["op"][0] if h is not None else None
+                            if hop == OP_CONNECTION:
+                                self._connection(h, d)  # type: ignore[arg-type]
+                            elif hop == OP_MSG_DATA:
+                                batch.append((_time_ns(h["time"]), _u32(h["conn"]), bytes(d)))  # type: ignore[index]
+                            elif hop is None:
+                                broken += 1
+                        except (KeyError, IndexError, struct.error, ValueError):
+                            broken += 1
+                    if broken:
+                        self._warn(
+                            key=("broken", rec_start),
+                            message=f"{self.path}: chunk at byte {rec_start}: {broken} record(s) "
+                            "with a damaged header skipped",
+                        )
                 except Exception as exc:  # noqa: BLE001 - bz2/lz4/struct/key errors: a bad chunk
                     self._warn(
                         key=("chunk", rec_start),

@@ -19,7 +19,8 @@ from replay.reader import LogReader, TopicInfo
 
 def _iteration_errors() -> tuple[type[BaseException], ...]:
     """What rosbags lets escape on damaged data (API-NOTES §3): its reader errors, unwrapped
-    zstd errors, lz4's RuntimeError, struct/EOF/IO errors and bare KeyErrors."""
+    zstd errors, lz4's RuntimeError, struct/EOF/IO errors, bare KeyErrors, and the
+    UnicodeDecodeError / ValueError of a damaged ROS1 record header."""
     import struct
 
     from rosbags.highlevel import AnyReaderError
@@ -35,6 +36,8 @@ def _iteration_errors() -> tuple[type[BaseException], ...]:
         OSError,
         KeyError,
         RuntimeError,
+        UnicodeDecodeError,  # a flipped bit in a ROS1 record header's field name
+        ValueError,
     ]
     try:
         from backports.zstd import ZstdError
