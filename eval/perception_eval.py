@@ -347,44 +347,35 @@ def evaluate_log(
     radius_m: float = 40.0,
     min_returns: int = 5,
 ) -> LogEvaluation:
-    """Run perceive_log over a log (map at at_s seconds after the first message, default: the
+    """Run perceive_scans over a log (through the job seam, eval.job) (map at at_s seconds after the first message, default: the
     end) and score it with evaluate_map; the vessel track is the truth trajectory up to that
     time, and "in view" counts returns with an auxiliary mapper (same filters minus height)."""
     from eval.errors import InputError
+    from eval.job import open_job, resolve_tasks_path
     from eval.truth import load_truth, truth_file_for
-    from perception import ObstacleMapper, perceive_log
-    from perception.run import VESSEL_FRAME, static_tf_for
-    from replay import open_log
-    from replay.posetrack import PoseTrack
-    from replay.tasks import load_tasks, task_file_for
+    from perception import ObstacleMapper, perceive_scans
 
     params = PerceptionParams() if params is None else params
-    tp = tasks_path or task_file_for(log_path)
-    if tp is None:
-        raise InputError("no task file beside the log; pass --tasks", path=str(log_path))
+    tp = resolve_tasks_path(Path(log_path), tasks_path, required=True)
     rp = truth_path or truth_file_for(log_path)
     if rp is None:
         raise InputError("no truth file beside the log; pass --truth", path=str(log_path))
-    tasks = load_tasks(tp)
     truth = load_truth(rp)
-    with open_log(log_path) as reader:
-        track = PoseTrack.from_log(
-            reader, fix_topic=tasks.topics.fix, imu_topic=tasks.topics.imu, datum=tasks.datum
-        )
-        tf = static_tf_for(reader, tasks)
+    with open_job(log_path, tasks_path=tp, perception_params=params) as job:
         aux = ObstacleMapper(params, vessel_from_sensor={})
         counter = ReturnCounter(truth.polygons())
+        track = job.track
 
         def on_scan(scan: Any, _pts: Any) -> None:
             if scan.frame_id not in aux.sensors:
-                aux.add_sensor(scan.frame_id, tf.lookup(VESSEL_FRAME, scan.frame_id))
+                aux.add_sensor(scan.frame_id, job.vessel_from_scan(scan))
             counter.add(aux.world_points(scan, track.world_from_vessel(scan.stamp_ns),
                                          height_filter=False))
 
-        start_ns = reader.start_ns
+        start_ns = job.start_ns
         snaps = () if at_s is None else (start_ns + int(round(at_s * 1e9)),)
-        run = perceive_log(reader, tasks=tasks, params=params, snapshot_ns=snaps,
-                           on_scan=on_scan, pose_track=track, static_tf=tf)
+        run = perceive_scans(job.posed_scans(), vessel_from_sensor=job.vessel_from_scan,
+                             params=params, snapshot_ns=snaps, on_scan=on_scan)
     omap = run.snapshots[0] if snaps else run.final
     t_s = (omap.stamp_ns - start_ns) * 1e-9
     traj = np.asarray(truth.trajectory, dtype=np.float64).reshape(-1, 4)

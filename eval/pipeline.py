@@ -1,9 +1,11 @@
 """The replay pipeline: log -> perception -> anytime planner -> plans, metrics, recording.
 
 Per log (`replay_log`):
-1. open the log (replay.open_log), load its task file (given, or <log>.tasks.json beside it) and
-   check that the topics it names exist; build the vessel PoseTrack (GPS + IMU / odometry);
-2. ONE streaming perception pass over the whole log (perception.perceive_log) with an obstacle
+1. load the task file (given, or <log>.tasks.json beside it) and open the log through the one
+   seam, `eval.job.open_job`: reader, topic map (named or by message type), time base, static
+   tree, vessel frame, lidar mounts, the vessel PoseTrack and the typed parameters;
+2. ONE streaming perception pass over the whole log (perception.perceive_scans over the job's
+   posed scans) with an obstacle
    map snapshot at every request's time t_s (the map from the scans stamped <= t_s) and, when
    recording, every `map_period_s` of bag time for the recording's map view;
 3. per request, in task-file order: start = the request's start or the vessel pose at t_s
@@ -90,10 +92,10 @@ class ReplayConfig:
 @dataclass(frozen=True)
 class Components:
     """The pieces the pipeline ties together; None = the real implementation (tests inject
-    small fakes). plan: planner.plan signature; perceive_log: perception.perceive_log signature."""
+    small fakes). plan: planner.plan signature; perceive: perception.perceive_scans signature."""
 
     plan: PlanFn | None = None
-    perceive_log: Callable[..., Any] | None = None
+    perceive: Callable[..., Any] | None = None
 
     def planner(self) -> PlanFn:
         if self.plan is not None:
@@ -101,11 +103,11 @@ class Components:
         return ReusingPlanner()
 
     def perceiver(self) -> Callable[..., Any]:
-        if self.perceive_log is not None:
-            return self.perceive_log
-        from perception import perceive_log
+        if self.perceive is not None:
+            return self.perceive
+        from perception import perceive_scans
 
-        return perceive_log
+        return perceive_scans
 
 
 class ReusingPlanner:
@@ -496,18 +498,6 @@ def _maybe_recording(
         rec.close()
 
 
-def _pose_track(reader: Any, spec: Any) -> Any:
-    from replay.posetrack import PoseTrack
-
-    return PoseTrack.from_log(
-        reader,
-        fix_topic=spec.topics.fix,
-        imu_topic=spec.topics.imu,
-        odom_topic=spec.topics.odom,
-        datum=spec.datum,
-    )
-
-
 def _snapshot_times(
     request_ns: Sequence[int], start_ns: int, end_ns: int, period_s: float | None
 ) -> list[int]:
@@ -570,8 +560,7 @@ class _PassResult:
 
 
 def _perception_pass(
-    reader: Any,
-    spec: Any,
+    job: Any,
     *,
     track: Any,
     recording: Recording | None,
@@ -582,8 +571,8 @@ def _perception_pass(
 ) -> _PassResult:
     """The one streaming pass over the log: perception with map snapshots, lidar points to the
     recording (subsampled), a progress bar of scans; then the snapshot maps to the recording."""
-    lidar = set(spec.topics.lidar)
-    scan_total = sum(info.count for name, info in reader.topics().items() if name in lidar)
+    lidar = set(job.topics.lidar)
+    scan_total = sum(info.count for name, info in job.reader.topics().items() if name in lidar)
     bar = progress_bar(total=scan_total or None, desc=desc, unit="scan", enabled=progress)
     rec_s = 0.0
 
@@ -598,12 +587,11 @@ def _perception_pass(
     wall0 = time.perf_counter()
     with bar:
         run = perceiver(
-            reader,
-            tasks=spec,
-            params=_perception_params(spec),
+            job.posed_scans(),
+            vessel_from_sensor=job.vessel_from_scan,
+            params=job.perception_params,
             snapshot_ns=list(snapshot_ns),
             on_scan=on_scan,
-            pose_track=track,
         )
     wall_s = time.perf_counter() - wall0
     maps = dict(zip(snapshot_ns, run.snapshots, strict=True))
@@ -630,19 +618,15 @@ def replay_log(
     on bad input (after finalising the manifest) and KeyboardInterrupt on Ctrl-C."""
     from eval.check import check_plan
     from eval.formats import Scenario
-    from replay import open_log
-    from replay.tasks import check_topics, load_tasks, task_file_for
+    from eval.job import open_job, resolve_tasks_path
+    from eval.tasks import load_tasks
 
     log_path = Path(log_path)
     out = Path(config.out_dir)
     if not log_path.exists():
         raise InputError("log file not found", path=str(log_path))
-    tasks_path = config.tasks_path or task_file_for(log_path)
-    if tasks_path is None or not Path(tasks_path).exists():
-        raise InputError(
-            "no task file; put <log>.tasks.json beside the log or pass --tasks TASKS.json",
-            path=str(log_path),
-        )
+    tasks_path = resolve_tasks_path(log_path, config.tasks_path, required=True)
+    assert tasks_path is not None
     spec = load_tasks(tasks_path)
     truth, truth_path = _load_truth_beside(log_path)
     params = planner_params(spec.params, source=str(tasks_path))
@@ -673,12 +657,13 @@ def replay_log(
     error: BaseException | None = None
     metrics: MetricsFile | None = None
     try:
-        with open_log(log_path) as reader:
-            check_topics(spec, reader)
-            start_ns, end_ns = int(reader.start_ns), int(reader.end_ns)
+        with open_job(log_path, tasks_path=tasks_path, spec=spec,
+                      budget_ms=config.budget_ms) as job:
+            reader = job.reader
+            start_ns, end_ns = job.start_ns, job.end_ns
             duration_s = (end_ns - start_ns) * 1e-9
             req_ns = _request_times(spec, start_ns, end_ns, tasks_path=tasks_path)
-            track = _pose_track(reader, spec)
+            track = job.track
             log_info = {
                 "log": str(log_path),
                 "tasks": str(tasks_path),
@@ -687,7 +672,8 @@ def replay_log(
                 "duration_s": duration_s,
                 "start_ns": start_ns,
                 "end_ns": end_ns,
-                "warnings": list(getattr(reader, "warnings", [])),
+                "warnings": [*getattr(reader, "warnings", []), *job.warnings],
+                **job.describe(),
             }
             metrics = MetricsFile(out / "metrics.json", log=log_info)
             names = [r.name for r in spec.requests]
@@ -698,8 +684,7 @@ def replay_log(
                     req_ns, start_ns, end_ns, config.map_period_s if rec else None
                 )
                 pas = _perception_pass(
-                    reader,
-                    spec,
+                    job,
                     track=track,
                     recording=rec,
                     snapshot_ns=snap_ns,
@@ -709,7 +694,7 @@ def replay_log(
                 )
                 maps = pas.maps
                 metrics.update_log(
-                    warnings=list(getattr(reader, "warnings", [])),
+                    warnings=[*getattr(reader, "warnings", []), *job.warnings],
                     scans=pas.stats.get("scans"),
                     replay_wall_s=pas.wall_s,
                     perception_s=pas.perception_s,
@@ -729,6 +714,10 @@ def replay_log(
                 )
                 with plan_bar:
                     for req, t_ns in zip(spec.requests, req_ns, strict=True):
+                        # never a plan on an empty map for want of poses (two clocks, ...)
+                        job.check_scans_before(
+                            t_ns, what=f"request {req.name!r} at t_s = {req.t_s} s"
+                        )
                         omap = maps[t_ns]
                         obstacles = omap.polygons()
                         # A request's own "params" override the task file's for planning (e.g.
@@ -900,16 +889,6 @@ def _load_truth_beside(log_path: Path) -> tuple[Any | None, Path | None]:
     if p is None or not Path(p).exists():
         return None, None
     return load_truth(p), Path(p)
-
-
-def _perception_params(spec: Any) -> Any:
-    from perception import PerceptionParams
-
-    extra = getattr(spec, "extra", {}) or {}
-    values = extra.get("perception")
-    if isinstance(values, dict) and hasattr(PerceptionParams, "from_dict"):
-        return PerceptionParams.from_dict(values)
-    return PerceptionParams()
 
 
 def _record_static(

@@ -1,12 +1,13 @@
 """Lidar scans + vessel poses -> obstacle polygons (clustered, Douglas-Peucker simplified).
 
 Public API: PerceptionParams, Obstacle, ObstacleMap, ScanStats, RunStats, PerceptionRun,
-ObstacleMapper, perceive_log. See perception/mapper.py for the per-scan pipeline.
+ObstacleMapper, PosedScan, perceive_scans (a pass over (scan, world_from_vessel) pairs; perception
+never opens a log). See perception/mapper.py for the per-scan pipeline.
 """
 
 from perception.mapper import ObstacleMapper
 from perception.params import PerceptionParams
-from perception.run import perceive_log
+from perception.run import PosedScan, perceive_scans
 from perception.types import Obstacle, ObstacleMap, PerceptionRun, RunStats, ScanStats
 
 __all__ = [
@@ -15,7 +16,8 @@ __all__ = [
     "ObstacleMapper",
     "PerceptionParams",
     "PerceptionRun",
+    "PosedScan",
     "RunStats",
     "ScanStats",
-    "perceive_log",
+    "perceive_scans",
 ]

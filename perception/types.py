@@ -126,7 +126,7 @@ class ScanStats:
 
 @dataclass
 class RunStats:
-    """Totals of one perceive_log pass (mutable accumulator; frozen copies are handed out)."""
+    """Totals of one perceive_scans pass (mutable accumulator; frozen copies are handed out)."""
 
     scans: int = 0
     scans_used: int = 0
@@ -181,7 +181,7 @@ class RunStats:
 
 @dataclass(frozen=True)
 class PerceptionRun:
-    """Result of perceive_log: one map per requested snapshot time (same order; each built from
+    """Result of perceive_scans: one map per requested snapshot time (same order; each built from
     the scans stamped at or before it), the final map after the last scan, and run totals."""
 
     snapshots: tuple[ObstacleMap, ...]

@@ -21,3 +21,15 @@ class MissingTopicError(LogError):
 
 class TaskFileError(LogError):
     """A task file is missing, malformed, or refers to something that does not exist."""
+
+
+class TopicChoiceError(LogError):
+    """Topics were to be chosen by message type, and a role has several candidates."""
+
+
+class FrameError(LogError):
+    """The vessel frame cannot be told from the static tree, or a sensor frame has no transform."""
+
+
+class ClockError(LogError):
+    """The log's clocks make a request impossible (e.g. no lidar scan with a pose: two clocks)."""

@@ -8,7 +8,7 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
-from replay.reader import LogReader, open_log
+from replay.reader import LogReader, TopicInfo, open_log
 
 
 @dataclass(frozen=True)
@@ -33,6 +33,7 @@ class LogInfo:
     topics: tuple[TopicSummary, ...]
     warnings: tuple[str, ...]
     count_mismatches: tuple[str, ...] = ()
+    roles: dict[str, Any] | None = None  # what a task file without topics would get
 
     def to_json(self) -> dict[str, Any]:
         d = asdict(self)
@@ -43,6 +44,7 @@ class LogInfo:
         d["start_utc"] = None if empty else _utc(self.start_ns)
         d["end_utc"] = None if empty else _utc(self.end_ns)
         d["count_mismatches"] = list(self.count_mismatches)
+        d["roles"] = self.roles
         d["topics"] = [asdict(t) for t in self.topics]
         d["warnings"] = list(self.warnings)
         return d
@@ -96,10 +98,39 @@ def log_info(log: str | Path | LogReader, *, check: bool = False) -> LogInfo:
             topics=tuple(topics),
             warnings=tuple(reader.warnings),
             count_mismatches=tuple(getattr(reader, "count_mismatches", ())),
+            roles=log_roles(reader, infos),
         )
     finally:
         if not isinstance(log, LogReader):
             reader.close()
+
+
+def log_roles(reader: LogReader, infos: dict[str, TopicInfo] | None = None) -> dict[str, Any]:
+    """What replay would use with a task file that names no topics: the topics chosen by
+    message type, the time base, the vessel frame from /tf_static (each, or the error)."""
+    from replay.clock import time_base_from, topic_clocks
+    from replay.errors import LogError
+    from replay.tf import StaticTf, find_vessel_frame
+    from replay.topics import choose_topics
+
+    out: dict[str, Any] = {}
+    try:
+        t = choose_topics(infos if infos is not None else reader.topics(), where=str(reader.path))
+    except LogError as exc:
+        out["error"] = str(exc)
+        return out
+    out["topics"] = {"lidar": list(t.lidar), "fix": t.fix, "imu": t.imu, "odom": t.odom}
+    try:
+        clocks = topic_clocks(reader, [*t.lidar, *t.pose_topics()])
+        tb = time_base_from(clocks)
+        out["time_base"] = {"kind": tb.kind, "note": tb.note}
+        tree = StaticTf.for_log(reader, topic=t.tf_static)
+        frames = [c.frame_id for c in clocks if c.frame_id]
+        out["vessel_frame"] = find_vessel_frame(tree, frames, where=str(reader.path))
+    except LogError as exc:
+        out.setdefault("vessel_frame", None)
+        out["error"] = str(exc)
+    return out
 
 
 def _human_size(n: int) -> str:
@@ -130,6 +161,18 @@ def format_info(info: LogInfo) -> str:
         for t in info.topics:
             rate = f"{t.rate_hz:8.2f} Hz" if t.rate_hz is not None else "       - Hz"
             lines.append(f"  {t.name:<{wn}}  {t.msgtype:<{wt}}  {t.count:>{wc}} msgs  {rate}")
+    r = info.roles or {}
+    if r.get("topics"):
+        t = r["topics"]
+        lines.append("Auto roles: (what replay uses when the task file names no topics)")
+        lines.append(f"  lidar        {', '.join(t['lidar'])}")
+        for role in ("fix", "imu", "odom"):
+            lines.append(f"  {role:<12} {t[role] or '-'}")
+        if r.get("time_base"):
+            lines.append(f"  time base    {r['time_base']['kind']}: {r['time_base']['note']}")
+        lines.append(f"  vessel frame {r.get('vessel_frame') or '-'}")
+    if r.get("error"):
+        lines.append(f"Auto roles: {r['error']}")
     if info.warnings:
         lines.append(f"Warnings:   {len(info.warnings)}")
         lines += [f"  - {w}" for w in info.warnings]

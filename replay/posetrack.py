@@ -5,7 +5,8 @@ vectorised); fixes with status < 0 (no fix) are ignored. A fix gives the positio
 frame (the GPS antenna); when the static tree knows `base_link -> <fix frame>`, the lever arm is
 removed: p_base = p_antenna - R_world_from_base * t_base_antenna.
 Orientation: the Imu quaternion is the imu frame's orientation in ENU (yaw CCW from east);
-with `base_link -> imu` known, q_world_base = q_world_imu * conj(q_base_imu).
+with `base_link -> imu` known, q_world_base = q_world_imu * conj(q_base_imu). Without an Imu,
+the Odometry orientation; with fixes alone, the course over ground (a warning says so).
 Interpolation: positions linearly, orientations by quaternion slerp (shortest arc), both
 vectorised with searchsorted. No extrapolation: a stamp is valid only if it is bracketed by
 two position samples and by two orientation samples that are each at most `max_gap_s` apart
@@ -20,7 +21,7 @@ import bisect
 import math
 from array import array
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -30,6 +31,7 @@ from replay.errors import LogError
 from replay.types import Attitude, NavFix, Odometry, StaticTransform
 
 if TYPE_CHECKING:
+    from replay.clock import TimeBase
     from replay.reader import LogReader
     from replay.tf import StaticTf
 
@@ -242,6 +244,37 @@ def _slerp_one(q0: list[float], q1: list[float], f: float) -> tuple[float, ...]:
     return tuple(c / norm for c in q)
 
 
+COG_CHORD_M = 1.0
+"""Course over ground: heading of the chord between the positions COG_CHORD_M / 2 behind and
+ahead of each fix (along the track), so GPS noise of a few cm moves it by a few degrees only."""
+
+
+def course_over_ground(pos: NDArray[np.float64]) -> NDArray[np.float64]:
+    """(N, 4) yaw-only quaternions (x, y, z, w) of the course over ground at each position
+    (N, >=2) ENU. Where the vessel has not moved a chord's length at all (stopped), the
+    previous heading is held (the first one is back-filled)."""
+    xy = pos[:, :2]
+    step = np.hypot(*np.diff(xy, axis=0).T)
+    cum = np.concatenate([[0.0], np.cumsum(step)])
+    half = COG_CHORD_M / 2
+    ahead = np.clip(np.searchsorted(cum, cum + half, side="left"), 0, len(cum) - 1)
+    behind = np.clip(np.searchsorted(cum, cum - half, side="right") - 1, 0, len(cum) - 1)
+    d = xy[ahead] - xy[behind]
+    moved = np.hypot(d[:, 0], d[:, 1]) > 1e-6
+    yaw = np.arctan2(d[:, 1], d[:, 0])
+    if moved.any():
+        idx = np.where(moved, np.arange(len(yaw)), 0)
+        np.maximum.accumulate(idx, out=idx)
+        first = int(np.flatnonzero(moved)[0])
+        idx[:first] = first
+        yaw = yaw[idx]
+    else:
+        yaw = np.zeros(len(yaw))
+    q = np.zeros((len(yaw), 4))
+    q[:, 2], q[:, 3] = np.sin(yaw / 2), np.cos(yaw / 2)
+    return q
+
+
 def _monotonic(t: NDArray[np.int64]) -> NDArray[np.bool_]:
     """Mask of samples whose stamp is strictly greater than every earlier one."""
     if t.size == 0:
@@ -369,26 +402,6 @@ class PoseTrack:
         vessel_frame: str,
     ) -> PoseTrack:
         warn: list[str] = []
-        # orientation: Imu, else Odometry
-        if len(cols.att_t):
-            att_t, att_q, frame = cols.array("att_t"), cols.array("att_q", 4), cols.att_frame
-        elif len(cols.odom_t):
-            att_t, att_q = cols.array("odom_t"), cols.array("odom_q", 4)
-            frame = cols.odom_child or vessel_frame
-        else:
-            att_t, att_q, frame = np.zeros(0, np.int64), np.zeros((0, 4)), vessel_frame
-        att_t, att_q = cls._clean(att_t, att_q, "orientation", warn)
-        if att_q.size:
-            norms = np.linalg.norm(att_q, axis=1)
-            good = norms > 1e-9
-            if not good.all():
-                warn.append(f"{int((~good).sum())} zero orientation quaternion(s) dropped")
-            att_t, att_q = att_t[good], att_q[good] / norms[good, None]
-            base_from_sensor = cls._mount(tf, frame, vessel_frame)
-            if base_from_sensor is not None:
-                q_bs = matrix_to_quat(base_from_sensor[:3, :3])
-                conj = np.array([-q_bs[0], -q_bs[1], -q_bs[2], q_bs[3]])
-                att_q = quat_multiply(att_q, np.broadcast_to(conj, att_q.shape))
         # position: NavSatFix, else Odometry
         gps_frame = ""
         if len(cols.fix_t):
@@ -409,6 +422,33 @@ class PoseTrack:
             )
         else:
             pos_t, pos = np.zeros(0, np.int64), np.zeros((0, 3))
+        # orientation: Imu, else Odometry, else the GPS course over ground
+        if len(cols.att_t):
+            att_t, att_q, frame = cols.array("att_t"), cols.array("att_q", 4), cols.att_frame
+        elif len(cols.odom_t):
+            att_t, att_q = cols.array("odom_t"), cols.array("odom_q", 4)
+            frame = cols.odom_child or vessel_frame
+        elif len(cols.fix_t) and pos_t.size >= 2:
+            att_t, att_q = pos_t, course_over_ground(pos)
+            frame = vessel_frame
+            warn.append(
+                "no Imu or Odometry orientation: heading from the GPS course over ground (roll and "
+                "pitch taken as 0; wrong while the vessel drifts sideways, turns on the spot or stops)"
+            )
+        else:
+            att_t, att_q, frame = np.zeros(0, np.int64), np.zeros((0, 4)), vessel_frame
+        att_t, att_q = cls._clean(att_t, att_q, "orientation", warn)
+        if att_q.size:
+            norms = np.linalg.norm(att_q, axis=1)
+            good = norms > 1e-9
+            if not good.all():
+                warn.append(f"{int((~good).sum())} zero orientation quaternion(s) dropped")
+            att_t, att_q = att_t[good], att_q[good] / norms[good, None]
+            base_from_sensor = cls._mount(tf, frame, vessel_frame)
+            if base_from_sensor is not None:
+                q_bs = matrix_to_quat(base_from_sensor[:3, :3])
+                conj = np.array([-q_bs[0], -q_bs[1], -q_bs[2], q_bs[3]])
+                att_q = quat_multiply(att_q, np.broadcast_to(conj, att_q.shape))
         if datum is None:
             datum = Datum(0.0, 0.0, 0.0)
         track = cls(
@@ -438,10 +478,12 @@ class PoseTrack:
         tf: StaticTf | None = None,
         tf_topic: str | None = "/tf_static",
         vessel_frame: str = VESSEL_FRAME,
+        time_base: TimeBase | None = None,
     ) -> PoseTrack:
         """Read the fix/imu/odom topics (only those) and build the track. The static tree comes
         from `tf`, else from `tf_topic` when the log has it (None: no lever-arm correction);
-        `vessel_frame` is the frame the track describes (VRX: "wamv/base_link")."""
+        `vessel_frame` is the frame the track describes (VRX: "wamv/base_link"); `time_base`
+        (replay.clock) restamps the records (default: header stamps as they are)."""
         from replay.tf import StaticTf
 
         topics = [t for t in (fix_topic, imu_topic, odom_topic) if t]
@@ -453,7 +495,11 @@ class PoseTrack:
         read: list[str] = (
             [*topics, tf_topic] if want_tf and tf_topic and tf_topic not in topics else topics
         )
+        restamp = time_base is not None and not time_base.identity
         for _topic, _t, rec in reader.messages(topics=read):
+            if restamp and not isinstance(rec, StaticTransform):
+                assert time_base is not None
+                rec = replace(rec, stamp_ns=time_base.stamp(rec.stamp_ns, _t))
             if isinstance(rec, NavFix):
                 cols.add_fix(rec)
             elif isinstance(rec, Attitude):

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable
 
-from replay.tasks import TopicMap
+from replay.topics import TopicMap
 
 PRESETS: dict[str, TopicMap] = {
     # The logs vvplan ships (data/logs/, written by `vvplan synth`).
@@ -19,6 +19,7 @@ PRESETS: dict[str, TopicMap] = {
         imu="/imu/data",
         odom=None,
         tf_static="/tf_static",
+        vessel_frame="base_link",
     ),
     # Virtual RobotX (VRX) WAM-V default sensor names.
     "vrx": TopicMap(

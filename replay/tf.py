@@ -13,12 +13,14 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
-from replay.errors import LogError
+from replay.errors import FrameError, LogError
 from replay.types import StaticTransform
 
 if TYPE_CHECKING:
     from replay.reader import LogReader
-    from replay.tasks import TaskSpec
+
+VESSEL_FRAME_NAMES = ("base_link", "base_footprint")
+"""Leaf names (after any namespace, e.g. `wamv/base_link`) that mark a vessel frame (REP 105)."""
 
 
 def quat_from_rpy(
@@ -71,18 +73,15 @@ class StaticTf:
         )
 
     @classmethod
-    def for_task(cls, reader: LogReader, spec: TaskSpec) -> StaticTf:
-        """The log's static tree (spec.topics.tf_static, if the log has it) with the task file's
-        `extrinsics` on top; LogError if neither gives any transform."""
-        topic = spec.topics.tf_static
+    def for_log(
+        cls, reader: LogReader, *, topic: str = "/tf_static",
+        extrinsics: Mapping[str, Any] | None = None,
+    ) -> StaticTf:
+        """The log's static tree (`topic`, if the log has it) with a task file's `extrinsics` on
+        top (they win); an empty tree when neither gives a transform."""
         tree = cls.from_log(reader, topic=topic) if topic in reader.topics() else cls({})
-        if spec.extrinsics:
-            tree = tree.merged(cls.from_extrinsics(spec.extrinsics))
-        if not tree.frames:
-            raise LogError(
-                f"{reader.path}: no static transforms: the log has no {topic} and the task file "
-                'gives no extrinsics; add an "extrinsics" block to the task file'
-            )
+        if extrinsics:
+            tree = tree.merged(cls.from_extrinsics(extrinsics))
         return tree
 
     @classmethod
@@ -146,8 +145,61 @@ class StaticTf:
         common_from_target = self._root_from(up_t, common)
         return _inverse(common_from_target) @ common_from_source
 
+    def parent(self, frame: str) -> str | None:
+        """The parent of `frame` in the tree (None for a root or an unknown frame)."""
+        edge = self._edges.get(frame.lstrip("/"))
+        return edge[0] if edge else None
+
+    def ancestors(self, frame: str) -> list[str]:
+        """Parents of `frame` from the nearest to the root."""
+        return self._chain(frame.lstrip("/"))[1:]
+
     def __contains__(self, frame: object) -> bool:
         return frame in self.frames
 
     def __repr__(self) -> str:
         return f"StaticTf({', '.join(f'{p}->{c}' for c, (p, _) in sorted(self._edges.items()))})"
+
+
+def _is_vessel_name(frame: str) -> bool:
+    return frame.rsplit("/", 1)[-1] in VESSEL_FRAME_NAMES
+
+
+def find_vessel_frame(tree: StaticTf, sensor_frames: Iterable[str], *, where: str = "log") -> str:
+    """The frame the sensors hang from: the nearest common ancestor of the sensor frames in the
+    tree that is named like a vessel frame (`base_link`, `wamv/base_link`, `base_footprint`;
+    base_link preferred), else the only common ancestor, else the common parent of them all.
+    FrameError when no sensor frame is in the tree, when the sensors hang from separate trees,
+    or when several unnamed frames could be the vessel (each lists the candidates)."""
+    frames = sorted({f.lstrip("/") for f in sensor_frames if f and f.strip("/")})
+    known = [f for f in frames if f in tree.frames]
+    if not known:
+        raise FrameError(
+            f"{where}: cannot find the vessel frame: no sensor frame ({', '.join(frames) or 'none'}) "
+            f"is in the static tree (frames: {', '.join(sorted(tree.frames)) or 'none'}); add "
+            '/tf_static to the log, or "extrinsics" (and "vessel_frame") to the task file'
+        )
+    # each sensor frame with its ancestors; a sensor frame counts as a candidate only if the
+    # others hang from it (an odometry child frame `base_link`, say)
+    chains = {f: [f, *tree.ancestors(f)] for f in known}
+    above = {a for c in chains.values() for a in c[1:]}
+    first = chains[known[0]]
+    common = [a for a in first if all(a in c for c in chains.values())
+              and (a not in known or a in above)]
+    if not common:
+        roots = sorted({c[-1] for c in chains.values()})
+        hang = ", ".join(f"{f} from {c[1] if len(c) > 1 else '(nothing)'}" for f, c in chains.items())
+        raise FrameError(
+            f"{where}: ambiguous vessel frame: the sensor frames hang from separate trees "
+            f"(roots {', '.join(roots)}: {hang}); set \"vessel_frame\" in the task file"
+        )
+    named = [a for a in common if _is_vessel_name(a)]
+    if named:
+        base_link = [a for a in named if a.rsplit("/", 1)[-1] == "base_link"]
+        return (base_link or named)[0]
+    if len(common) == 1 or all(len(c) > 1 and c[1] == common[0] for c in chains.values()):
+        return common[0]
+    raise FrameError(
+        f"{where}: ambiguous vessel frame: the sensor frames ({', '.join(known)}) hang from "
+        f"{', '.join(common)}; set \"vessel_frame\" in the task file to one of them"
+    )

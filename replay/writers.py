@@ -1,8 +1,8 @@
 """Log writers: ROS1 `.bag`, ROS2 bag folders (sqlite3 or MCAP storage) and plain `.mcap`.
 
 One small interface, `LogWriter`, writes replay value types (`LidarScan`, `NavFix`, `Attitude`,
-`StaticTransform`) as the standard ROS messages (sensor_msgs/PointCloud2, NavSatFix, Imu,
-tf2_msgs/TFMessage). Messages are serialised with the rosbags typestores (CDR for ROS2, ROS1
+`Odometry`, `StaticTransform`) as the standard ROS messages (sensor_msgs/PointCloud2, NavSatFix,
+Imu, nav_msgs/Odometry, tf2_msgs/TFMessage). Messages are serialised with the rosbags typestores (CDR for ROS2, ROS1
 wire format for `.bag`) and streamed to disk as they are written: nothing but the message index
 is kept in memory.
 
@@ -26,7 +26,7 @@ from typing import Any, BinaryIO
 import numpy as np
 from numpy.typing import NDArray
 
-from replay.types import Attitude, LidarScan, NavFix, StaticTransform
+from replay.types import Attitude, LidarScan, NavFix, Odometry, StaticTransform
 
 FORMATS = ("mcap", "ros1", "ros2-db3", "ros2-mcap")
 """Format names accepted by `open_writer`: plain MCAP file (ROS2 CDR), ROS1 bag, ROS2 bag folder
@@ -39,6 +39,7 @@ POINTCLOUD2 = "sensor_msgs/msg/PointCloud2"
 NAVSATFIX = "sensor_msgs/msg/NavSatFix"
 IMU = "sensor_msgs/msg/Imu"
 TFMESSAGE = "tf2_msgs/msg/TFMessage"
+ODOMETRY = "nav_msgs/msg/Odometry"
 
 _DTYPE_NO_TIME = np.dtype(
     {
@@ -292,6 +293,30 @@ class LogWriter(ABC):
             linear_acceleration_covariance=_cov9(linear_acceleration_covariance),
         )
         self._write(topic, IMU, msg, att.stamp_ns if log_time_ns is None else log_time_ns)
+
+    def write_odometry(self, topic: str, odom: Odometry, *, log_time_ns: int | None = None) -> None:
+        """Write an Odometry as nav_msgs/Odometry (covariances and twist zero)."""
+        T = self._types
+        V3 = T["geometry_msgs/msg/Vector3"]
+        msg = T[ODOMETRY](
+            header=_header(T, odom.stamp_ns, odom.frame_id, seq=self._next_seq(topic)),
+            child_frame_id=odom.child_frame_id,
+            pose=T["geometry_msgs/msg/PoseWithCovariance"](
+                pose=T["geometry_msgs/msg/Pose"](
+                    position=T["geometry_msgs/msg/Point"](
+                        x=float(odom.x), y=float(odom.y), z=float(odom.z)),
+                    orientation=T["geometry_msgs/msg/Quaternion"](
+                        x=float(odom.qx), y=float(odom.qy), z=float(odom.qz), w=float(odom.qw)),
+                ),
+                covariance=np.zeros(36, dtype=np.float64),
+            ),
+            twist=T["geometry_msgs/msg/TwistWithCovariance"](
+                twist=T["geometry_msgs/msg/Twist"](linear=V3(x=0.0, y=0.0, z=0.0),
+                                                   angular=V3(x=0.0, y=0.0, z=0.0)),
+                covariance=np.zeros(36, dtype=np.float64),
+            ),
+        )
+        self._write(topic, ODOMETRY, msg, odom.stamp_ns if log_time_ns is None else log_time_ns)
 
     def write_static_tf(
         self,

@@ -5,7 +5,8 @@ and peak memory over log length.
 Speed: the log's scans and poses are decoded once, then ObstacleMapper.add_scan over every scan
 plus an obstacle map at each task request and at the end is timed --repeats times (median wall
 and CPU time; CPU time is less sensitive to a machine shared with other jobs). A full
-perceive_log pass (reading + decoding + pose lookup + perception) is timed as well.
+perceive_scans pass over the job's posed scans (reading + decoding + pose lookup + perception) is
+timed as well.
 × real time = log duration / time.
 
     .venv/bin/python scripts/bench_perception.py                        # shipped logs
@@ -36,7 +37,6 @@ sys.path.insert(0, str(REPO))  # run from a checkout
 import numpy as np  # noqa: E402
 
 from perception import ObstacleMapper, PerceptionParams  # noqa: E402
-from replay.types import LidarScan  # noqa: E402
 
 DEFAULT_LOGS = [REPO / "data/logs/robotx2018_dock.mcap", REPO / "data/logs/robotx2018_field.mcap"]
 
@@ -72,27 +72,21 @@ def _params(items: list[str]) -> PerceptionParams:
 
 def _load(log: Path) -> tuple[Any, list[Any], list[Any], dict[str, Any], list[int], float]:
     """(tasks, scans, poses, extrinsics, request stamps, log duration s), decoded once."""
-    from perception.run import VESSEL_FRAME, static_tf_for
-    from replay import open_log
-    from replay.posetrack import PoseTrack
-    from replay.tasks import load_tasks
+    from eval.job import open_job
 
-    tasks = load_tasks(_task_file(log))
-    with open_log(log) as r:
-        track = PoseTrack.from_log(r, fix_topic=tasks.topics.fix, imu_topic=tasks.topics.imu,
-                                   datum=tasks.datum)
-        tf = static_tf_for(r, tasks)
-        scans = [rec for _, _, rec in r.messages(topics=list(tasks.topics.lidar))
-                 if isinstance(rec, LidarScan)]
-        start_ns, dur_s = r.start_ns, r.duration_ns * 1e-9
-    poses = [track.world_from_vessel(s.stamp_ns) for s in scans]
-    ext = {f: tf.lookup(VESSEL_FRAME, f) for f in sorted({s.frame_id for s in scans})}
+    with open_job(log, tasks_path=_task_file(log)) as job:
+        posed = list(job.posed_scans())
+        tasks = job.spec
+        start_ns, dur_s = job.start_ns, (job.end_ns - job.start_ns) * 1e-9
+        scans = [p.scan for p in posed]
+        poses = [p.world_from_vessel for p in posed]
+        ext = {f: job.vessel_from_sensor(f) for f in sorted({s.frame_id for s in scans})}
     req = [start_ns + int(q.t_s * 1e9) for q in tasks.requests]
     return tasks, scans, poses, ext, req, dur_s
 
 
 def _task_file(log: Path) -> Path:
-    from replay.tasks import task_file_for
+    from eval.tasks import task_file_for
 
     p = task_file_for(log)
     if p is None:
@@ -112,9 +106,9 @@ def _time(fn: Any, repeats: int) -> tuple[float, float]:
 
 
 def bench_speed(log: Path, params: PerceptionParams, repeats: int) -> dict[str, Any]:
+    from eval.job import open_job
     from eval.perception_eval import evaluate_log
-    from perception import perceive_log
-    from replay import open_log
+    from perception import perceive_scans
 
     tasks, scans, poses, ext, req, dur_s = _load(log)
     n_points = int(sum(s.points.shape[0] for s in scans))
@@ -128,9 +122,10 @@ def bench_speed(log: Path, params: PerceptionParams, repeats: int) -> dict[str, 
             m.add_scan(s, w)
         m.obstacle_map()
 
-    def full_pass() -> None:
-        with open_log(log) as r:
-            perceive_log(r, tasks=tasks, params=params, snapshot_ns=req)
+    def full_pass() -> None:  # open the log, decode, pose lookup, perception
+        with open_job(log, tasks_path=_task_file(log), perception_params=params) as job:
+            perceive_scans(job.posed_scans(), vessel_from_sensor=job.vessel_from_scan,
+                           params=params, snapshot_ns=req)
 
     wall, cpu = _time(perception_only, repeats)
     fwall, fcpu = _time(full_pass, max(1, repeats // 2))
@@ -193,14 +188,13 @@ def compare_segmentation(log: Path, params: PerceptionParams, repeats: int) -> l
 
 
 def _child_rss(log: Path, params: PerceptionParams) -> dict[str, Any]:
-    from perception import perceive_log
-    from replay import open_log
-    from replay.tasks import load_tasks
+    from eval.job import open_job
+    from perception import perceive_scans
 
-    tasks = load_tasks(_task_file(log))
     t0 = time.perf_counter()
-    with open_log(log) as r:
-        run = perceive_log(r, tasks=tasks, params=params)
+    with open_job(log, tasks_path=_task_file(log), perception_params=params) as job:
+        run = perceive_scans(job.posed_scans(), vessel_from_sensor=job.vessel_from_scan,
+                             params=params)
     return {
         "log": log.name, "log_s": run.stats.log_s, "scans": run.stats.scans,
         "wall_s": time.perf_counter() - t0, "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
@@ -270,7 +264,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--compare-segmentation", action="store_true",
                     help="connected components vs open3d DBSCAN: map time and quality")
     ap.add_argument("--memory", action="store_true",
-                    help="peak RSS of a perceive_log pass per log (fresh process each); ratio to the first")
+                    help="peak RSS of a perceive_scans pass per log (fresh process each); ratio to the first")
     ap.add_argument("--dock-accuracy", action="store_true",
                     help="dock logs: goal / bay-axis clearance and metrics per accuracy lever")
     ap.add_argument("--child-rss", type=Path, help=argparse.SUPPRESS)

@@ -181,19 +181,11 @@ def measure(log: Path, *, repeat: int) -> dict[str, Any]:
     """One child-process measurement (see module docstring)."""
     import warnings
 
-    from replay import (
-        PRESETS,
-        PoseTrack,
-        StaticTf,
-        guess_preset,
-        load_tasks,
-        open_log,
-        task_file_for,
-    )
+    from eval.job import open_job
+    from eval.tasks import task_file_for
 
     warnings.simplefilter("ignore")
     task = task_file_for(log)
-    spec = load_tasks(task) if task else None
     walls, cpus, pose_s, scan_s = [], [], [], []
     n_scans = n_points = n_invalid = n_pose_msgs = 0
     duration_s = 0.0
@@ -201,36 +193,19 @@ def measure(log: Path, *, repeat: int) -> dict[str, Any]:
         n_scans = n_points = n_invalid = 0
         t_start = time.perf_counter()
         c_start = time.process_time()
-        with open_log(log) as reader:
-            topics = spec.topics if spec else PRESETS[guess_preset(reader.topics()) or "vvplan"]
-            duration_s = reader.duration_ns / 1e9
-            have = reader.topics()
-            tf = StaticTf.from_log(reader, topic=topics.tf_static)
-            track = PoseTrack.from_log(
-                reader,
-                fix_topic=topics.fix,
-                imu_topic=topics.imu,
-                odom_topic=topics.odom,
-                datum=spec.datum if spec else None,
-                tf=tf,
-            )
-            n_pose_msgs = sum(
-                have[t].count for t in (topics.fix, topics.imu, topics.odom) if t in have
-            )
+        # the seam: reader, topics (task file, else by message type), tree, vessel frame, track
+        with open_job(log, tasks_path=task, tasks_required=False) as job:
+            duration_s = (job.end_ns - job.start_ns) / 1e9
+            have = job.reader.topics()
+            n_pose_msgs = sum(have[t].count for t in job.topics.pose_topics() if t in have)
             t_pose = time.perf_counter()
-            base_from: dict[str, np.ndarray] = {}
-            lidar = [t for t in topics.lidar if t in have]
-            for _topic, _t_ns, scan in reader.messages(topics=lidar):
+            for posed in job.posed_scans():
                 n_scans += 1
-                world_from_vessel = track.world_from_vessel(scan.stamp_ns)  # type: ignore[union-attr]
-                if world_from_vessel is None:
+                if posed.world_from_vessel is None:
                     n_invalid += 1
                     continue
-                frame = scan.frame_id  # type: ignore[union-attr]
-                if frame not in base_from:
-                    base_from[frame] = tf.lookup("base_link", frame)
-                m = world_from_vessel @ base_from[frame]
-                xyz = scan.points[:, :3].astype(np.float64) @ m[:3, :3].T + m[:3, 3]  # type: ignore[union-attr]
+                m = posed.world_from_vessel @ job.vessel_from_scan(posed.scan)
+                xyz = posed.scan.points[:, :3].astype(np.float64) @ m[:3, :3].T + m[:3, 3]
                 n_points += xyz.shape[0]
         t_end = time.perf_counter()
         cpus.append(time.process_time() - c_start)

@@ -1,4 +1,4 @@
-"""Unit tests of perception/: filters, evidence grid, segmentation, polygons, ids, perceive_log.
+"""Unit tests of perception/: filters, evidence grid, segmentation, polygons, ids, perceive_scans.
 
 Scenes are simulated here (perception.simulate: analytic 16-beam lidars); no shipped log is used.
 """
@@ -14,7 +14,7 @@ import shapely
 from shapely.geometry import Polygon
 
 from eval.perception_eval import evaluate_map
-from perception import ObstacleMap, ObstacleMapper, PerceptionParams, perceive_log
+from perception import ObstacleMap, ObstacleMapper, PerceptionParams, PosedScan, perceive_scans
 from perception.grid import EvidenceGrid
 from perception.segment import Segment, cells_polygon, complete_occlusion, simplify
 from perception.simulate import (
@@ -476,62 +476,26 @@ def test_face_fit_leaves_small_objects_alone(drive) -> None:
     assert not on[dock].equals(off[dock])
 
 
-# -- perceive_log -------------------------------------------------------------------------------
+# -- perceive_scans -----------------------------------------------------------------------------
 
 
-class _FakeTopics:
-    lidar = ("/lidar_front/points", "/lidar_rear/points")
-    fix = "/fix"
-    imu = "/imu"
-    tf_static = "/tf_static"
-
-
-class _FakeTasks:
-    topics = _FakeTopics()
-    datum = None
-    extrinsics = None
-
-
-class _FakeReader:
-    def __init__(self, scans):
-        self.scans = scans
-        self.start_ns = 0
-
-    def topics(self):
-        return {}
-
-    def messages(self, *, topics=None):
-        for scan, _ in self.scans:
-            if scan.topic in topics:
-                yield scan.topic, scan.stamp_ns + 1000, scan
-
-
-class _FakeTf:
-    def lookup(self, target, source):
-        assert target == "base_link"
-        return EXT[source]
-
-
-class _FakeTrack:
-    def __init__(self, scans, dropout=None):
-        self.poses = {s.stamp_ns: w for s, w in scans}
-        self.dropout = dropout or (0, -1)
-
-    def world_from_vessel(self, stamp_ns):
-        if self.dropout[0] <= stamp_ns <= self.dropout[1]:
-            return None
-        return self.poses[stamp_ns]
-
-
-def test_perceive_log_snapshots_hold_only_earlier_scans(drive) -> None:
+def test_perceive_scans_snapshots_hold_only_earlier_scans(drive) -> None:
     scans = [(s, w) for s, w in drive if s.frame_id in ("lidar_front", "lidar_rear")]
     seen = []
     t_mid = scans[len(scans) // 2][0].stamp_ns
-    run = perceive_log(
-        _FakeReader(scans), tasks=_FakeTasks(), snapshot_ns=[t_mid + 1000, 0],
+    asked: list[str] = []
+
+    def mount(scan):
+        asked.append(scan.frame_id)
+        return EXT[scan.frame_id]
+
+    posed = [PosedScan(s, None if 2 * S <= s.stamp_ns <= 3 * S else w, s.stamp_ns + 1000)
+             for s, w in scans]
+    run = perceive_scans(
+        iter(posed), vessel_from_sensor=mount, snapshot_ns=[t_mid + 1000, 0],
         on_scan=lambda s, p: seen.append((s.stamp_ns, p.shape)),
-        pose_track=_FakeTrack(scans, dropout=(2 * S, 3 * S)), static_tf=_FakeTf(),
     )
+    assert sorted(asked) == ["lidar_front", "lidar_rear"]  # once per frame
     assert len(seen) == len(scans) == run.stats.scans
     assert run.stats.scans_no_pose == sum(1 for s, _ in scans if 2 * S <= s.stamp_ns <= 3 * S) > 0
     mid, first = run.snapshots

@@ -184,16 +184,16 @@ def test_fresh_dock_seed_contains_the_dock(seed: int, tmp_path: Path) -> None:
 @needs_logs
 def test_shipped_field_log_keeps_object_ids() -> None:
     """Maps every 2 s: each true object's main detection keeps its id from first sight on."""
+    from eval.job import open_job
     from eval.truth import load_truth
-    from perception import perceive_log
-    from replay import open_log
-    from replay.tasks import load_tasks
+    from perception import perceive_scans
 
-    tasks = load_tasks(FIELD.with_name("robotx2018_field.tasks.json"))
     truth = load_truth(FIELD.with_name("robotx2018_field.truth.json"))
-    with open_log(FIELD) as r:
-        snaps = [r.start_ns + int(t * 1e9) for t in np.arange(2.0, r.duration_ns * 1e-9, 2.0)]
-        run = perceive_log(r, tasks=tasks, snapshot_ns=snaps)
+    with open_job(FIELD) as job:
+        snaps = [job.start_ns + int(t * 1e9)
+                 for t in np.arange(2.0, (job.end_ns - job.start_ns) * 1e-9, 2.0)]
+        run = perceive_scans(job.posed_scans(), vessel_from_sensor=job.vessel_from_scan,
+                             snapshot_ns=snaps)
     first: dict[str, int] = {}
     for om in run.snapshots:
         for t in truth.obstacles:

@@ -101,23 +101,27 @@ def fake_plan(
     )
 
 
-def fake_perceive(reader, *, tasks, params, snapshot_ns, on_scan=None, pose_track=None):
-    """Feeds every scan to on_scan (sensor points shifted by the vessel position) and returns
-    a map with one fixed obstacle at each snapshot time."""
+def fake_perceive(scans, *, vessel_from_sensor, params, snapshot_ns, on_scan=None):
+    """Feeds every posed scan to on_scan (sensor points shifted by the vessel position) and
+    returns a map with one fixed obstacle at each snapshot time."""
     from perception.types import Obstacle, ObstacleMap, PerceptionRun, RunStats
 
     stats = RunStats()
-    for _, _, scan in reader.messages(topics=list(tasks.topics.lidar)):
+    last = T0
+    for posed in scans:
+        scan, wfv = posed.scan, posed.world_from_vessel
+        vessel_from_sensor(scan)
         stats.scans += 1
-        pose = pose_track.pose_at(scan.stamp_ns)
+        last = posed.log_time_ns
+        off = [0.0, 0.0, 0.0] if wfv is None else [wfv[0, 3], wfv[1, 3], 0.0]
         if on_scan is not None:
-            on_scan(scan, scan.points[:, :3].astype(np.float64) + [pose.x, pose.y, 0.0])
+            on_scan(scan, scan.points[:, :3].astype(np.float64) + off)
     stats.perception_s = 0.01
 
     def omap(t):
         return ObstacleMap(t, (Obstacle(3, OBSTACLE, OBSTACLE, 10, T0, t),))
 
-    return PerceptionRun(tuple(omap(t) for t in snapshot_ns), omap(reader.end_ns), stats)
+    return PerceptionRun(tuple(omap(t) for t in snapshot_ns), omap(last), stats)
 
 
 def crashing_plan(obstacles, start, goal, **kw):
@@ -132,7 +136,7 @@ def interrupting_plan(obstacles, start, goal, **kw):
     return fake_plan(obstacles, start, goal, **kw)
 
 
-FAKES = Components(plan=fake_plan, perceive_log=fake_perceive)
+FAKES = Components(plan=fake_plan, perceive=fake_perceive)
 
 
 # ------------------------------------------------------------------ a tiny real log
@@ -422,7 +426,7 @@ def test_crash_keeps_finished_plans(logdir: Path, tmp_path: Path) -> None:
         replay_log(
             d / "tiny.mcap",
             _cfg(out),
-            components=Components(plan=crashing_plan, perceive_log=fake_perceive),
+            components=Components(plan=crashing_plan, perceive=fake_perceive),
         )
     assert sorted(p.name for p in (out / "plans").iterdir()) == ["dock.json", "field.json"]
     man = json.loads((out / "manifest.json").read_text())
@@ -439,7 +443,7 @@ def test_crash_keeps_finished_plans(logdir: Path, tmp_path: Path) -> None:
         replay_log(
             d / "tiny.mcap",
             _cfg(out2),
-            components=Components(plan=interrupting_plan, perceive_log=fake_perceive),
+            components=Components(plan=interrupting_plan, perceive=fake_perceive),
         )
     assert json.loads((out2 / "manifest.json").read_text())["status"] == "interrupted"
     assert (out2 / "plans" / "field.json").exists()

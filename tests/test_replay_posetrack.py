@@ -189,8 +189,8 @@ def test_non_increasing_stamps_are_dropped_with_a_warning() -> None:
 
 
 def test_track_errors_name_the_problem(tmp_path: Path) -> None:
-    with pytest.raises(LogError, match="orientation"):
-        PoseTrack.from_records(_fixes(np.arange(3.0), np.zeros((3, 2))), [], datum=DATUM)
+    with pytest.raises(LogError, match="orientation"):  # one fix: no course over ground
+        PoseTrack.from_records(_fixes(np.arange(1.0), np.zeros((1, 2))), [], datum=DATUM)
     with pytest.raises(LogError, match="position"):
         PoseTrack.from_records([], _atts(np.arange(3.0), np.zeros(3)))
     path, _ = write_log(tmp_path / "log", "mcap")
@@ -224,3 +224,24 @@ def test_static_tf_chains_and_inverts(tmp_path: Path) -> None:
         {"lidar_x": {"parent": "base_link", "translation": [1, 2, 3], "rpy_rad": [0, 0, 0]}}
     )
     np.testing.assert_allclose(ext.lookup("base_link", "lidar_x")[:3, 3], (1, 2, 3))
+
+
+def test_fix_alone_gives_heading_from_course_over_ground() -> None:
+    """Fixes only (no Imu, no Odometry): yaw = course over ground, with a warning."""
+    t = np.arange(0, 20, 0.1)
+    yaw_true = 0.3 + 0.05 * t  # a slow left turn at 1.5 m/s
+    x = np.cumsum(1.5 * 0.1 * np.cos(yaw_true))
+    y = np.cumsum(1.5 * 0.1 * np.sin(yaw_true))
+    track = PoseTrack.from_records(_fixes(t, np.column_stack([x, y])), [], datum=DATUM)
+    assert any("course over ground" in w for w in track.warnings)
+    s = track.sample(np.array([T0_NS + int(v * 1e9) for v in (2.0, 10.0, 15.0)], dtype=np.int64))
+    assert s.valid.all()
+    err = np.angle(np.exp(1j * (s.yaw_rad - (0.3 + 0.05 * np.array([2.0, 10.0, 15.0])))))
+    assert np.abs(err).max() < 0.05  # the chord lags/leads by half its length at most
+    # stopped at the end: the heading is held, not NaN or 0
+    x2 = np.concatenate([x, np.full(20, x[-1])])
+    y2 = np.concatenate([y, np.full(20, y[-1])])
+    t2 = np.arange(len(x2)) * 0.1
+    held = PoseTrack.from_records(_fixes(t2, np.column_stack([x2, y2])), [], datum=DATUM)
+    last = held.pose_at(T0_NS + int(round(t2[-1] * 1e9)))
+    assert last is not None and abs(last.yaw_rad - yaw_true[-1]) < 0.1

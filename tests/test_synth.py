@@ -202,7 +202,7 @@ def test_ins_noise_on_perturbs_only_the_ins(tmp_path: Path, dock_logs: dict[str,
 
 
 def test_truth_and_tasks_files(dock_logs: dict[str, Path]) -> None:
-    from replay.tasks import load_tasks, task_file_for
+    from eval.tasks import load_tasks, task_file_for
 
     path = dock_logs["mcap"]
     truth = load_truth(truth_file_for(path))

@@ -9,7 +9,11 @@ HELP = "replay a log's lidar scans into obstacle polygons (clustered, Douglas-Pe
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("log", help="ROS1 .bag, ROS2 bag directory, .db3 or .mcap")
-    parser.add_argument("--tasks", help="task file (default: <log stem>.tasks.json beside the log)")
+    parser.add_argument(
+        "--tasks",
+        help="task file (default: <log stem>.tasks.json beside the log; without one, topics "
+        "and frames are chosen from message types and /tf_static)",
+    )
     parser.add_argument(
         "--at",
         type=float,
@@ -86,10 +90,9 @@ def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from eval.errors import InputError
-    from perception import perceive_log
-    from replay import open_log
+    from eval.job import open_job, resolve_tasks_path
+    from perception import perceive_scans
     from replay.reader import LogWarning
-    from replay.tasks import load_tasks, task_file_for
 
     params = _parse_params(args.param)
     if args.at is not None and (not math.isfinite(args.at) or args.at < 0):
@@ -97,11 +100,7 @@ def run(args: argparse.Namespace) -> int:
     log_path = Path(args.log)
     if not log_path.exists():
         raise InputError("no such file or directory; check the log path", path=str(log_path))
-    tasks_path = args.tasks or task_file_for(log_path)
-    if tasks_path is None:
-        raise InputError(
-            "no task file beside the log (<log stem>.tasks.json); pass --tasks", path=str(log_path)
-        )
+    tasks_path = resolve_tasks_path(log_path, args.tasks, required=args.eval)
     out = None if args.output == "-" else Path(args.output)
     if out is not None and not out.parent.exists():
         raise InputError("output directory does not exist", path=str(out))
@@ -118,18 +117,25 @@ def run(args: argparse.Namespace) -> int:
                                            else ev.run.final), ev.metrics
             t_s = ev.t_s
         else:
-            tasks = load_tasks(tasks_path)
-            with open_log(log_path) as reader:
-                duration_s = reader.duration_ns * 1e-9
+            with open_job(log_path, tasks_path=tasks_path, tasks_required=False,
+                          perception_params=params) as job:
+                duration_s = (job.end_ns - job.start_ns) * 1e-9
                 if args.at is not None and args.at > duration_s + 1e-9:
                     raise InputError(
                         f"{args.at} s is after the end of the log ({duration_s:.3f} s)", field="--at"
                     )
-                snaps = () if args.at is None else (reader.start_ns + int(round(args.at * 1e9)),)
-                run_ = perceive_log(reader, tasks=tasks, params=params, snapshot_ns=snaps,
-                                    stop_after_last_snapshot=bool(snaps))
+                snaps = () if args.at is None else (job.start_ns + int(round(args.at * 1e9)),)
+                run_ = perceive_scans(job.posed_scans(), vessel_from_sensor=job.vessel_from_scan,
+                                      params=params, snapshot_ns=snaps,
+                                      stop_after_last_snapshot=bool(snaps))
                 omap = run_.snapshots[0] if snaps else run_.final
-                t_s = (omap.stamp_ns - reader.start_ns) * 1e-9
+                t_s = (omap.stamp_ns - job.start_ns) * 1e-9
+                at_ns = snaps[0] if snaps else job.end_ns
+                if job.first_posed_log_ns is None or job.first_posed_log_ns > at_ns:
+                    print(f"vvplan perceive: warning: {job.no_pose_cause(at_ns)}", file=sys.stderr)
+                if not args.quiet:
+                    for w in job.warnings:
+                        print(f"vvplan perceive: warning: {w}", file=sys.stderr)
             metrics = None
     doc = omap.to_geojson(raw=args.raw)
     doc["perception"] = {"params": params.to_dict(), "stats": run_.stats.to_dict()}

@@ -282,7 +282,7 @@ def synthesize(
 
     scans = points = 0
     next_progress_ns = 1_000_000_000
-    with open_writer(out, fmt, compression=compression) as w:
+    with open_writer(out, fmt, compression=compression, chunk_size=sensors.mcap_chunk_size) as w:
         w.write_static_tf(sensors.static_transforms(start_ns), log_time_ns=start_ns)
         for k in range(n_windows):
             w0, w1 = k * period_ns, min((k + 1) * period_ns, duration_ns)

@@ -13,7 +13,11 @@
   `/wamv/sensors/imu/imu/data` 50 Hz on `wamv/imu_wamv_link` at (0.3, -0.2, 1.3) m; all hanging
   from `wamv/base_link`. Stamps are simulation time, recorded with `--use-sim-time` (log time =
   header stamp, starting 8 s after Gazebo started: 1970-01-01T00:00:08Z). Its task file names no
-  topics and no frames: readers must find them from message types and /tf_static.
+  topics and no frames: readers must find them from message types and /tf_static. Plain .mcap
+  output uses 64 KiB chunks, about 2 s of this sparse log each: VRX publishes every ray (16 x
+  1875 points, ~1 MB a cloud), so a real VRX bag's 768 KiB chunks (the rosbag2 mcap plugin's
+  default) span well under a second; ours carry only the returns, so damage to one chunk costs
+  about as much log time as in a real bag only with a small chunk.
 """
 
 from __future__ import annotations
@@ -68,6 +72,7 @@ class SensorSuite:
     imu_translation_m: tuple[float, float, float]
     start_ns: int
     topics_in_task_file: bool = True
+    mcap_chunk_size: int = 4 * 1024 * 1024  # plain .mcap output (bytes of records per chunk)
     notes: tuple[str, ...] = field(default=())
 
     def static_transforms(self, stamp_ns: int) -> list[StaticTransform]:
@@ -119,6 +124,7 @@ SUITES: dict[str, SensorSuite] = {
         imu_topic="/wamv/sensors/imu/imu/data", imu_frame="wamv/imu_wamv_link",
         imu_translation_m=(0.3, -0.2, 1.3),
         start_ns=VRX_START_NS, topics_in_task_file=False,
+        mcap_chunk_size=64 * 1024,  # ~2 s of this log per chunk (see module docstring)
     ),
 }
 SUITE_NAMES = tuple(SUITES)

@@ -175,6 +175,45 @@ def _salvage_cut_chunk(f: IO[bytes], offset: int) -> tuple[list[Any], str] | Non
     return inner, problem or "cut at the end of its decodable data"
 
 
+def _decompress_chunk_salvage(chunk: Chunk) -> tuple[bytes, str | None]:
+    """The chunk's records, plus what went wrong: a zstd/lz4 error mid-stream keeps what
+    decoded before it. A CRC mismatch raises (the chunk is skipped): it cannot say which
+    record is damaged, and a damaged fix or transform would move the whole track."""
+    try:
+        return _decompress_chunk(chunk), None
+    except ValueError as exc:
+        if "CRC mismatch" in str(exc) or "unsupported chunk compression" in str(exc):
+            raise
+        reason = str(exc)
+    except Exception as exc:  # noqa: BLE001 - zstd/lz4 errors
+        reason = f"{type(exc).__name__}: {exc}"
+    data = _stream_decompress_until_error(chunk.compression, chunk.data)
+    if not data:
+        raise ValueError(reason)
+    return data, f"{reason}; the {len(data)} bytes decoded before the damage are replayed"
+
+
+def _stream_decompress_until_error(compression: str, data: bytes, piece: int = 1 << 14) -> bytes:
+    """Feed the compressed stream piece by piece and keep the output until the decoder fails."""
+    out = bytearray()
+    if compression == "zstd":
+        import zstandard
+
+        dec: Any = zstandard.ZstdDecompressor().decompressobj()
+    elif compression == "lz4":
+        import lz4.frame
+
+        dec = lz4.frame.LZ4FrameDecompressor()
+    else:
+        return bytes(data)
+    for k in range(0, len(data), piece):
+        try:
+            out += dec.decompress(data[k : k + piece])
+        except Exception:  # noqa: BLE001 - the damage: stop here
+            break
+    return bytes(out)
+
+
 def _parse_chunk(data: bytes) -> tuple[list[Any], str | None]:
     """Strictly parse a decompressed chunk: Schema, Channel and (channel_id, log_time, payload)
     tuples (payload a memoryview). Stops at the first record that cannot be right (unknown
@@ -445,9 +484,10 @@ class McapLog(LogReader):
             ci = payload
             try:
                 self._f.seek(ci.chunk_start_offset + 1 + 8)
-                records, problem = _parse_chunk(
-                    _decompress_chunk(Chunk.read(ReadDataStream(self._f)))
-                )
+                raw, damage = _decompress_chunk_salvage(Chunk.read(ReadDataStream(self._f)))
+                records, problem = _parse_chunk(raw)
+                if damage is not None:
+                    problem = damage if problem is None else f"{damage}; {problem}"
             except Exception as exc:  # noqa: BLE001 - CRC, zstd, lz4, struct, EndOfFile: a bad chunk
                 self._warn(
                     key=("chunk", ci.chunk_start_offset),
@@ -530,7 +570,10 @@ class McapLog(LogReader):
                     yield from flush(rec.message_start_time)
                     end_byte = rec_end = f.tell()
                     try:
-                        inner, problem = _parse_chunk(_decompress_chunk(rec))
+                        raw, damage = _decompress_chunk_salvage(rec)
+                        inner, problem = _parse_chunk(raw)
+                        if damage is not None:
+                            problem = damage if problem is None else f"{damage}; {problem}"
                     except Exception as exc:  # noqa: BLE001 - a bad chunk: skip it, keep reading
                         self._warn(
                             key=("chunk", end_byte),

@@ -5,7 +5,9 @@
  "datum": {"lat": 21.30996, "lon": -157.8901, "alt": 0.0},  # optional: default = first GPS fix
  "topics": {"lidar": ["/lidar/front/points"], "fix": "/gps/fix", "imu": "/imu/data",
             "odom": null, "tf_static": "/tf_static"},   # or a preset name: "vvplan" | "vrx",
-                                                         # or {"preset": "vrx", "fix": "/my/fix"}
+                                                         # or {"preset": "vrx", "fix": "/my/fix"},
+                                                         # or "auto" / left out: by message type
+ "vessel_frame": "wamv/base_link",                       # optional, else found in /tf_static
  "params": {"d_min": 1.5, "d_safe": 5.0, "turn_radius": 2.5, "budget_ms": 1000},
  "extrinsics": {"lidar_front": {"parent": "base_link", "translation": [1.5, 0, 1.2],
                                 "rotation_xyzw": [0, 0, 0, 1]}},   # optional, else /tf_static
@@ -26,32 +28,15 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from replay.errors import LogFormatError, MissingTopicError, TaskFileError
+from replay.errors import TaskFileError
+from replay.topics import TopicMap
 
 if TYPE_CHECKING:
     from replay.posetrack import Datum
-    from replay.reader import LogReader
 
 Pose3 = tuple[float, float, float]
-KNOWN_KEYS = {"source", "datum", "topics", "params", "requests", "extrinsics"}
+KNOWN_KEYS = {"source", "datum", "topics", "params", "requests", "extrinsics", "vessel_frame"}
 LOG_SUFFIXES = (".mcap", ".bag", ".db3")
-
-
-@dataclass(frozen=True)
-class TopicMap:
-    """Topic names by role. `lidar` may list several sensors; fix/imu/odom may be None.
-    `vessel_frame` is the tf frame of the hull (ours: base_link; VRX: wamv/base_link)."""
-
-    lidar: tuple[str, ...]
-    fix: str | None
-    imu: str | None
-    odom: str | None
-    tf_static: str = "/tf_static"
-    vessel_frame: str = "base_link"
-
-    def required(self) -> tuple[str, ...]:
-        """Every topic named here (tf_static included), in a stable order."""
-        return tuple(t for t in (*self.lidar, self.fix, self.imu, self.odom, self.tf_static) if t)
 
 
 @dataclass(frozen=True)
@@ -77,12 +62,13 @@ class TaskSpec:
 
     source: Path | None
     datum: Datum | None
-    topics: TopicMap
+    topics: TopicMap | None  # None: choose by message type (`replay.topics.choose_topics`)
     params: dict[str, float]
     requests: tuple[Request, ...]
     extrinsics: dict[str, Any] | None
     extra: dict[str, Any] = field(default_factory=dict)
     path: Path | None = None
+    vessel_frame: str | None = None  # None: the topics' preset's, else found in the static tree
 
 
 class _Ctx:
@@ -124,19 +110,20 @@ def _topic(ctx: _Ctx, where: str, v: Any, *, optional: bool = True) -> str | Non
     return v.strip()
 
 
-def _topics(ctx: _Ctx, v: Any) -> TopicMap:
+def _topics(ctx: _Ctx, v: Any) -> TopicMap | None:
     from replay.presets import PRESETS
 
     def preset(name: Any, where: str) -> TopicMap:
         if not isinstance(name, str) or name not in PRESETS:
             raise ctx.fail(
                 where,
-                f"unknown topic preset {json.dumps(name)}; use one of {', '.join(sorted(PRESETS))}",
+                f"unknown topic preset {json.dumps(name)}; use one of {', '.join(sorted(PRESETS))} "
+                '(or "auto": by message type)',
             )
         return PRESETS[name]
 
-    if v is None:
-        return PRESETS["vvplan"]
+    if v is None or v == "auto":
+        return None
     if isinstance(v, str):
         return preset(v, "topics")
     if not isinstance(v, dict):
@@ -181,7 +168,7 @@ def _topics(ctx: _Ctx, v: Any) -> TopicMap:
     vessel_frame = (
         _topic(ctx, "topics.vessel_frame", v["vessel_frame"], optional=False)
         if "vessel_frame" in v
-        else (base.vessel_frame if base is not None else "base_link")
+        else (base.vessel_frame if base is not None else None)
     )
     return TopicMap(
         lidar=lidar,
@@ -189,7 +176,7 @@ def _topics(ctx: _Ctx, v: Any) -> TopicMap:
         imu=imu,
         odom=odom,
         tf_static=tf_static or "/tf_static",
-        vessel_frame=vessel_frame or "base_link",
+        vessel_frame=vessel_frame,
     )
 
 
@@ -341,6 +328,8 @@ def load_tasks(path: str | Path) -> TaskSpec:
         extrinsics=_extrinsics(ctx, doc.get("extrinsics")),
         extra={k: v for k, v in doc.items() if k not in KNOWN_KEYS},
         path=p,
+        vessel_frame=(_topic(ctx, "vessel_frame", doc["vessel_frame"])
+                      if doc.get("vessel_frame") is not None else None),
     )
 
 
@@ -360,46 +349,3 @@ def task_file_for(log_path: str | Path) -> Path | None:
                 p.parent / "tasks.json",
             ]
     return next((c for c in candidates if c.is_file()), None)
-
-
-def check_topics(spec: TaskSpec, reader: LogReader) -> None:
-    """Raise MissingTopicError if the log lacks a topic the task needs (listing what it has), or
-    LogFormatError if a needed topic has the wrong message type. /tf_static is optional when
-    the task gives `extrinsics`."""
-    from replay.decode import normalize_msgtype
-    from replay.presets import PRESETS, guess_preset
-
-    have = reader.topics()
-    need = list(spec.topics.required())
-    if (
-        spec.extrinsics is not None
-        and spec.topics.tf_static in need
-        and spec.topics.tf_static not in have
-    ):
-        need.remove(spec.topics.tf_static)
-    missing = [t for t in need if t not in have]
-    if missing:
-        hint = ""
-        guess = guess_preset(have)
-        if guess is not None and PRESETS[guess] != spec.topics:
-            hint = f'; the log matches topic preset "{guess}": set "topics": "{guess}" in the task file'
-        src = f" (task file {spec.path})" if spec.path else ""
-        raise MissingTopicError(
-            f"{reader.path}: missing topic(s) {', '.join(missing)} needed by the task{src}; "
-            f"the log has: {', '.join(sorted(have)) or 'no topics'}{hint}"
-        )
-    expect = [(t, "sensor_msgs/msg/PointCloud2") for t in spec.topics.lidar]
-    for topic, msgtype in (
-        (spec.topics.fix, "sensor_msgs/msg/NavSatFix"),
-        (spec.topics.imu, "sensor_msgs/msg/Imu"),
-        (spec.topics.odom, "nav_msgs/msg/Odometry"),
-        (spec.topics.tf_static, "tf2_msgs/msg/TFMessage"),
-    ):
-        if topic:
-            expect.append((topic, msgtype))
-    for topic, msgtype in expect:
-        if topic in have and normalize_msgtype(have[topic].msgtype) != msgtype:
-            raise LogFormatError(
-                f"{reader.path}: topic {topic} has type {have[topic].msgtype}, the task needs {msgtype}; "
-                "fix the topic names in the task file"
-            )

@@ -1,4 +1,4 @@
-"""Task files, topic presets and the task <-> log topic check."""
+"""Task files (eval.tasks), topic presets and the task <-> log topic check (eval.job)."""
 
 from __future__ import annotations
 
@@ -9,6 +9,8 @@ from typing import Any
 import pytest
 from test_replay_logs import write_log
 
+from eval.job import check_topics as _check_topics
+from eval.tasks import load_tasks, task_file_for
 from replay import (
     PRESETS,
     Datum,
@@ -16,13 +18,15 @@ from replay import (
     MissingTopicError,
     TaskFileError,
     TopicMap,
-    check_topics,
     guess_preset,
-    load_tasks,
     open_log,
-    task_file_for,
 )
 from replay.presets import preset_for
+
+
+def check_topics(spec: Any, reader: Any) -> None:
+    _check_topics(spec.topics, reader, tasks_path=spec.path)
+
 
 DOC: dict[str, Any] = {
     "datum": {"lat": 21.30996, "lon": -157.8901, "alt": 0.0},
@@ -74,7 +78,7 @@ def test_presets_and_defaults(tmp_path: Path) -> None:
     assert load_tasks(_write(tmp_path, {"topics": "vrx", "requests": []})).topics == PRESETS["vrx"]
     spec = load_tasks(_write(tmp_path, {"requests": [{"t_s": 1, "goal": [0, 0, 0]}]}))
     assert (
-        spec.topics == PRESETS["vvplan"]
+        spec.topics is None  # no topics: chosen by message type when the log is opened
         and spec.datum is None
         and spec.requests[0].name == "request0"
     )
@@ -208,7 +212,8 @@ def test_check_topics(tmp_path: Path) -> None:
                 {**DOC, "topics": {**DOC["topics"], "tf_static": "/none"}, "extrinsics": ext},
             )
         )
-        check_topics(no_tf, reader)  # extrinsics replace /tf_static
+        check_topics(no_tf, reader)  # /tf_static is optional (extrinsics may replace it)
+    assert load_tasks(_write(tmp_path, {**DOC, "topics": "auto"})).topics is None
 
 
 def test_vessel_frame_and_request_stamp(tmp_path: Path) -> None:
@@ -235,22 +240,21 @@ def test_static_tf_for_task(tmp_path: Path) -> None:
         }
     }
     with open_log(path) as reader:
-        plain = StaticTf.for_task(reader, load_tasks(_write(tmp_path, DOC)))
+        plain = StaticTf.for_log(reader)
         assert plain.lookup("base_link", "lidar_front")[0, 3] == 1.5
-        over = StaticTf.for_task(reader, load_tasks(_write(tmp_path, {**DOC, "extrinsics": ext})))
+        over = StaticTf.for_log(reader, extrinsics=ext)
         assert over.lookup("base_link", "lidar_front")[0, 3] == 9.0 and "gps" in over.frames
-        none = load_tasks(
-            _write(tmp_path, {**DOC, "topics": {**DOC["topics"], "tf_static": "/nope"}})
-        )
+        none = StaticTf.for_log(reader, topic="/nope")
+        assert not none.frames
         with pytest.raises(LogError, match="extrinsics"):
-            StaticTf.for_task(reader, none)
+            none.lookup("base_link", "lidar_front")
 
 
 def test_request_params_override(tmp_path) -> None:
     import json
 
+    from eval.tasks import load_tasks
     from replay.errors import TaskFileError
-    from replay.tasks import load_tasks
 
     doc = {
         "topics": "vvplan",
