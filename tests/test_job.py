@@ -257,6 +257,42 @@ def test_damaged_vrx_logs_still_plan_with_warnings(vrx_logs: dict[str, Path], tm
     _assert_good_dock_plan(metrics)
 
 
+def _copy_bag(src: Path, dst: Path) -> None:
+    if src.is_dir():
+        shutil.copytree(src, dst)
+    else:
+        shutil.copy(src, dst)
+    for suffix in (".tasks.json", ".truth.json"):
+        name = (src.name + suffix) if src.is_dir() else src.with_suffix(suffix).name
+        target = (dst.name + suffix) if dst.is_dir() else dst.with_suffix(suffix).name
+        shutil.copy(src.with_name(name), dst.with_name(target))
+
+
+@pytest.mark.parametrize("fmt", ["ros2-db3", "ros1"])
+def test_bit_flip_in_sqlite_and_ros1_vrx_logs_still_plans(vrx_logs: dict[str, Path], tmp_path: Path,
+                                                          fmt: str) -> None:
+    """One flipped bit a third of the way in: a .db3 b-tree page (its rows are skipped), a ROS1
+    record header (that record is skipped)."""
+    import re
+
+    dst = tmp_path / vrx_logs[fmt].name
+    _copy_bag(vrx_logs[fmt], dst)
+    f = next(dst.glob("*.db3")) if dst.is_dir() else dst
+    data = bytearray(f.read_bytes())
+    if fmt == "ros2-db3":
+        page = len(data) // 4096 // 3
+        data[page * 4096] ^= 0x10  # the page type byte
+    else:
+        ops = [m.start() for m in re.finditer(b"op=", bytes(data))]
+        data[ops[len(ops) // 3] + 1] ^= 0x80
+    f.write_bytes(bytes(data))
+    rc, metrics = _replay(dst, tmp_path / "run")
+    assert rc == 0
+    warns = "\n".join(metrics["log"]["warnings"])
+    assert "damaged" in warns, warns
+    _assert_good_dock_plan(metrics)
+
+
 def _odometry_only(src: Path, dst: Path) -> None:
     """The VRX log with its fix + imu replaced by 50 Hz nav_msgs/Odometry (local ENU about the
     same datum, child frame wamv/base_link), as a robot_localization output would be."""

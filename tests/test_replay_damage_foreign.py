@@ -34,8 +34,10 @@ def test_bit_flip_in_a_db3_page_gives_the_rows_before_it(tmp_path: Path) -> None
     db.write_bytes(bytes(data))
     counts, warns = _read_all(path)
     total = sum(exp.counts.values())
-    assert 0 < sum(counts.values()) < total
+    # the rows on the damaged page are lost; those before and after it are read
+    assert 0.7 * total < sum(counts.values()) < total
     assert any("damaged SQLite data" in w for w in warns), warns
+    assert set(counts) == set(exp.counts)
 
 
 def test_bit_flip_in_a_db3_cli_info_exits_0_with_warnings(tmp_path: Path, capsys) -> None:

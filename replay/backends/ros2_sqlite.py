@@ -13,8 +13,10 @@ point into subfolders (absent in a very old file: every *.db3 in the folder); zs
 is undone per file (`compression_mode: FILE`, `.db3.zstd` decompressed by streaming into a
 temporary folder) or per message (`MESSAGE`). Split bags are merged in log-time order.
 
-Damage: a corrupt SQLite page ends the file's messages where SQLite first fails (the rows before
-it are replayed) with a warning; a file SQLite cannot open at all is LogCorruptError (one line).
+Damage: where SQLite meets a corrupt page, the rows before it are replayed, then the remaining
+rows are fetched one by one by row id (the rows on damaged pages fail and are skipped, with a
+warning counting them); a file SQLite cannot open at all is LogCorruptError (one line). Counts
+of a damaged file come from the rows readable in order before the damage.
 """
 
 from __future__ import annotations
@@ -195,18 +197,32 @@ class Ros2SqliteLog(LogReader):
     def _count_until_damage(
         self, f: _File, exc: sqlite3.DatabaseError
     ) -> list[tuple[int, int, int, int]]:
-        """Counts by reading rows one by one up to the first damaged page (with a warning)."""
+        """Counts by fetching the rows one by one by row id (rows on damaged pages skipped),
+        with a warning."""
         stats: dict[int, list[int]] = {}
         try:
-            for tid, t in f.conn.execute("SELECT topic_id, timestamp FROM messages ORDER BY id"):
-                s = stats.setdefault(int(tid), [0, int(t), int(t)])
-                s[0] += 1
-                s[1], s[2] = min(s[1], int(t)), max(s[2], int(t))
+            row = f.conn.execute("SELECT max(id) FROM messages").fetchone()
+            max_id = int(row[0]) if row and row[0] is not None else 0
         except sqlite3.DatabaseError:
-            pass
+            max_id = 0
+        lost = 0
+        for rowid in range(1, max_id + 1):
+            try:
+                r = f.conn.execute(
+                    "SELECT topic_id, timestamp FROM messages WHERE id = ?", (rowid,)
+                ).fetchone()
+            except sqlite3.DatabaseError:
+                lost += 1
+                continue
+            if r is None:
+                continue
+            tid, t = int(r[0]), int(r[1])
+            s = stats.setdefault(tid, [0, t, t])
+            s[0] += 1
+            s[1], s[2] = min(s[1], t), max(s[2], t)
         self._warn(
-            f"{f.shown}: damaged SQLite data ({exc}); only the {sum(s[0] for s in stats.values())} "
-            "message(s) before the damage are read",
+            f"{f.shown}: damaged SQLite data ({exc}); {sum(s[0] for s in stats.values())} "
+            f"message(s) readable, {lost} on damaged pages skipped",
             key=("damaged", str(f.shown)),
         )
         return [(tid, s[0], s[1], s[2]) for tid, s in stats.items()]
@@ -254,19 +270,56 @@ class Ros2SqliteLog(LogReader):
             sql += " AND timestamp < ?"
             args.append(int(stop_ns))
         sql += " ORDER BY timestamp, id"
-        last_t: int | None = None
+        last: tuple[int, int] | None = None
         try:
             for t, rowid, tid, data in f.conn.execute(sql, args):
-                last_t = int(t)
+                last = (int(t), int(rowid))
                 name, msgtype = f.topics[int(tid)]
                 yield int(t), order, int(rowid), name, msgtype, data
+            return
         except sqlite3.DatabaseError as exc:
-            where = ("the start" if last_t is None
-                     else f"t={(last_t - self.start_ns) / 1e9:.3f} s")
-            self._warn(
-                f"{f.shown}: damaged SQLite data ({exc}); replay of this file stopped after {where}",
-                key=("stop", str(f.shown), start_ns, stop_ns),
-            )
+            error = exc
+        yield from self._rows_after_damage(f, set(ids), start_ns, stop_ns, order, last, error)
+
+    def _rows_after_damage(
+        self, f: _File, ids: set[int], start_ns: int | None, stop_ns: int | None, order: int,
+        last: tuple[int, int] | None, error: sqlite3.DatabaseError,
+    ) -> Iterator[tuple[int, int, int, str, str, Any]]:
+        """After SQLite met a damaged page: fetch the remaining rows one by one by row id (the
+        rows on damaged pages fail and are skipped), in id order, which is rosbag2's write
+        order. Rows already yielded (up to `last` in (timestamp, id) order) are not repeated."""
+        where = "the start" if last is None else f"t={(last[0] - self.start_ns) / 1e9:.3f} s"
+        try:
+            row = f.conn.execute("SELECT max(id) FROM messages").fetchone()
+            max_id = int(row[0]) if row and row[0] is not None else 0
+        except sqlite3.DatabaseError:
+            max_id = 0
+        lost = kept = 0
+        for rowid in range(1, max_id + 1):
+            try:
+                r = f.conn.execute(
+                    "SELECT timestamp, topic_id, data FROM messages WHERE id = ?", (rowid,)
+                ).fetchone()
+            except sqlite3.DatabaseError:
+                lost += 1
+                continue
+            if r is None:
+                continue
+            t, tid = int(r[0]), int(r[1])
+            if last is not None and (t, rowid) <= last:
+                continue
+            if tid not in ids or (start_ns is not None and t < start_ns) or (
+                stop_ns is not None and t >= stop_ns
+            ):
+                continue
+            kept += 1
+            name, msgtype = f.topics[tid]
+            yield t, order, rowid, name, msgtype, r[2]
+        self._warn(
+            f"{f.shown}: damaged SQLite data ({error}) after {where}: {lost} row(s) on damaged "
+            f"pages skipped, {kept} later row(s) read by row id",
+            key=("stop", str(f.shown), start_ns, stop_ns),
+        )
 
     def _raw(
         self, topics: set[str] | None, start_ns: int | None, stop_ns: int | None
