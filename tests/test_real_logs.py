@@ -96,3 +96,47 @@ def test_empty_bag_has_no_time_span(capsys: pytest.CaptureFixture[str]) -> None:
     rc, info = _info_json(REAL / "r2_v4_empty_sqlite", capsys)
     assert rc == 0 and info["message_count"] == 0
     assert info["start_ns"] is None and info["start_utc"] is None
+
+
+def _compressed_bag(tmp_path: Path, mode: str, version: int) -> tuple[Path, list[tuple[int, float]]]:
+    """A rosbags-written ROS2 sqlite3 bag with zstd compression (FILE or MESSAGE mode) of 30
+    NavSatFix messages; returns the bag and the (log time, latitude) written."""
+    import numpy as np
+    from rosbags.rosbag2 import CompressionFormat, CompressionMode, Writer
+    from rosbags.typesys import Stores, get_typestore
+
+    ts = get_typestore(Stores.ROS2_HUMBLE)
+    T = ts.types
+    bag = tmp_path / f"bag_{mode}_{version}"
+    want = []
+    w = Writer(bag, version=version)
+    w.set_compression(getattr(CompressionMode, mode), CompressionFormat.ZSTD)
+    with w:
+        c = w.add_connection("/fix", "sensor_msgs/msg/NavSatFix", typestore=ts)
+        for i in range(30):
+            t = 1_700_000_000_000_000_000 + i * 100_000_000
+            hdr = T["std_msgs/msg/Header"](stamp=T["builtin_interfaces/msg/Time"](
+                sec=t // 10**9, nanosec=t % 10**9), frame_id="gps")
+            lat = 21.3 + i * 1e-5
+            msg = T["sensor_msgs/msg/NavSatFix"](
+                header=hdr, status=T["sensor_msgs/msg/NavSatStatus"](status=0, service=1),
+                latitude=lat, longitude=-157.89, altitude=0.0,
+                position_covariance=np.zeros(9), position_covariance_type=0)
+            w.write(c, t, ts.serialize_cdr(msg, c.msgtype))
+            want.append((t, lat))
+    return bag, want
+
+
+@pytest.mark.parametrize("mode", ["FILE", "MESSAGE"])
+@pytest.mark.parametrize("version", [8, 9])
+def test_zstd_compressed_ros2_bags(tmp_path: Path, mode: str, version: int) -> None:
+    from replay import open_log
+
+    bag, want = _compressed_bag(tmp_path, mode, version)
+    if mode == "FILE":
+        assert next(bag.glob("*.db3.zstd"))
+    with open_log(bag) as r:
+        got = [(t, rec.lat_deg) for _, t, rec in r.messages()]
+        assert r.topics()["/fix"].count == 30 and not r.warnings
+        assert (r.start_ns, r.end_ns) == (want[0][0], want[-1][0])
+    assert got == want
