@@ -43,7 +43,7 @@ import time
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import shapely
@@ -55,6 +55,9 @@ from eval.progress import progress_bar
 from eval.recording import Recording, RecordingOptions
 from planner.termination import Deadline, MaxIterations, Never, TerminationCondition
 from planner.types import PlannerParams, PlanResult, PlanStatus, Pose2D, TerminationReason
+
+if TYPE_CHECKING:
+    from eval.job import Job
 
 PlanFn = Callable[..., PlanResult]
 _SAFE_NAME = re.compile(r"[A-Za-z0-9_\-][A-Za-z0-9_.\-]*")
@@ -560,7 +563,7 @@ class _PassResult:
 
 
 def _perception_pass(
-    job: Any,
+    job: Job,
     *,
     track: Any,
     recording: Recording | None,
