@@ -348,13 +348,23 @@ def test_fix_alone_replays_with_a_course_over_ground_warning(vrx_logs: dict[str,
                                                              tmp_path: Path) -> None:
     from replay.types import Attitude
 
+    from eval.job import open_job
+    from eval.truth import load_truth
+
     log = tmp_path / "fixonly.mcap"
     _rewrite(vrx_logs["mcap"], log, lambda topic, t, rec, i: None if isinstance(rec, Attitude) else rec)
+    # the heading from the course over ground follows the true yaw (it lags in turns)
+    traj = np.asarray(load_truth(log.with_suffix(".truth.json")).trajectory)
+    with open_job(log) as job:
+        s = job.track.sample((job.start_ns + traj[:, 0] * 1e9).astype(np.int64))
+    err = np.degrees(np.abs(np.angle(np.exp(1j * (s.yaw_rad - traj[:, 3])))))[s.valid]
+    assert s.valid.mean() > 0.95 and np.median(err) < 3.0
     rc, metrics = _replay(log, tmp_path / "run")
     assert metrics["log"]["pose_source"].startswith("fix alone")
     assert any("course over ground" in w for w in metrics["log"]["warnings"])
-    plan = metrics["plans"]["dock"]
-    assert rc in (0, 1, 3) and plan["status"] is not None  # a plan or an honest no_path/check
+    # A heading wrong by degrees in turns smears the dock at 60-80 m: the plan (or the
+    # planner's honest refusal, e.g. invalid_goal) is reported, never a crash.
+    assert rc in (0, 1, 3) and metrics["plans"]["dock"]["status"] is not None
 
 
 def test_task_vessel_frame_and_missing_lidar_transform(vrx_logs: dict[str, Path], tmp_path: Path,
