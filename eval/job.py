@@ -23,23 +23,27 @@ from __future__ import annotations
 
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field, replace
+from functools import cached_property
 from pathlib import Path
 from types import TracebackType
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
 
 from eval.errors import InputError
 from eval.tasks import TaskSpec, load_tasks, task_file_for
-from perception import PerceptionParams, PosedScan
-from planner import PlannerParams
 from replay.clock import TimeBase, TopicClock, time_base_from, topic_clocks, utc
 from replay.errors import ClockError, FrameError, LogError, LogFormatError, MissingTopicError
 from replay.posetrack import PoseTrack
 from replay.reader import LogReader, open_log
 from replay.tf import StaticTf, find_vessel_frame
 from replay.topics import TopicMap, choose_topics
-from replay.types import LidarScan
+from replay.types import LidarScan, PosedScan
+
+if TYPE_CHECKING:  # imported where used: a replay-only caller (scripts/bench_replay.py)
+    from perception import PerceptionParams  # does not load perception or the planner
+    from planner import PlannerParams
 
 
 def check_topics(topics: TopicMap, reader: LogReader, *, tasks_path: Path | None) -> None:
@@ -88,9 +92,8 @@ class Job:
     vessel_frame: str
     vessel_frame_source: str
     track: PoseTrack
-    planner_params: PlannerParams
-    budget_s: float | None
-    perception_params: PerceptionParams
+    budget_ms: float | None = None  # a command-line override of the task's budget_ms
+    perception_override: PerceptionParams | None = None
     warnings: list[str] = field(default_factory=list)
     first_posed_log_ns: int | None = None  # log time of the first scan that had a pose
     _mounts: dict[str, NDArray[np.float64]] = field(default_factory=dict)
@@ -107,6 +110,25 @@ class Job:
 
     def close(self) -> None:
         self.reader.close()
+
+    # --- typed parameters (built on first use: a replay-only caller loads no planner) --------
+    @cached_property
+    def planner_params(self) -> PlannerParams:
+        """PlannerParams from the task's params (d_min, d_safe, turn_radius)."""
+        from eval.pipeline import planner_params
+
+        return planner_params(self.spec.params, source=str(self.tasks_path))
+
+    @cached_property
+    def budget_s(self) -> float | None:
+        """Planning budget in seconds (None = to completion): the override wins."""
+        from eval.pipeline import budget_seconds
+
+        return budget_seconds(self.budget_ms, self.spec.params)
+
+    @cached_property
+    def perception_params(self) -> PerceptionParams:
+        return _perception_params(self.spec, self.perception_override)
 
     # --- what perception sees ---------------------------------------------------------------
     def vessel_from_sensor(self, frame: str, *, topic: str = "") -> NDArray[np.float64]:
@@ -228,6 +250,8 @@ def pose_source(t: TopicMap) -> str:
 
 
 def _perception_params(spec: TaskSpec, override: PerceptionParams | None) -> PerceptionParams:
+    from perception import PerceptionParams
+
     if override is not None:
         return override
     values = (spec.extra or {}).get("perception")
@@ -268,30 +292,25 @@ def open_job(
 ) -> Job:
     """Open `log_path` with its task file (given, or `<log>.tasks.json` beside it; with
     tasks_required=False a missing task file means: topics by type, no requests; `spec` is the
-    task file already loaded) and build the Job (module docstring). Raises InputError / LogError subclasses with one-line messages."""
-    from eval.pipeline import budget_seconds, planner_params
-
+    task file already loaded) and build the Job (module docstring). Raises InputError /
+    LogError subclasses with one-line messages."""
     log = Path(log_path)
     if not log.exists():
         raise InputError("no such file or directory; check the log path", path=str(log))
     tp = resolve_tasks_path(log, tasks_path, required=tasks_required)
     if spec is None:
         spec = load_tasks(tp) if tp is not None else _empty_spec()
-    planner = planner_params(spec.params, source=str(tp))
-    budget_s = budget_seconds(budget_ms, spec.params)
-    pparams = _perception_params(spec, perception_params)
     reader = open_log(log)
     try:
-        return _build(log, tp, spec, reader, planner, budget_s, pparams, max_gap_s)
+        job = _build(log, tp, spec, reader, max_gap_s)
+        job.budget_ms, job.perception_override = budget_ms, perception_params
+        return job
     except BaseException:
         reader.close()
         raise
 
 
-def _build(
-    log: Path, tp: Path | None, spec: TaskSpec, reader: LogReader, planner: PlannerParams,
-    budget_s: float | None, pparams: PerceptionParams, max_gap_s: float,
-) -> Job:
+def _build(log: Path, tp: Path | None, spec: TaskSpec, reader: LogReader, max_gap_s: float) -> Job:
     warnings: list[str] = []
     # -- topics
     if spec.topics is not None:
@@ -338,8 +357,7 @@ def _build(
     job = Job(
         log_path=log, tasks_path=tp, spec=spec, reader=reader, topics=topics,
         topics_source=source, time_base=time_base, tf=tf, vessel_frame=vessel,
-        vessel_frame_source=vsource, track=track, planner_params=planner, budget_s=budget_s,
-        perception_params=pparams, warnings=warnings,
+        vessel_frame_source=vsource, track=track, warnings=warnings,
     )
     for topic, frame in frames.items():
         if topic in topics.lidar:

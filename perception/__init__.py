@@ -7,7 +7,7 @@ never opens a log). See perception/mapper.py for the per-scan pipeline.
 
 from perception.mapper import ObstacleMapper
 from perception.params import PerceptionParams
-from perception.run import PosedScan, perceive_scans
+from perception.run import PosedScan, perceive_scans  # PosedScan: replay.types
 from perception.types import Obstacle, ObstacleMap, PerceptionRun, RunStats, ScanStats
 
 __all__ = [

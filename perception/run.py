@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Iterable, Sequence
-from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
@@ -18,19 +17,9 @@ from numpy.typing import NDArray
 from perception.mapper import ObstacleMapper
 from perception.params import PerceptionParams
 from perception.types import ObstacleMap, PerceptionRun, RunStats
-from replay.types import LidarScan
+from replay.types import LidarScan, PosedScan
 
 _DEFAULT_PARAMS = PerceptionParams()
-
-
-@dataclass(frozen=True, slots=True)
-class PosedScan:
-    """A lidar scan with the vessel pose at its stamp (4x4 world_from_vessel, or None in a GPS
-    dropout / outside the track) and the log time at which it was recorded."""
-
-    scan: LidarScan
-    world_from_vessel: NDArray[np.float64] | None
-    log_time_ns: int
 
 
 def perceive_scans(

@@ -75,28 +75,44 @@ class TimeBase:
         }
 
 
-def topic_clocks(reader: LogReader, topics: Sequence[str]) -> list[TopicClock]:
-    """Header stamp vs log time of the first few messages of each topic (decoded)."""
-    have = reader.topics()
+def topic_clocks(
+    reader: LogReader, topics: Sequence[str], *, window_s: float = 30.0
+) -> list[TopicClock]:
+    """Header stamp vs log time of the first few messages of each topic (decoded), in one pass
+    over the start of the log (a topic not met within `window_s` of log time is read alone)."""
     from replay.types import Odometry, StaticTransform
 
+    have = reader.topics()
+    wanted = [t for t in dict.fromkeys(topics) if t in have and have[t].count > 0]
+    pairs: dict[str, list[tuple[int, int]]] = {t: [] for t in wanted}
+    frames: dict[str, str] = {}
+
+    def take(topic: str, log_ns: int, rec: object) -> None:
+        if isinstance(rec, StaticTransform) or len(pairs[topic]) >= SAMPLES_PER_TOPIC:
+            return
+        if not pairs[topic]:
+            frame = rec.child_frame_id if isinstance(rec, Odometry) else getattr(rec, "frame_id", "")
+            frames[topic] = str(frame).lstrip("/")
+        pairs[topic].append((int(getattr(rec, "stamp_ns", log_ns)), int(log_ns)))
+
+    if wanted:
+        stop = reader.start_ns + int(window_s * 1e9)
+        for topic, log_ns, rec in reader.messages(topics=wanted):
+            take(topic, log_ns, rec)
+            if all(len(v) >= SAMPLES_PER_TOPIC for v in pairs.values()) or log_ns > stop:
+                break
+    for topic in wanted:
+        if not pairs[topic]:  # starts late: read it alone
+            for _t, log_ns, rec in reader.messages(topics=[topic]):
+                take(topic, log_ns, rec)
+                if len(pairs[topic]) >= SAMPLES_PER_TOPIC:
+                    break
     out = []
-    for topic in topics:
-        if topic not in have or have[topic].count == 0:
-            continue
-        pairs: list[tuple[int, int]] = []
-        frame = ""
-        for _t, log_ns, rec in reader.messages(topics=[topic]):
-            if isinstance(rec, StaticTransform):
-                break
-            if not pairs:
-                frame = rec.child_frame_id if isinstance(rec, Odometry) else rec.frame_id
-            pairs.append((int(rec.stamp_ns), int(log_ns)))
-            if len(pairs) >= SAMPLES_PER_TOPIC:
-                break
-        if pairs:
-            offset = int(statistics.median(s - lg for s, lg in pairs))
-            out.append(TopicClock(topic, pairs[0][0], pairs[0][1], offset, frame.lstrip("/")))
+    for topic in wanted:
+        got = pairs[topic]
+        if got:
+            offset = int(statistics.median(s - lg for s, lg in got))
+            out.append(TopicClock(topic, got[0][0], got[0][1], offset, frames.get(topic, "")))
     return out
 
 

@@ -96,3 +96,14 @@ class StaticTransform:
 
 
 Record = LidarScan | NavFix | Attitude | Odometry | StaticTransform
+
+
+@dataclass(frozen=True, slots=True)
+class PosedScan:
+    """A lidar scan with the vessel pose at its stamp (4x4 world_from_vessel, or None in a GPS
+    dropout / outside the track) and the log time at which it was recorded: what perception
+    consumes (`perception.perceive_scans`), built by the pipeline's job seam (`eval.job`)."""
+
+    scan: LidarScan
+    world_from_vessel: NDArray[np.float64] | None
+    log_time_ns: int
