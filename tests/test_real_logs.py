@@ -98,18 +98,21 @@ def test_empty_bag_has_no_time_span(capsys: pytest.CaptureFixture[str]) -> None:
     assert info["start_ns"] is None and info["start_utc"] is None
 
 
-def _compressed_bag(tmp_path: Path, mode: str, version: int) -> tuple[Path, list[tuple[int, float]]]:
-    """A rosbags-written ROS2 sqlite3 bag with zstd compression (FILE or MESSAGE mode) of 30
-    NavSatFix messages; returns the bag and the (log time, latitude) written."""
+def _compressed_bag(
+    tmp_path: Path, mode: str, version: int, storage: str = "sqlite3"
+) -> tuple[Path, list[tuple[int, float]]]:
+    """A rosbags-written ROS2 bag (sqlite3 or mcap storage) with zstd compression (FILE or
+    MESSAGE mode) of 30 NavSatFix messages; returns the bag and the (log time, latitude)."""
     import numpy as np
-    from rosbags.rosbag2 import CompressionFormat, CompressionMode, Writer
+    from rosbags.rosbag2 import CompressionFormat, CompressionMode, StoragePlugin, Writer
     from rosbags.typesys import Stores, get_typestore
 
     ts = get_typestore(Stores.ROS2_HUMBLE)
     T = ts.types
-    bag = tmp_path / f"bag_{mode}_{version}"
+    bag = tmp_path / f"bag_{mode}_{version}_{storage}"
     want = []
-    w = Writer(bag, version=version)
+    plugin = StoragePlugin.MCAP if storage == "mcap" else StoragePlugin.SQLITE3
+    w = Writer(bag, version=version, storage_plugin=plugin)
     w.set_compression(getattr(CompressionMode, mode), CompressionFormat.ZSTD)
     with w:
         c = w.add_connection("/fix", "sensor_msgs/msg/NavSatFix", typestore=ts)
@@ -127,16 +130,69 @@ def _compressed_bag(tmp_path: Path, mode: str, version: int) -> tuple[Path, list
     return bag, want
 
 
+@pytest.mark.parametrize("storage", ["sqlite3", "mcap"])
 @pytest.mark.parametrize("mode", ["FILE", "MESSAGE"])
 @pytest.mark.parametrize("version", [8, 9])
-def test_zstd_compressed_ros2_bags(tmp_path: Path, mode: str, version: int) -> None:
+def test_zstd_compressed_ros2_bags(tmp_path: Path, mode: str, version: int, storage: str) -> None:
     from replay import open_log
 
-    bag, want = _compressed_bag(tmp_path, mode, version)
+    bag, want = _compressed_bag(tmp_path, mode, version, storage)
     if mode == "FILE":
-        assert next(bag.glob("*.db3.zstd"))
+        assert next(bag.glob("*.zstd"))
     with open_log(bag) as r:
         got = [(t, rec.lat_deg) for _, t, rec in r.messages()]
         assert r.topics()["/fix"].count == 30 and not r.warnings
         assert (r.start_ns, r.end_ns) == (want[0][0], want[-1][0])
+    assert got == want
+
+
+def test_split_mcap_bag_in_a_subfolder_and_file_compressed(tmp_path: Path) -> None:
+    """rosbag2 writes split bags as `<bag>/<name>_0.mcap, ...` and may list them with a
+    subfolder in relative_file_paths; rosbags keeps only the names. Two mcap-storage bags are
+    joined into one split bag whose files sit in `part/`, one of them zstd FILE-compressed."""
+    import numpy as np
+    import zstandard
+    from rosbags.rosbag2 import StoragePlugin, Writer
+    from rosbags.typesys import Stores, get_typestore
+    from ruamel.yaml import YAML
+
+    from replay import open_log
+
+    ts = get_typestore(Stores.ROS2_HUMBLE)
+    T = ts.types
+    want = []
+    parts = []
+    for k in range(2):
+        src = tmp_path / f"src{k}"
+        with Writer(src, version=9, storage_plugin=StoragePlugin.MCAP) as w:
+            c = w.add_connection("/fix", "sensor_msgs/msg/NavSatFix", typestore=ts)
+            for i in range(10):
+                t = 1_700_000_000_000_000_000 + (k * 10 + i) * 100_000_000
+                hdr = T["std_msgs/msg/Header"](stamp=T["builtin_interfaces/msg/Time"](
+                    sec=t // 10**9, nanosec=t % 10**9), frame_id="gps")
+                msg = T["sensor_msgs/msg/NavSatFix"](
+                    header=hdr, status=T["sensor_msgs/msg/NavSatStatus"](status=0, service=1),
+                    latitude=21.3 + (k * 10 + i) * 1e-5, longitude=-157.89, altitude=0.0,
+                    position_covariance=np.zeros(9), position_covariance_type=0)
+                w.write(c, t, ts.serialize_cdr(msg, c.msgtype))
+                want.append(t)
+        parts.append(next(src.glob("*.mcap")))
+    bag = tmp_path / "bag"
+    (bag / "part").mkdir(parents=True)
+    shutil.copy(parts[0], bag / "part" / "bag_0.mcap")
+    with parts[1].open("rb") as fin, (bag / "part" / "bag_1.mcap.zstd").open("wb") as fout:
+        zstandard.ZstdCompressor().copy_stream(fin, fout)
+    yaml = YAML(typ="safe")
+    meta = yaml.load((parts[0].parent / "metadata.yaml").read_text())
+    info = meta["rosbag2_bagfile_information"]
+    info["relative_file_paths"] = ["part/bag_0.mcap", "part/bag_1.mcap.zstd"]
+    info["compression_mode"], info["compression_format"] = "FILE", "zstd"
+    info["topics_with_message_count"][0]["message_count"] = 20
+    with (bag / "metadata.yaml").open("w") as fh:
+        yaml.dump(meta, fh)
+    with open_log(bag) as r:
+        assert r.format_name == "ros2-mcap"
+        assert r.topics()["/fix"].count == 20 and (r.start_ns, r.end_ns) == (want[0], want[-1])
+        got = [t for _, t, _rec in r.messages()]
+        assert not r.warnings and not r.count_mismatches
     assert got == want

@@ -65,6 +65,79 @@ def _load_metadata(bag_dir: Path) -> dict[str, Any]:
         ) from exc
 
 
+def _resolve_bag_files(
+    reader: LogReader, bag_dir: Path, meta: dict[str, Any], pattern: str
+) -> list[Path]:
+    """The storage files metadata.yaml lists, resolved against the bag directory (subfolders
+    kept; a listed file found elsewhere below the folder is used with a warning); every
+    `pattern` file in the folder when metadata lists none (very old bags)."""
+    rel = meta.get("relative_file_paths") or []
+    mode = str(meta.get("compression_mode") or "").upper()
+    fmt = str(meta.get("compression_format") or "").lower()
+    if mode and mode != "NONE" and fmt not in ("zstd", ""):
+        raise LogFormatError(
+            f"{bag_dir}: compression_format {fmt!r} is not supported (rosbag2 writes zstd)"
+        )
+    if rel:
+        files = [bag_dir / str(r) for r in rel]
+    else:
+        files = sorted(bag_dir.glob(pattern))
+    missing = [f for f in files if not f.is_file()]
+    if missing:
+        # rosbag2 sometimes lists bare names for files it wrote into a subfolder (or the
+        # reverse): look for the same file name anywhere below the bag directory.
+        found = []
+        for f in files:
+            if f.is_file():
+                found.append(f)
+                continue
+            alt = sorted(bag_dir.rglob(f.name))
+            if not alt:
+                break
+            found.append(alt[0])
+            reader._warn(f"{bag_dir}: metadata.yaml lists {f.relative_to(bag_dir)}, found it "
+                         f"at {alt[0].relative_to(bag_dir)}")
+        if len(found) != len(files):
+            names = ", ".join(str(f.relative_to(bag_dir)) for f in missing)
+            raise LogFormatError(
+                f"{bag_dir}: bag file(s) listed in metadata.yaml are missing: {names}; "
+                "copy the whole bag folder"
+            )
+        files = found
+    if not files:
+        raise LogFormatError(f"{bag_dir}: metadata.yaml lists no storage files and the folder "
+                             f"holds no {pattern}; copy the whole bag folder")
+    return files
+
+
+def _compare_metadata(reader: Any, meta: dict[str, Any]) -> None:
+    """Warn where metadata.yaml disagrees with the storage (types, topics); list count
+    mismatches in `reader.count_mismatches`."""
+    listed: dict[str, tuple[str, int]] = {}
+    for entry in meta.get("topics_with_message_count") or []:
+        tm = (entry or {}).get("topic_metadata") or {}
+        if "name" in tm:
+            listed[str(tm["name"])] = (str(tm.get("type", "")), int(entry.get("message_count", 0)))
+    have = reader._infos or {}
+    for name, (msgtype, n) in sorted(listed.items()):
+        info = have.get(name)
+        if info is None:
+            reader._warn(f"{reader.path}: metadata.yaml lists topic {name} ({msgtype}), which "
+                         "the storage does not have; ignored")
+            continue
+        if msgtype and msgtype != info.msgtype:
+            reader._warn(f"{reader.path}: metadata.yaml gives topic {name} type {msgtype}, the "
+                         f"storage {info.msgtype}; using the storage's")
+        if n != info.count:
+            text = f"{name}: metadata.yaml says {n} message(s), the storage holds {info.count}"
+            reader.count_mismatches.append(text)
+            reader._warn(f"{reader.path}: message count mismatch: {text}")
+    for name in sorted(set(have) - set(listed)):
+        if listed:
+            reader._warn(f"{reader.path}: topic {name} is in the storage but not in "
+                         "metadata.yaml; read anyway")
+
+
 class Ros2SqliteLog(LogReader):
     """A ROS2 sqlite3 bag directory (`metadata.yaml`) or a bare `.db3` file."""
 
@@ -79,7 +152,9 @@ class Ros2SqliteLog(LogReader):
         meta: dict[str, Any] | None = None
         if path.is_dir():
             meta = _load_metadata(path)
-            files = self._bag_files(path, meta)
+            mode = str(meta.get("compression_mode") or "").upper()
+            self._message_zstd = mode == "MESSAGE"
+            files = _resolve_bag_files(self, path, meta, "*.db3")
         else:
             files = [path]
         self.paths = files
@@ -92,46 +167,6 @@ class Ros2SqliteLog(LogReader):
         self._index(meta)
 
     # --- opening ------------------------------------------------------------------------
-    def _bag_files(self, bag_dir: Path, meta: dict[str, Any]) -> list[Path]:
-        rel = meta.get("relative_file_paths") or []
-        mode = str(meta.get("compression_mode") or "").upper()
-        fmt = str(meta.get("compression_format") or "").lower()
-        if mode and mode != "NONE" and fmt not in ("zstd", ""):
-            raise LogFormatError(
-                f"{bag_dir}: compression_format {fmt!r} is not supported (rosbag2 writes zstd)"
-            )
-        self._message_zstd = mode == "MESSAGE"
-        if rel:
-            files = [bag_dir / str(r) for r in rel]
-        else:
-            files = sorted(bag_dir.glob("*.db3"))
-        missing = [f for f in files if not f.is_file()]
-        if missing:
-            # rosbag2 sometimes lists bare names for files it wrote into a subfolder (or the
-            # reverse): look for the same file name anywhere below the bag directory.
-            found = []
-            for f in files:
-                if f.is_file():
-                    found.append(f)
-                    continue
-                alt = sorted(bag_dir.rglob(f.name))
-                if not alt:
-                    break
-                found.append(alt[0])
-                self._warn(f"{bag_dir}: metadata.yaml lists {f.relative_to(bag_dir)}, found it "
-                           f"at {alt[0].relative_to(bag_dir)}")
-            if len(found) != len(files):
-                names = ", ".join(str(f.relative_to(bag_dir)) for f in missing)
-                raise LogFormatError(
-                    f"{bag_dir}: bag file(s) listed in metadata.yaml are missing: {names}; "
-                    "copy the whole bag folder"
-                )
-            files = found
-        if not files:
-            raise LogFormatError(f"{bag_dir}: metadata.yaml lists no storage files and the folder "
-                                 "holds no .db3; copy the whole bag folder")
-        return files
-
     def _open_file(self, f: Path) -> _File:
         if f.stat().st_size == 0:
             raise LogFormatError(f"{f}: file is empty (0 bytes); re-record or re-copy the log")
@@ -192,7 +227,7 @@ class Ros2SqliteLog(LogReader):
         else:
             self._span = None
         if meta is not None:
-            self._compare_metadata(meta)
+            _compare_metadata(self, meta)
 
     def _count_until_damage(
         self, f: _File, exc: sqlite3.DatabaseError
@@ -226,31 +261,6 @@ class Ros2SqliteLog(LogReader):
             key=("damaged", str(f.shown)),
         )
         return [(tid, s[0], s[1], s[2]) for tid, s in stats.items()]
-
-    def _compare_metadata(self, meta: dict[str, Any]) -> None:
-        listed: dict[str, tuple[str, int]] = {}
-        for entry in meta.get("topics_with_message_count") or []:
-            tm = (entry or {}).get("topic_metadata") or {}
-            if "name" in tm:
-                listed[str(tm["name"])] = (str(tm.get("type", "")), int(entry.get("message_count", 0)))
-        have = self._infos or {}
-        for name, (msgtype, n) in sorted(listed.items()):
-            info = have.get(name)
-            if info is None:
-                self._warn(f"{self.path}: metadata.yaml lists topic {name} ({msgtype}), which the "
-                           "storage does not have; ignored")
-                continue
-            if msgtype and msgtype != info.msgtype:
-                self._warn(f"{self.path}: metadata.yaml gives topic {name} type {msgtype}, the "
-                           f"storage {info.msgtype}; using the storage's")
-            if n != info.count:
-                text = f"{name}: metadata.yaml says {n} message(s), the storage holds {info.count}"
-                self.count_mismatches.append(text)
-                self._warn(f"{self.path}: message count mismatch: {text}")
-        for name in sorted(set(have) - set(listed)):
-            if listed:
-                self._warn(f"{self.path}: topic {name} is in the storage but not in "
-                           "metadata.yaml; read anyway")
 
     # --- reading ------------------------------------------------------------------------
     def _file_rows(

@@ -1,8 +1,9 @@
 """ROS1 .bag files (one, or several split bags merged), ROS2 bag directories and bare .db3 files,
 through rosbags' AnyReader (default typestore ROS2 Humble for bags without embedded definitions).
 
-A ROS2 bag directory whose storage is one uncompressed .mcap file is handed to the MCAP backend
-instead, so that it gets per-chunk CRC checks and salvage of damaged files.
+A ROS2 bag directory is read by our own backends: one uncompressed .mcap file by the MCAP
+backend (per-chunk CRC checks, salvage of damaged files), several or zstd-compressed .mcap
+files by `ros2_mcap_split`, sqlite3 storage by `ros2_sqlite`.
 Damage found while iterating (rosbags ReaderError, zstd/lz4 errors) stops replay with a warning
 saying where; rosbags cannot resume after a bad chunk.
 """
@@ -87,6 +88,10 @@ def open_ros2_dir(path: Path) -> LogReader:
         from replay.backends.ros2_sqlite import Ros2SqliteLog
 
         return Ros2SqliteLog(path)
+    if storage == "mcap":
+        from replay.backends.ros2_mcap_split import Ros2McapSplitLog
+
+        return Ros2McapSplitLog(path, info)
     return RosbagsLog([path], format_name=f"ros2-{storage}")
 
 
