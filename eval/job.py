@@ -177,21 +177,6 @@ class Job:
     def end_ns(self) -> int:
         return int(self.reader.end_ns)
 
-    def request_times(self) -> list[int]:
-        """Log time (ns) of every request; InputError when a t_s lies outside the log."""
-        out = []
-        start, end = self.start_ns, self.end_ns
-        for i, req in enumerate(self.spec.requests):
-            t_ns = start + int(round(float(req.t_s) * 1e9))
-            if not start <= t_ns <= end:
-                raise InputError(
-                    f"t_s = {req.t_s} s is outside the log (0 .. {(end - start) * 1e-9:.3f} s); "
-                    "give a time within the log",
-                    path=str(self.tasks_path), field=f"requests[{i}].t_s",
-                )
-            out.append(t_ns)
-        return out
-
     def check_scans_before(self, t_ns: int, *, what: str) -> None:
         """ClockError (with the cause) unless a scan with a pose was logged at or before t_ns.
         Call after the perception pass."""
