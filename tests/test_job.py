@@ -346,10 +346,9 @@ def test_odometry_only_works_in_replay_perceive_and_eval(vrx_logs: dict[str, Pat
 
 def test_fix_alone_replays_with_a_course_over_ground_warning(vrx_logs: dict[str, Path],
                                                              tmp_path: Path) -> None:
-    from replay.types import Attitude
-
     from eval.job import open_job
     from eval.truth import load_truth
+    from replay.types import Attitude
 
     log = tmp_path / "fixonly.mcap"
     _rewrite(vrx_logs["mcap"], log, lambda topic, t, rec, i: None if isinstance(rec, Attitude) else rec)
@@ -458,3 +457,30 @@ def test_info_shows_the_auto_roles(vrx_logs: dict[str, Path], capsys: pytest.Cap
     roles = json.loads(capsys.readouterr().out)["roles"]
     assert roles["topics"]["imu"] == "/wamv/sensors/imu/imu/data"
     assert roles["vessel_frame"] == "wamv/base_link" and roles["time_base"]["kind"] == "header"
+
+
+def test_vrx_preset_and_no_task_file_in_perceive(vrx_logs: dict[str, Path], tmp_path: Path) -> None:
+    """`"topics": "vrx"` used to stop with "no static transform from 'wamv/lidar_wamv_link' to
+    'base_link'": the preset's vessel frame is honoured; without a task file perceive chooses
+    topics and frames itself."""
+    from eval.job import open_job
+
+    log = tmp_path / "v.mcap"
+    shutil.copy(vrx_logs["mcap"], log)
+    doc = json.loads(vrx_logs["mcap"].with_suffix(".tasks.json").read_text())
+    tasks = tmp_path / "preset.json"
+    tasks.write_text(json.dumps({**doc, "topics": "vrx"}))
+    with open_job(log, tasks_path=tasks) as job:
+        assert job.topics_source == "task file" and job.vessel_frame == "wamv/base_link"
+    a, b = tmp_path / "a.geojson", tmp_path / "b.geojson"
+    assert main(["perceive", str(log), "--tasks", str(tasks), "--at", "30", "-o", str(a), "-q"]) == 0
+    assert main(["perceive", str(log), "--at", "30", "-o", str(b), "-q"]) == 0  # no task file
+    from shapely.geometry import shape
+
+    fa, fb = (json.loads(p.read_text())["features"] for p in (a, b))
+    # same topics and frames, the same obstacles; without a task file the datum is the first
+    # fix, so the map is shifted (and rasterised on a shifted grid)
+    assert len(fa) == len(fb) >= 3
+    area_a = sum(shape(f["geometry"]).area for f in fa)
+    area_b = sum(shape(f["geometry"]).area for f in fb)
+    assert abs(area_a - area_b) < 0.15 * area_a
