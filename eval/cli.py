@@ -13,6 +13,7 @@ import argparse
 import importlib
 import sys
 from collections.abc import Sequence
+from types import ModuleType
 
 from eval.errors import InputError, warning_channel
 
@@ -20,14 +21,9 @@ from eval.errors import InputError, warning_channel
 COMMANDS = ("demo", "replay", "plan", "check", "compare", "bench", "synth", "info", "perceive")
 
 
-def _load(name: str):  # type: ignore[no-untyped-def]
-    modname = f"eval.commands.{name}"
-    try:
-        return importlib.import_module(modname)
-    except ModuleNotFoundError as exc:
-        if exc.name == modname:
-            return None
-        raise
+def _load(name: str) -> ModuleType:
+    """The command module; a missing one is a broken install and fails loudly."""
+    return importlib.import_module(f"eval.commands.{name}")
 
 
 def version_text() -> str:
@@ -71,8 +67,6 @@ def build_parser() -> argparse.ArgumentParser:
     sub.required = True
     for name in COMMANDS:
         mod = _load(name)
-        if mod is None:
-            continue
         p = sub.add_parser(name, help=mod.HELP, description=mod.HELP)
         mod.add_arguments(p)
         p.set_defaults(_run=mod.run)
@@ -80,14 +74,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _user_errors() -> tuple[type[BaseException], ...]:
-    errs: list[type[BaseException]] = [InputError]
-    try:
-        from replay.errors import LogError
+    from replay.errors import LogError
 
-        errs.append(LogError)
-    except ImportError:  # pragma: no cover - replay is part of the distribution
-        pass
-    return tuple(errs)
+    return (InputError, LogError)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -118,11 +118,14 @@ class CompareReport:
 
     @property
     def n_violations(self) -> int:
-        return sum(len(d.violations) for d in (*self.diffs, *self.replans))
+        return sum(len(d.violations) for d in self._all())
 
     @property
     def n_warnings(self) -> int:
-        return sum(len(d.warnings) for d in (*self.diffs, *self.replans))
+        return sum(len(d.warnings) for d in self._all())
+
+    def _all(self) -> tuple[RequestDiff | ReplanDiff, ...]:
+        return (*self.diffs, *self.replans)
 
     def to_json(self) -> dict[str, Any]:
         return {
@@ -496,9 +499,9 @@ def format_table(report: CompareReport) -> str:
                 f"{_fmt(r.max_frechet_m, '.3f'):>12} "
                 f"{_fmt(r.base_stability_m, '.2f'):>6}/{_fmt(r.cand_stability_m, '.2f'):<6} "
                 f"{flag:>4}")
-    for d in (*report.diffs, *report.replans):
-        lines.extend(f"  FAIL {d.key}: {v}" for v in d.violations)
-        lines.extend(f"  warn {d.key}: {w}" for w in d.warnings)
+    for item in report._all():
+        lines.extend(f"  FAIL {item.key}: {v}" for v in item.violations)
+        lines.extend(f"  warn {item.key}: {w}" for w in item.warnings)
     verdict = "OK" if report.ok else "FAILED"
     replans = f", {len(report.replans)} replanned" if report.replans else ""
     lines.append(

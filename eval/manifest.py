@@ -226,7 +226,8 @@ def _manifest_outputs(run_dir: Path) -> set[str] | None:
     if isinstance(outs, list):
         return {str(o) for o in outs if isinstance(o, str)} | {"manifest.json"}
     # manifests written before outputs were tracked: the fixed layout of a replay run
-    names = doc.get("plans") if isinstance(doc.get("plans"), list) else []
+    plans = doc.get("plans")
+    names = plans if isinstance(plans, list) else []
     return set(_LEGACY_OUTPUTS) | {f"plans/{n}.json" for n in names if isinstance(n, str)}
 
 

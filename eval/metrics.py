@@ -138,11 +138,8 @@ def docking_report(
     from the goal, leaves the dock's convex hull; the path must cross the entrance segment
     (bay_width_m wide, centred on the centreline). `bay_offset_m` is the signed lateral offset
     of that crossing from the centreline (m)."""
-    xy = (
-        np.asarray(poses, dtype=np.float64).reshape(-1, 3)[:, :2]
-        if len(poses)
-        else np.zeros((0, 2))
-    )
+    arr = np.asarray(poses, dtype=np.float64)
+    xy = arr.reshape(-1, 3)[:, :2] if arr.size else np.zeros((0, 2))
     out: dict[str, Any] = {
         "through_gate": None,
         "gate_offset_m": None,

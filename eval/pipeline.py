@@ -334,8 +334,8 @@ def concatenate_legs(legs: Sequence[PlanResult], chain: Sequence[Pose2D]) -> dic
             if any(r.status == PlanStatus.INTERRUPTED for r in legs)
             else PlanStatus.OPTIMAL
         )
-        fps = [r.first_path_s for r in legs]
-        first_path_s = float(sum(fps)) if all(v is not None for v in fps) else None
+        fps = [r.first_path_s for r in legs if r.first_path_s is not None]
+        first_path_s = float(sum(fps)) if len(fps) == len(legs) else None
     else:
         poses = np.zeros((0, 3))
         cost = None
@@ -344,8 +344,8 @@ def concatenate_legs(legs: Sequence[PlanResult], chain: Sequence[Pose2D]) -> dic
     termination = max((r.termination for r in legs), key=lambda t: t != TerminationReason.COMPLETED)
     stats: dict[str, int] = {}
     for r in legs:
-        for k, v in r.stats.items():
-            stats[k] = stats.get(k, 0) + int(v)
+        for name, v in r.stats.items():
+            stats[name] = stats.get(name, 0) + int(v)
     iterations: list[dict[str, Any]] = []
     t_off = 0.0
     it_off = 0
@@ -1070,7 +1070,7 @@ def _planned_for(log_path: str | Path, config: ReplayConfig) -> list[str]:
     """planned_outputs of a log, or the fixed files only when its task file cannot be read
     (replay_log then reports that error for the log)."""
     from replay.errors import LogError
-    from replay.tasks import load_tasks, task_file_for
+    from eval.tasks import load_tasks, task_file_for
 
     try:
         tasks_path = config.tasks_path or task_file_for(Path(log_path))

@@ -225,7 +225,10 @@ def replan_request(
     out = RequestReplans(request=request.name,
                          budget_ms=None if budget_s is None else budget_s * 1e3, rate_hz=rate_hz)
     prev_polys: list[Any] | None = None if previous is None else list(previous[0])
-    prev_bounds = None if previous is None else tuple(previous[1])
+    prev_bounds: tuple[float, float, float, float] | None = None
+    if previous is not None:
+        x0, y0, x1, y1 = previous[1]
+        prev_bounds = (x0, y0, x1, y1)
     prev_xy: np.ndarray | None = None
     for k, t_ns in enumerate(ticks_ns):
         t_s = (t_ns - start_ns) * 1e-9

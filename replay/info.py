@@ -4,6 +4,7 @@ type, count and mean rate (Hz = (count - 1) / (last - first))."""
 from __future__ import annotations
 
 import datetime as _dt
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -65,7 +66,7 @@ def _size(path: Path) -> int:
     return path.stat().st_size if path.exists() else 0
 
 
-def log_info(log: str | Path | LogReader, *, check: bool = False) -> LogInfo:
+def log_info(log: str | Path | Sequence[str | Path] | LogReader, *, check: bool = False) -> LogInfo:
     """Summarise a log. `check=True` also reads every message (decompressing and CRC-checking
     each chunk) so that damage shows up in `warnings`. Message counts that disagree with a ROS2
     bag's metadata.yaml are in `count_mismatches` (and `warnings`)."""

@@ -222,7 +222,6 @@ def _write_truth(path: Path) -> None:
 
 @pytest.fixture(scope="module")
 def logdir(tmp_path_factory) -> Path:
-    pytest.importorskip("replay.posetrack", reason="replay.posetrack (engineer D) not there yet")
     d = tmp_path_factory.mktemp("logs")
     _write_log(d / "tiny.mcap")
     _write_tasks(d / "tiny.tasks.json")
@@ -525,7 +524,7 @@ def test_plan_files_and_manifest_record_the_variant(logdir: Path, tmp_path: Path
         out = tmp_path / variant
         seen.clear()
         replay_log(logdir / "tiny.mcap", _cfg(out, record=False, variant=variant),
-                   components=Components(plan=spying_plan, perceive_log=fake_perceive))
+                   components=Components(plan=spying_plan, perceive=fake_perceive))
         want = PlannerOptions.for_variant(variant)
         assert seen and all(o == want for o in seen)
         for name in ("dock", "field"):

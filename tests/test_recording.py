@@ -9,7 +9,9 @@ from typing import Any
 import numpy as np
 import pyarrow as pa
 import pytest
+import rerun as rr
 import shapely
+from rerun.chunk import RrdReader
 
 from eval.recording import (
     BAG_TIME,
@@ -24,9 +26,6 @@ from eval.recording import (
     voxel_thin,
 )
 from planner.types import IterationEvent, RoadmapSnapshot
-
-rr = pytest.importorskip("rerun")
-from rerun.chunk import RrdReader  # noqa: E402
 
 T0 = 1_700_000_000_000_000_000
 S = 1_000_000_000  # ns per second

@@ -154,7 +154,7 @@ def test_the_roadmap_is_reused_while_the_map_does_not_change(
     monkeypatch.setattr(planner.api, "VVPlanner", Counting)
     out = tmp_path / "run"
     replay_log(logdir / "tiny.mcap", _cfg(out, record=False),
-               components=Components(plan=None, perceive_log=fake_perceive))
+               components=Components(plan=None, perceive=fake_perceive))
     reps = json.loads((out / "replans.json").read_text())["requests"]["dock"]["replans"]
     # the first replan reuses the request's own planner (same map and bounds), the others the
     # previous replan's
@@ -171,19 +171,19 @@ def test_a_changing_map_is_replanned_on(logdir: Path, tmp_path: Path) -> None:
 
     grown = shapely.box(40.0, 40.0, 44.0, 44.0)
 
-    def growing(reader, *, tasks, params, snapshot_ns, on_scan=None, pose_track=None):
-        run = fake_perceive(reader, tasks=tasks, params=params, snapshot_ns=snapshot_ns,
-                            on_scan=on_scan, pose_track=pose_track)
+    def growing(scans, *, vessel_from_sensor, params, snapshot_ns, on_scan=None):
+        run = fake_perceive(scans, vessel_from_sensor=vessel_from_sensor, params=params,
+                            snapshot_ns=snapshot_ns, on_scan=on_scan)
 
         def at(t):
             poly = OBSTACLE if t < T0 + 4_500_000_000 else grown
             return ObstacleMap(t, (Obstacle(3, poly, poly, 10, T0, t),))
 
-        return PerceptionRun(tuple(at(t) for t in snapshot_ns), at(reader.end_ns), run.stats)
+        return PerceptionRun(tuple(at(t) for t in snapshot_ns), at(run.final.stamp_ns), run.stats)
 
     out = tmp_path / "run"
     replay_log(logdir / "tiny.mcap", _cfg(out, record=False),
-               components=Components(plan=fake_plan, perceive_log=growing))
+               components=Components(plan=fake_plan, perceive=growing))
     reps = json.loads((out / "replans.json").read_text())["requests"]["dock"]["replans"]
     assert [r["map_changed"] for r in reps] == [True, False, True, False]
     assert [r["reused"] for r in reps] == [True, True, False, True]

@@ -186,7 +186,7 @@ def test_ctrl_c_in_a_many_log_replay_is_interrupted_not_ok(logdir: Path, tmp_pat
         (d / f"{stem}.mcap").symlink_to(logdir / "tiny.mcap")
         _write_tasks(d / f"{stem}.tasks.json", far_goal=far)
     out = tmp_path / "run"
-    comps = Components(plan=interrupting_plan, perceive_log=fake_perceive)
+    comps = Components(plan=interrupting_plan, perceive=fake_perceive)
     with pytest.raises(KeyboardInterrupt):
         replay_logs([d / "a.mcap", d / "b.mcap", d / "c.mcap"], _cfg(out, record=False),
                     components=comps)
