@@ -48,7 +48,9 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import shapely
 
+from eval.check import check_plan
 from eval.errors import InputError
+from eval.formats import Scenario, write_plan
 from eval.manifest import (
     build_manifest,
     check_run_dir,
@@ -493,8 +495,6 @@ def _request_json(request: Any) -> dict[str, Any]:
 
 
 def _write_plan(path: Path, plan: dict[str, Any]) -> None:
-    from eval.formats import write_plan
-
     write_plan(path, plan)
 
 
@@ -632,18 +632,66 @@ def _perception_pass(
 
 
 # ------------------------------------------------------------------------------ one log
-def replay_log(
-    log_path: str | Path, config: ReplayConfig, *, components: Components = Components()
-) -> LogOutcome:
-    """Replay one log into config.out_dir (see module docstring). Raises InputError / LogError
-    on bad input (after finalising the manifest) and KeyboardInterrupt on Ctrl-C."""
-    from eval.check import check_plan
-    from eval.formats import Scenario
-    from eval.job import open_job, resolve_tasks_path
+# Stages of one log: inputs (task file, truth, parameters, checked before any work) -> the run
+# folder and its manifest -> the job (log through eval.job) -> one perception pass -> the
+# requests, one by one -> the manifest's final status (also on a crash or Ctrl-C).
+
+
+@dataclass(frozen=True)
+class _LogInputs:
+    """What one log is replayed from, read and checked before any work starts."""
+
+    log_path: Path
+    tasks_path: Path
+    spec: Any  # eval.tasks.TaskSpec
+    truth: Any | None  # eval.truth.Truth
+    truth_path: Path | None
+    params: PlannerParams  # the task file's; a request's own "params" override them
+    budget_s: float | None
+
+    @property
+    def truth_polys(self) -> list[Any] | None:
+        return None if self.truth is None else [o.polygon for o in self.truth.obstacles]
+
+    def request_params(
+        self, req: Any, config: ReplayConfig
+    ) -> tuple[PlannerParams, float | None]:
+        """A request's own "params" override the task file's for planning (e.g. a docking
+        d_min). The truth check keeps the task-level requirement."""
+        if not req.params:
+            return self.params, self.budget_s
+        merged = {**self.spec.params, **req.params}
+        return (
+            planner_params(merged, source=str(self.tasks_path), variant=config.variant),
+            budget_seconds(config.budget_ms, merged),
+        )
+
+
+@dataclass
+class _LogState:
+    """What a log's run has finished so far; the finally block of replay_log reports it."""
+
+    plans_done: dict[str, dict[str, Any]] = field(default_factory=dict)
+    metrics: MetricsFile | None = None
+
+
+@dataclass(frozen=True)
+class _PlanContext:
+    """What every request of one log is planned and checked with."""
+
+    config: ReplayConfig
+    planner: PlanFn
+    truth_polys: list[Any] | None
+    truth_clear: float
+    log_name: str
+    spec: Any
+
+
+def _read_inputs(log_path: Path, config: ReplayConfig) -> _LogInputs:
+    """Stage 1: the task file (given or beside the log), its requests, truth and parameters."""
+    from eval.job import resolve_tasks_path
     from eval.tasks import load_tasks
 
-    log_path = Path(log_path)
-    out = Path(config.out_dir)
     if not log_path.exists():
         raise InputError("log file not found", path=str(log_path))
     tasks_path = resolve_tasks_path(log_path, config.tasks_path, required=True)
@@ -666,141 +714,43 @@ def replay_log(
                 path=str(tasks_path),
                 field=f"requests[{i}].name",
             )
-    # a run folder holds one run: only files an earlier vvplan run wrote are replaced
-    outputs = planned_outputs(spec, config)
+    return _LogInputs(log_path, Path(tasks_path), spec, truth, truth_path, params, budget_s)
+
+
+def _open_run_folder(inputs: _LogInputs, config: ReplayConfig, out: Path) -> dict[str, Any]:
+    """Stage 2: the run folder (one run; only files an earlier vvplan run wrote are replaced)
+    and its manifest, written before the work starts."""
+    outputs = planned_outputs(inputs.spec, config)
     prepare_run_dir(out, outputs, force=config.force)
     (out / "plans").mkdir(parents=True, exist_ok=True)
     manifest = build_manifest(
         command=config.command or sys.argv,
-        params=_manifest_params(params, budget_s, config, spec),
-        inputs=[p for p in (log_path, Path(tasks_path), truth_path) if p is not None],
+        params=_manifest_params(inputs.params, inputs.budget_s, config, inputs.spec),
+        inputs=[p for p in (inputs.log_path, inputs.tasks_path, inputs.truth_path)
+                if p is not None],
         outputs=outputs,
     )
     write_json_atomic(out / "manifest.json", manifest)
-    planner = components.planner()
-    truth_polys = None if truth is None else [o.polygon for o in truth.obstacles]
-    truth_clear = params.d_min_m - config.truth_margin_m
-    plans_done: dict[str, dict[str, Any]] = {}
-    log_info: dict[str, Any] = {}
+    return manifest
+
+
+def replay_log(
+    log_path: str | Path, config: ReplayConfig, *, components: Components = Components()
+) -> LogOutcome:
+    """Replay one log into config.out_dir (see module docstring). Raises InputError / LogError
+    on bad input (after finalising the manifest) and KeyboardInterrupt on Ctrl-C."""
+    from eval.job import open_job
+
+    out = Path(config.out_dir)
+    inputs = _read_inputs(Path(log_path), config)
+    manifest = _open_run_folder(inputs, config, out)
+    state = _LogState()
     status = "failed"
     error: BaseException | None = None
-    metrics: MetricsFile | None = None
     try:
-        with open_job(log_path, tasks_path=tasks_path, spec=spec,
+        with open_job(inputs.log_path, tasks_path=inputs.tasks_path, spec=inputs.spec,
                       budget_ms=config.budget_ms) as job:
-            reader = job.reader
-            start_ns, end_ns = job.start_ns, job.end_ns
-            duration_s = (end_ns - start_ns) * 1e-9
-            req_ns = _request_times(spec, start_ns, end_ns, tasks_path=tasks_path)
-            track = job.track
-            log_info = {
-                "log": str(log_path),
-                "tasks": str(tasks_path),
-                "truth": None if truth_path is None else str(truth_path),
-                "status": "running",
-                "duration_s": duration_s,
-                "start_ns": start_ns,
-                "end_ns": end_ns,
-                "warnings": [*getattr(reader, "warnings", []), *job.warnings],
-                **job.describe(),
-            }
-            metrics = MetricsFile(out / "metrics.json", log=log_info)
-            names = [r.name for r in spec.requests]
-            ticks = _replan_ticks(spec, req_ns, end_ns, track=track, config=config,
-                                  tasks_path=tasks_path)
-            replans: list[Any] = []
-            with _maybe_recording(config, out, f"vvplan:{log_path.stem}", names) as rec:
-                if rec is not None:
-                    _record_static(rec, track, truth, start_ns, end_ns)
-                snap_ns = _snapshot_times(
-                    req_ns, start_ns, end_ns, config.map_period_s if rec else None
-                )
-                snap_ns = sorted({*snap_ns, *(t for ts in ticks.values() for t in ts)})
-                pas = _perception_pass(
-                    job,
-                    track=track,
-                    recording=rec,
-                    snapshot_ns=snap_ns,
-                    perceiver=components.perceiver(),
-                    progress=config.progress,
-                    desc=f"{log_path.stem}: scans",
-                )
-                maps = pas.maps
-                metrics.update_log(
-                    warnings=[*getattr(reader, "warnings", []), *job.warnings],
-                    scans=pas.stats.get("scans"),
-                    replay_wall_s=pas.wall_s,
-                    perception_s=pas.perception_s,
-                    recording_s=pas.recording_s,
-                    replay_x_realtime=throughput(duration_s=duration_s, wall_s=pas.wall_s),
-                    perception_x_realtime=throughput(
-                        duration_s=duration_s, wall_s=pas.perception_s
-                    ),
-                    perception=pas.stats,
-                    final_objects=pas.final_objects,
-                )
-                plan_bar = progress_bar(
-                    total=len(spec.requests),
-                    desc=f"{log_path.stem}: plans",
-                    unit="plan",
-                    enabled=config.progress,
-                )
-                with plan_bar:
-                    for req, t_ns in zip(spec.requests, req_ns, strict=True):
-                        # never a plan on an empty map for want of poses (two clocks, ...)
-                        job.check_scans_before(
-                            t_ns, what=f"request {req.name!r} at t_s = {req.t_s} s"
-                        )
-                        omap = maps[t_ns]
-                        obstacles = omap.polygons()
-                        # A request's own "params" override the task file's for planning (e.g.
-                        # a docking d_min). The truth check keeps the task-level requirement.
-                        req_params, req_budget_s = params, budget_s
-                        if req.params:
-                            merged = {**spec.params, **req.params}
-                            req_params = planner_params(
-                                merged, source=str(tasks_path), variant=config.variant
-                            )
-                            req_budget_s = budget_seconds(config.budget_ms, merged)
-                        rp, record = _plan_one(
-                            req,
-                            t_ns,
-                            obstacles=obstacles,
-                            omap=omap,
-                            track=track,
-                            params=req_params,
-                            budget_s=req_budget_s,
-                            config=config,
-                            planner=planner,
-                            check_plan=check_plan,
-                            scenario_cls=Scenario,
-                            truth_polys=truth_polys,
-                            truth_clear=truth_clear,
-                            log_name=log_path.name,
-                            spec=spec,
-                        )
-                        _write_plan(out / "plans" / f"{req.name}.json", rp.plan)
-                        metrics.add_plan(req.name, record)
-                        plans_done[req.name] = record
-                        if rec is not None:
-                            bounds = tuple(rp.plan["bounds"]) if rp.plan.get("bounds") else None
-                            record_progression(
-                                rec,
-                                rp,
-                                obstacles=obstacles,
-                                params=req_params,
-                                bounds=bounds,
-                                planner=planner,
-                                stamp_ns=t_ns,
-                            )
-                        if req.name in ticks:  # replanning along the log (eval/replan.py)
-                            _replan(
-                                req, ticks[req.name], start_ns=start_ns, maps=maps, track=track,
-                                params=req_params, budget_s=req_budget_s, config=config,
-                                planner=planner, truth_polys=truth_polys,
-                                previous=(obstacles, tuple(rp.plan["bounds"])), truth_clear=truth_clear, rec=rec,
-                                spec=spec, out=out, metrics=metrics, done=replans)
-                        plan_bar.update(1)
+            _replay_job(job, inputs, config, components, out, state)
         status = "ok"
     except KeyboardInterrupt as exc:
         status = "interrupted"
@@ -811,26 +761,143 @@ def replay_log(
         error = exc
         raise
     finally:
-        err_text = (
-            None
-            if error is None or isinstance(error, KeyboardInterrupt)
-            else f"{type(error).__name__}: {error}"
-        )
-        if metrics is not None:
-            with contextlib.suppress(Exception):
-                metrics.update_log(status=status, error=err_text)
-        with contextlib.suppress(Exception):
-            write_json_atomic(
-                out / "manifest.json",
-                finish_manifest(manifest, status=status, error=err_text, plans=sorted(plans_done)),
-            )
+        _finish_log(out, manifest, state, status, error)
     return LogOutcome(
-        log=str(log_path),
+        log=str(inputs.log_path),
         out_dir=str(out),
         status=status,
-        plans=plans_done,
-        log_metrics=dict(metrics.doc["log"]) if metrics is not None else {},
+        plans=state.plans_done,
+        log_metrics=dict(state.metrics.doc["log"]) if state.metrics is not None else {},
     )
+
+
+def _finish_log(out: Path, manifest: dict[str, Any], state: _LogState, status: str,
+                error: BaseException | None) -> None:
+    """Last stage, also after a crash or Ctrl-C: the final status into metrics and manifest."""
+    err_text = (
+        None
+        if error is None or isinstance(error, KeyboardInterrupt)
+        else f"{type(error).__name__}: {error}"
+    )
+    if state.metrics is not None:
+        with contextlib.suppress(Exception):
+            state.metrics.update_log(status=status, error=err_text)
+    with contextlib.suppress(Exception):
+        write_json_atomic(
+            out / "manifest.json",
+            finish_manifest(manifest, status=status, error=err_text,
+                            plans=sorted(state.plans_done)),
+        )
+
+
+def _replay_job(job: Job, inputs: _LogInputs, config: ReplayConfig, components: Components,
+                out: Path, state: _LogState) -> None:
+    """Stages 3-5 on an open job: the log's metrics, one perception pass, then the requests."""
+    spec, log_path = inputs.spec, inputs.log_path
+    start_ns, end_ns = job.start_ns, job.end_ns
+    duration_s = (end_ns - start_ns) * 1e-9
+    req_ns = _request_times(spec, start_ns, end_ns, tasks_path=inputs.tasks_path)
+    log_info = {
+        "log": str(log_path),
+        "tasks": str(inputs.tasks_path),
+        "truth": None if inputs.truth_path is None else str(inputs.truth_path),
+        "status": "running",
+        "duration_s": duration_s,
+        "start_ns": start_ns,
+        "end_ns": end_ns,
+        "warnings": [*getattr(job.reader, "warnings", []), *job.warnings],
+        **job.describe(),
+    }
+    metrics = state.metrics = MetricsFile(out / "metrics.json", log=log_info)
+    ticks = _replan_ticks(spec, req_ns, end_ns, track=job.track, config=config,
+                          tasks_path=inputs.tasks_path)
+    names = [r.name for r in spec.requests]
+    with _maybe_recording(config, out, f"vvplan:{log_path.stem}", names) as rec:
+        if rec is not None:
+            _record_static(rec, job.track, inputs.truth, start_ns, end_ns)
+        snap_ns = _snapshot_times(req_ns, start_ns, end_ns, config.map_period_s if rec else None)
+        snap_ns = sorted({*snap_ns, *(t for ts in ticks.values() for t in ts)})
+        pas = _perception_pass(
+            job,
+            track=job.track,
+            recording=rec,
+            snapshot_ns=snap_ns,
+            perceiver=components.perceiver(),
+            progress=config.progress,
+            desc=f"{log_path.stem}: scans",
+        )
+        metrics.update_log(
+            warnings=[*getattr(job.reader, "warnings", []), *job.warnings],
+            scans=pas.stats.get("scans"),
+            replay_wall_s=pas.wall_s,
+            perception_s=pas.perception_s,
+            recording_s=pas.recording_s,
+            replay_x_realtime=throughput(duration_s=duration_s, wall_s=pas.wall_s),
+            perception_x_realtime=throughput(duration_s=duration_s, wall_s=pas.perception_s),
+            perception=pas.stats,
+            final_objects=pas.final_objects,
+        )
+        ctx = _PlanContext(
+            config=config,
+            planner=components.planner(),
+            truth_polys=inputs.truth_polys,
+            truth_clear=inputs.params.d_min_m - config.truth_margin_m,
+            log_name=log_path.name,
+            spec=spec,
+        )
+        _plan_requests(job, inputs, ctx, req_ns=req_ns, maps=pas.maps, ticks=ticks, rec=rec,
+                       out=out, state=state)
+
+
+def _plan_requests(job: Job, inputs: _LogInputs, ctx: _PlanContext, *, req_ns: Sequence[int],
+                   maps: Mapping[int, Any], ticks: Mapping[str, Sequence[int]],
+                   rec: Recording | None, out: Path, state: _LogState) -> None:
+    """Stage 5: every request in task-file order on the map of its time; each plan is written
+    (and metrics.json updated) as soon as it is finished; replanning when it is on."""
+    assert state.metrics is not None
+    config, spec = ctx.config, inputs.spec
+    plan_bar = progress_bar(total=len(spec.requests), desc=f"{inputs.log_path.stem}: plans",
+                            unit="plan", enabled=config.progress)
+    replans: list[Any] = []
+    with plan_bar:
+        for req, t_ns in zip(spec.requests, req_ns, strict=True):
+            # never a plan on an empty map for want of poses (two clocks, ...)
+            job.check_scans_before(t_ns, what=f"request {req.name!r} at t_s = {req.t_s} s")
+            omap = maps[t_ns]
+            obstacles = omap.polygons()
+            req_params, req_budget_s = inputs.request_params(req, config)
+            rp, record = _plan_one(req, t_ns, obstacles=obstacles, omap=omap, track=job.track,
+                                   params=req_params, budget_s=req_budget_s, ctx=ctx)
+            _write_plan(out / "plans" / f"{req.name}.json", rp.plan)
+            state.metrics.add_plan(req.name, record)
+            state.plans_done[req.name] = record
+            if rec is not None:
+                bounds = tuple(rp.plan["bounds"]) if rp.plan.get("bounds") else None
+                record_progression(rec, rp, obstacles=obstacles, params=req_params,
+                                   bounds=bounds, planner=ctx.planner, stamp_ns=t_ns)
+            if req.name in ticks:  # replanning along the log (eval/replan.py)
+                _replan(
+                    req, ticks[req.name], start_ns=job.start_ns, maps=maps, track=job.track,
+                    params=req_params, budget_s=req_budget_s, config=config,
+                    planner=ctx.planner, truth_polys=ctx.truth_polys,
+                    previous=(obstacles, tuple(rp.plan["bounds"])), truth_clear=ctx.truth_clear,
+                    rec=rec, spec=spec, out=out, metrics=state.metrics, done=replans)
+            plan_bar.update(1)
+
+
+def _request_start(req: Any, t_ns: int, track: Any, spec: Any) -> Pose2D:
+    """The request's start, or the vessel pose at its time."""
+    if req.start is not None:
+        return Pose2D.from_seq(req.start)
+    pose = track.pose_at(t_ns)
+    if pose is None:
+        raise InputError(
+            f"request {req.name!r}: no vessel pose at t_s = {req.t_s} s (GPS dropout?); "
+            "give an explicit 'start' or another t_s",
+            path=str(spec.source) if spec.source else None,
+            field="requests",
+        )
+    return Pose2D(float(pose.x), float(pose.y), float(pose.yaw_rad))
 
 
 def _plan_one(
@@ -842,43 +909,19 @@ def _plan_one(
     track: Any,
     params: PlannerParams,
     budget_s: float | None,
-    config: ReplayConfig,
-    planner: PlanFn,
-    check_plan: Callable[..., Any],
-    scenario_cls: Any,
-    truth_polys: list[Any] | None,
-    truth_clear: float,
-    log_name: str,
-    spec: Any,
+    ctx: _PlanContext,
 ) -> tuple[RequestPlan, dict[str, Any]]:
-    if req.start is not None:
-        start = Pose2D.from_seq(req.start)
-    else:
-        pose = track.pose_at(t_ns)
-        if pose is None:
-            raise InputError(
-                f"request {req.name!r}: no vessel pose at t_s = {req.t_s} s (GPS dropout?); "
-                "give an explicit 'start' or another t_s",
-                path=str(spec.source) if spec.source else None,
-                field="requests",
-            )
-        start = Pose2D(float(pose.x), float(pose.y), float(pose.yaw_rad))
-    chain = request_chain(req, start)
-    bounds = plan_bounds(chain, obstacles, margin_m=config.bounds_margin_m)
-    rp = plan_request(
-        req,
-        obstacles=obstacles,
-        start=start,
-        params=params,
-        budget_s=budget_s,
-        bounds=bounds,
-        planner=planner,
-    )
+    """Plan one request, annotate the plan file, check it (perceived map; truth when given)."""
+    start = _request_start(req, t_ns, track, ctx.spec)
+    bounds = plan_bounds(request_chain(req, start), obstacles,
+                         margin_m=ctx.config.bounds_margin_m)
+    rp = plan_request(req, obstacles=obstacles, start=start, params=params, budget_s=budget_s,
+                      bounds=bounds, planner=ctx.planner)
     plan = rp.plan
     plan.update(
         {
             "request": _request_json(req),
-            "log": log_name,
+            "log": ctx.log_name,
             "map_stamp_ns": int(getattr(omap, "stamp_ns", t_ns)),
             "start": list(rp.start.as_tuple()),
             "goal": list(rp.goal.as_tuple()),
@@ -895,26 +938,20 @@ def _plan_one(
             "obstacle_ids": [int(o.id) for o in getattr(omap, "obstacles", ())],
         }
     )
-    scenario = scenario_cls(
-        bounds=bounds,
-        obstacles=tuple(obstacles),
-        start=rp.start,
-        goal=rp.goal,
-        params=params,
-        extra={},
-        source=f"{log_name}:{req.name}",
-    )
+    scenario = Scenario(bounds=bounds, obstacles=tuple(obstacles), start=rp.start, goal=rp.goal,
+                        params=params, extra={}, source=f"{ctx.log_name}:{req.name}")
     check = check_plan(scenario, plan)
     truth_check = None
-    if truth_polys is not None:
-        truth_check = check_plan(scenario, plan, min_clearance_m=truth_clear, obstacles=truth_polys)
+    if ctx.truth_polys is not None:
+        truth_check = check_plan(scenario, plan, min_clearance_m=ctx.truth_clear,
+                                 obstacles=ctx.truth_polys)
     record = plan_metrics(
         plan,
         perceived=obstacles,
-        truth=truth_polys,
+        truth=ctx.truth_polys,
         check=check,
         truth_check=truth_check,
-        truth_clearance_m=truth_clear if truth_polys is not None else None,
+        truth_clearance_m=ctx.truth_clear if ctx.truth_polys is not None else None,
         extra={
             "legs": len(rp.legs),
             "t_s": req.t_s,
@@ -976,10 +1013,8 @@ def _replan(
 
 
 def _load_truth_beside(log_path: Path) -> tuple[Any | None, Path | None]:
-    try:
-        from eval.truth import load_truth, truth_file_for
-    except ImportError:  # the truth module is optional for replay
-        return None, None
+    from eval.truth import load_truth, truth_file_for
+
     p = truth_file_for(log_path)
     if p is None or not Path(p).exists():
         return None, None
@@ -1069,8 +1104,8 @@ def planned_outputs(spec: Any, config: ReplayConfig) -> list[str]:
 def _planned_for(log_path: str | Path, config: ReplayConfig) -> list[str]:
     """planned_outputs of a log, or the fixed files only when its task file cannot be read
     (replay_log then reports that error for the log)."""
-    from replay.errors import LogError
     from eval.tasks import load_tasks, task_file_for
+    from replay.errors import LogError
 
     try:
         tasks_path = config.tasks_path or task_file_for(Path(log_path))
