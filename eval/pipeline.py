@@ -1196,16 +1196,8 @@ def replay_logs(
     )
     try:
         with bar:
-            if executor == "ray":
-                _run_ray(log_paths, inner, workers, address, components, results, bar)
-            elif workers == 1:
-                for i, (p, c) in enumerate(zip(log_paths, inner, strict=True)):
-                    results[i] = _run_one(str(p), c, components)
-                    bar.update(1)
-                    if results[i].status == "interrupted":
-                        break  # Ctrl-C stops the run; the logs not started are not started
-            else:
-                _run_processes(log_paths, inner, workers, components, results, bar)
+            _execute(log_paths, inner, workers=workers, executor=executor, address=address,
+                     components=components, results=results, bar=bar)
         if any(o.status == "interrupted" for o in results.values()):
             raise KeyboardInterrupt  # a worker saw Ctrl-C: the run is interrupted, not ok
         status = "ok"
@@ -1243,85 +1235,38 @@ def replay_logs(
     return [results[i] for i in range(len(outs))]
 
 
-def _run_processes(
-    log_paths: Sequence[str | Path],
-    configs: Sequence[ReplayConfig],
-    workers: int,
-    components: Components,
-    results: dict[int, LogOutcome],
-    bar: Any,
-) -> None:
-    import multiprocessing as mp
-    from concurrent.futures import ProcessPoolExecutor, as_completed
+def _run_one_item(item: tuple[str, ReplayConfig, Components]) -> LogOutcome:
+    return _run_one(*item)
 
-    ctx = mp.get_context("spawn")  # fork is unsafe with rerun / ray / BLAS threads
-    pool = ProcessPoolExecutor(max_workers=min(workers, len(configs)), mp_context=ctx)
+
+def _execute(log_paths: Sequence[str | Path], configs: Sequence[ReplayConfig], *, workers: int,
+             executor: str, address: str | None, components: Components,
+             results: dict[int, LogOutcome], bar: Any) -> None:
+    """Every log through the one executor (eval.executor); outcomes into `results` by index.
+    Workers see Ctrl-C and finalise their run folders (10 s grace); the logs not started are
+    not started."""
+    from eval.executor import Executor, LocalExecutor, RayExecutor
+
+    ex: Executor = (
+        RayExecutor(address, num_cpus=None if address else workers)
+        if executor == "ray"
+        else LocalExecutor(workers, worker_sigint=True, grace_s=10.0)
+    )
+    items = [(str(p), c, components) for p, c in zip(log_paths, configs, strict=True)]
     try:
-        futs = {
-            pool.submit(_run_one, str(p), c, components): i
-            for i, (p, c) in enumerate(zip(log_paths, configs, strict=True))
-        }
-        for fut in as_completed(futs):
-            results[futs[fut]] = fut.result()
+        for r in ex.map(_run_one_item, items):
+            results[r.index] = r.value if r.value is not None else LogOutcome(
+                log=str(log_paths[r.index]),
+                out_dir=str(configs[r.index].out_dir),
+                status="failed",
+                error=r.error,
+                error_kind="crash",
+            )
             bar.update(1)
-    except KeyboardInterrupt:
-        pool.shutdown(wait=True, cancel_futures=True)
-        raise
+            if results[r.index].status == "interrupted":
+                break  # Ctrl-C stops the run
     finally:
-        pool.shutdown(wait=True)
-
-
-def _run_ray(
-    log_paths: Sequence[str | Path],
-    configs: Sequence[ReplayConfig],
-    workers: int,
-    address: str | None,
-    components: Components,
-    results: dict[int, LogOutcome],
-    bar: Any,
-) -> None:
-    try:
-        import ray
-    except ImportError as exc:
-        raise InputError(
-            "--executor ray needs the 'ray' package (pip install 'vvplan[ray]')"
-        ) from exc
-    started = False
-    if not ray.is_initialized():
-        if address:
-            ray.init(address=address, log_to_driver=False)
-        else:
-            ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False)
-        started = True
-    try:
-        remote = ray.remote(num_cpus=1)(_run_one)
-        refs = {
-            remote.remote(str(p), c, components): i
-            for i, (p, c) in enumerate(zip(log_paths, configs, strict=True))
-        }
-        pending = list(refs)
-        while pending:
-            done, pending = ray.wait(pending, num_returns=1)
-            for ref in done:
-                i = refs[ref]
-                try:
-                    results[i] = ray.get(ref)
-                except ray.exceptions.RayError as exc:  # worker died / could not run the task
-                    results[i] = LogOutcome(
-                        log=str(log_paths[i]),
-                        out_dir=str(configs[i].out_dir),
-                        status="failed",
-                        error=f"ray: {exc}",
-                        error_kind="crash",
-                    )
-                bar.update(1)
-    except KeyboardInterrupt:
-        for ref in refs:
-            ray.cancel(ref, force=True)
-        raise
-    finally:
-        if started:
-            ray.shutdown()
+        ex.close()
 
 
 def exit_code(outcomes: Sequence[LogOutcome]) -> int:

@@ -11,6 +11,7 @@ the same file (timing fields aside) whichever executor or worker count produced 
   Ctrl-C is handled once, by the parent, which then terminates them);
 - `RayExecutor(address=None)` submits tasks to a Ray cluster (`ray.init(address=...)`) or to a
   local Ray instance when no address is given.
+The executors are eval.executor's, shared with `vvplan replay`.
 
 Timings: `first_path_s` and `total_s` come from the planner's PlanResult; `optimal_s` is the
 elapsed time of the last iteration that improved the best cost (when the optimal path was found;
@@ -21,11 +22,9 @@ only for completed runs with a path), `wall_s` the wall time around the whole `p
 from __future__ import annotations
 
 import math
-import multiprocessing as mp
 import os
 import platform
 import resource
-import signal
 import socket
 import subprocess
 import time
@@ -34,8 +33,9 @@ from dataclasses import asdict, dataclass, field
 from functools import lru_cache
 from importlib import metadata
 from pathlib import Path
-from typing import Any, Protocol
+from typing import Any
 
+from eval.executor import Executor, LocalExecutor, RayExecutor
 from planner.types import PlannerParams
 
 __all__ = [
@@ -278,142 +278,19 @@ def params_json(params: PlannerParams) -> dict[str, Any]:
 
 
 # --------------------------------------------------------------------------- executors
-
-
-class Executor(Protocol):
-    """Maps jobs to result rows, yielding rows in job order."""
-
-    def map(self, jobs: Sequence[BenchJob]) -> Iterator[dict[str, Any]]: ...
-
-    def close(self) -> None: ...
-
-
-def _worker_main(jobs: Sequence[BenchJob], tasks: Any, results: Any) -> None:
-    """A local worker process: run job indices from `tasks` until the None sentinel."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)   # Ctrl-C is the parent's to handle
-    while True:
-        i = tasks.get()
-        if i is None:
-            return
-        try:
-            results.put((i, run_job(jobs[i]), None))
-        except Exception as exc:  # noqa: BLE001 - handed to the parent, which re-raises
-            results.put((i, None, f"{type(exc).__name__}: {exc}"))
-
-
-class LocalExecutor:
-    """`workers` = 1: in this process; > 1: that many spawned worker processes.
-
-    The pool is hand-rolled (two multiprocessing queues, job indices in, rows out, re-ordered
-    here) rather than multiprocessing.Pool, whose terminate() can deadlock after a Ctrl-C while
-    an idle worker holds the task-queue lock. Workers ignore SIGINT; on Ctrl-C or error the
-    parent terminates them. A worker that dies (e.g. killed by the OOM killer) is reported as a
-    RuntimeError instead of hanging the run.
-    """
-
-    def __init__(self, workers: int = 1):
-        if workers < 1:
-            raise ValueError(f"workers must be >= 1, got {workers}")
-        self.workers = int(workers)
-        self._procs: list[Any] = []
-
-    def map(self, jobs: Sequence[BenchJob]) -> Iterator[dict[str, Any]]:
-        if self.workers == 1:
-            for job in jobs:
-                yield run_job(job)
-            return
-        import queue
-
-        ctx = mp.get_context("spawn")
-        tasks, results = ctx.Queue(), ctx.Queue()
-        tasks.cancel_join_thread()          # never block exit on undelivered job indices
-        jobs = list(jobs)
-        for i in range(len(jobs)):
-            tasks.put(i)
-        n = min(self.workers, max(1, len(jobs)))
-        for _ in range(n):
-            tasks.put(None)
-        self._procs = [ctx.Process(target=_worker_main, args=(jobs, tasks, results), daemon=True)
-                       for _ in range(n)]
-        for p in self._procs:
-            p.start()
-        done: dict[int, dict[str, Any]] = {}
-        try:
-            for want in range(len(jobs)):
-                while want not in done:
-                    try:
-                        i, row, err = results.get(timeout=0.5)
-                    except queue.Empty:
-                        dead = [p for p in self._procs if p.exitcode not in (None, 0)]
-                        if dead:
-                            raise RuntimeError(
-                                f"bench worker pid {dead[0].pid} died with exit code "
-                                f"{dead[0].exitcode}") from None
-                        continue
-                    if err is not None:
-                        j = jobs[i]
-                        raise RuntimeError(f"scenario count={j.count} index={j.index}: {err}")
-                    done[i] = row
-                yield done.pop(want)
-        finally:
-            self.close()
-
-    def close(self) -> None:
-        for p in self._procs:
-            if p.is_alive():
-                p.terminate()
-        for p in self._procs:
-            p.join(timeout=5)
-            if p.is_alive():
-                p.kill()
-                p.join(timeout=5)
-        self._procs = []
-
-
-class RayExecutor:
-    """Run jobs as Ray tasks: on the cluster at `address`, or on a local Ray instance.
-
-    At most `max_in_flight` tasks are submitted at once (default: 2 × the cluster's CPUs), so an
-    interrupted benchmark wastes little work; rows are yielded in job order.
-    """
-
-    def __init__(self, address: str | None = None, *, num_cpus: int | None = None,
-                 max_in_flight: int | None = None):
-        self.address = address
-        self.num_cpus = num_cpus
-        self.max_in_flight = max_in_flight
-        self._started = False
-
-    def map(self, jobs: Sequence[BenchJob]) -> Iterator[dict[str, Any]]:
-        import ray
-
-        if not ray.is_initialized():
-            if self.address:
-                ray.init(address=self.address, log_to_driver=False)
-            else:
-                ray.init(num_cpus=self.num_cpus, include_dashboard=False, log_to_driver=False)
-            self._started = True
-        remote = ray.remote(num_cpus=1, max_retries=0)(run_job)
-        window = self.max_in_flight or max(2, 2 * int(ray.cluster_resources().get("CPU", 1)))
-        pending: dict[int, Any] = {}
-        nxt = 0
-        for i in range(len(jobs)):
-            while nxt < len(jobs) and len(pending) < window:
-                pending[nxt] = remote.remote(jobs[nxt])
-                nxt += 1
-            yield ray.get(pending.pop(i))
-
-    def close(self) -> None:
-        if self._started:
-            import ray
-
-            ray.shutdown()
-            self._started = False
+# The executors are eval.executor's (the same ones replay uses); rows come back in job order.
 
 
 def run_all(executor: Executor, jobs: Iterable[BenchJob]) -> Iterator[dict[str, Any]]:
-    """Convenience: rows of `jobs` through `executor` (closing it at the end or on error)."""
+    """Rows of `jobs` through `executor`, in job order (closing it at the end or on error). A
+    job that raised in a worker process raises RuntimeError naming its scenario."""
+    jobs = list(jobs)
     try:
-        yield from executor.map(list(jobs))
+        for r in executor.map(run_job, jobs):
+            if r.error is not None:
+                j = jobs[r.index]
+                raise RuntimeError(f"scenario count={j.count} index={j.index}: {r.error}")
+            assert r.value is not None
+            yield r.value
     finally:
         executor.close()
