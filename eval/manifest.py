@@ -12,6 +12,7 @@ fixed float format, so the same dict gives the same bytes.
 
 from __future__ import annotations
 
+import copy
 import datetime as _dt
 import hashlib
 import json
@@ -21,6 +22,7 @@ import socket
 import subprocess
 import sys
 from collections.abc import Iterable, Mapping, Sequence
+from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
@@ -121,6 +123,20 @@ def machine_info() -> dict[str, Any]:
     }
 
 
+@lru_cache(maxsize=1)
+def provenance() -> dict[str, Any]:
+    """Where and with what a run happened: {"git", "packages", "machine"} (computed once per
+    process). The one source of provenance for run manifests and benchmark rows."""
+    return {"git": git_info(), "packages": package_versions(), "machine": machine_info()}
+
+
+def git_sha_text(git: Mapping[str, Any]) -> str | None:
+    """"<sha>" or "<sha>-dirty" (local changes) from a git_info dict; None outside a checkout."""
+    if not git.get("sha"):
+        return None
+    return str(git["sha"]) + ("-dirty" if git.get("dirty") else "")
+
+
 def build_manifest(
     *,
     command: Sequence[str],
@@ -139,9 +155,7 @@ def build_manifest(
         "started_utc": started_utc or utc_now_iso(),
         "finished_utc": None,
         "status": "running",
-        "git": git_info(),
-        "packages": package_versions(),
-        "machine": machine_info(),
+        **copy.deepcopy(provenance()),
         "params": dict(params),
         "inputs": [
             {"path": str(Path(p)), "sha256": sha256_file(p) if Path(p).exists() else None}

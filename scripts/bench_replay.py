@@ -19,8 +19,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import platform
 import resource
 import statistics
 import subprocess
@@ -238,30 +236,11 @@ def measure(log: Path, *, repeat: int) -> dict[str, Any]:
 
 
 def _provenance() -> dict[str, Any]:
-    import importlib.metadata as md
+    """The run manifests' provenance (eval.manifest.provenance) plus the time of this run."""
+    from eval.manifest import git_sha_text, provenance, utc_now_iso
 
-    def ver(name: str) -> str | None:
-        try:
-            return md.version(name)
-        except md.PackageNotFoundError:
-            return None
-
-    try:
-        sha = subprocess.run(
-            ["git", "-C", str(REPO), "rev-parse", "HEAD"],
-            capture_output=True,
-            text=True,
-            check=False,
-        ).stdout.strip()
-    except OSError:
-        sha = ""
-    return {
-        "git_sha": sha or None,
-        "python": platform.python_version(),
-        "versions": {n: ver(n) for n in ("numpy", "mcap", "rosbags", "pymap3d")},
-        "machine": {"platform": platform.platform(), "cpus": os.cpu_count()},
-        "time_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
-    }
+    prov = provenance()
+    return {"git_sha": git_sha_text(prov["git"]), **prov, "time_utc": utc_now_iso()}
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -25,14 +25,10 @@ import math
 import os
 import platform
 import resource
-import socket
-import subprocess
 import time
 from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import asdict, dataclass, field
 from functools import lru_cache
-from importlib import metadata
-from pathlib import Path
 from typing import Any
 
 from eval.executor import Executor, LocalExecutor, RayExecutor
@@ -228,48 +224,23 @@ def _finish(row: dict[str, Any]) -> dict[str, Any]:
 # --------------------------------------------------------------------------- run metadata
 
 
-def _cpu_model() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or platform.machine()
-
-
-def _git_sha() -> str | None:
-    repo = Path(__file__).resolve().parents[2]
-    try:
-        out = subprocess.run(
-            ["git", "-C", str(repo), "rev-parse", "HEAD"], capture_output=True, text=True,
-            timeout=10, check=True,
-        ).stdout.strip()
-        dirty = subprocess.run(
-            ["git", "-C", str(repo), "status", "--porcelain", "--untracked-files=no"],
-            capture_output=True, text=True, timeout=10, check=True,
-        ).stdout.strip()
-    except (OSError, subprocess.SubprocessError):
-        return None
-    return out + ("-dirty" if dirty else "")
-
-
 @lru_cache(maxsize=1)
 def environment_info() -> dict[str, Any]:
-    """Where and with what a benchmark ran: git SHA, package versions, CPU model, host."""
-    versions: dict[str, str | None] = {"python": platform.python_version()}
-    for name in _VERSION_PACKAGES:
-        try:
-            versions[name] = metadata.version(name)
-        except metadata.PackageNotFoundError:
-            versions[name] = None
+    """Where and with what a benchmark ran (git SHA, package versions, CPU model, host): the
+    run manifests' provenance (eval.manifest.provenance) in the benchmark rows' shape."""
+    from eval.manifest import git_sha_text, provenance
+
+    prov = provenance()
+    machine = prov["machine"]
+    versions: dict[str, str | None] = {"python": machine["python"]}
+    versions.update({name: prov["packages"].get(name) for name in _VERSION_PACKAGES})
     return {
-        "git_sha": _git_sha(),
+        "git_sha": git_sha_text(prov["git"]),
         "versions": versions,
-        "cpu_model": _cpu_model(),
-        "cpu_count": os.cpu_count(),
-        "hostname": socket.gethostname(),
-        "platform": platform.platform(),
+        "cpu_model": machine["cpu"] or platform.processor() or platform.machine(),
+        "cpu_count": machine["cpu_count"],
+        "hostname": machine["hostname"],
+        "platform": machine["platform"],
     }
 
 
