@@ -214,10 +214,7 @@ def replan_request(
     """Replan one request at every tick (see the module docstring) with `planner` (a PlanFn:
     ReusingPlanner, or a stand-in in tests). `previous` = (obstacles, bounds) of the planner's
     last call (the request's own plan), so that the first tick can reuse it too."""
-    from eval.check import check_plan
-    from eval.compare import discrete_frechet_m, resample_polyline
-    from eval.formats import Scenario
-    from eval.pipeline import plan_bounds, plan_request  # the pipeline imports us lazily too
+    from eval.pipeline import plan_request  # the pipeline imports us lazily too
 
     wps = [Pose2D.from_seq(w) for w in (request.waypoints or [])]
     goal = wps[-1] if wps else Pose2D.from_seq(request.goal)
@@ -249,51 +246,27 @@ def replan_request(
         sub = _SubRequest(request.name, None if remaining else request.goal,
                           [list(p.as_tuple()) for p in remaining] if remaining else None)
         chain = [start, *remaining] if remaining else [start, goal]
-        if prev_bounds is not None and _inside(prev_bounds, chain, polys,
-                                               0.5 * bounds_margin_m):
-            bounds = prev_bounds
-        else:
-            bounds = plan_bounds(chain, polys, margin_m=bounds_margin_m)
+        bounds = _tick_bounds(prev_bounds, chain, polys, bounds_margin_m)
         reused = same and bounds == prev_bounds  # the planner's previous call had these
         rp = plan_request(sub, obstacles=polys, start=start, params=params, budget_s=budget_s,
                           bounds=bounds, planner=planner)
         plan = rp.plan
-        scen = Scenario(bounds=bounds, obstacles=tuple(polys), start=rp.start, goal=rp.goal,
-                        params=params, extra={}, source=f"{request.name}@{t_s:.2f}s")
-        check = check_plan(scen, plan)
-        truth_ok = None
-        if truth_polys is not None:
-            truth_ok = bool(check_plan(scen, plan, min_clearance_m=truth_clear_m,
-                                       obstacles=truth_polys).ok)
+        check_ok, truth_ok = _tick_checks(rp, bounds, polys, params, truth_polys, truth_clear_m,
+                                          source=f"{request.name}@{t_s:.2f}s")
         poses = np.asarray(plan["poses"], dtype=np.float64).reshape(-1, 3)
-        frechet = None
-        if len(poses) and prev_xy is not None and len(prev_xy):
-            a = resample_polyline(poses[:, :2], step_m=FRECHET_STEP_M, max_points=4000)
-            b = resample_polyline(_cut_ahead(prev_xy, start), step_m=FRECHET_STEP_M,
-                                  max_points=4000)
-            frechet = float(discrete_frechet_m(a, b))
+        frechet = _frechet_to_previous(poses, prev_xy, start)
         if len(poses):
             prev_xy = poses[:, :2]
-        timing = plan.get("timing") or {}
-        total_s = timing.get("total_s")
         found = bool(len(poses))
-        # the budget is per leg (as for the request's own plan): every leg within it
-        met = None if budget_s is None else bool(
-            found and all(float(leg.total_s) <= budget_s for leg in rp.legs))
         row = _row(
             request.name, k, t_s, str(plan["status"]),
-            cost_m=plan.get("cost"),
-            first_path_ms=None if timing.get("first_path_s") is None
-            else 1e3 * timing["first_path_s"],
-            total_ms=None if total_s is None else 1e3 * total_s,
-            objects_added=int((plan.get("stats") or {}).get("objects_added", 0)),
-            met_budget=met,
+            **_plan_figures(plan, rp.legs, budget_s, found=found),
             frechet_prev_m=frechet,
             map_changed=changed,
             reused=reused,
             n_obstacles=len(polys),
             distance_to_goal_m=_dist(start, goal),
-            check_ok=bool(check.ok) if found else None,
+            check_ok=check_ok if found else None,
             truth_check_ok=truth_ok if found else None,
         )
         out.ticks.append(_Tick(row, [[float(v) for v in p] for p in poses],
@@ -302,6 +275,64 @@ def replan_request(
             out.reached_goal_t_s = t_s
         prev_polys, prev_bounds = polys, bounds
     return out
+
+
+def _tick_checks(rp: Any, bounds: tuple[float, float, float, float], polys: Sequence[Any],
+                 params: PlannerParams, truth_polys: list[Any] | None, truth_clear_m: float, *,
+                 source: str) -> tuple[bool, bool | None]:
+    """The independent check of a replan against the perceived map, and against the truth with
+    the truth clearance when there is one (None without)."""
+    from eval.check import check_plan
+    from eval.formats import Scenario
+
+    scen = Scenario(bounds=bounds, obstacles=tuple(polys), start=rp.start, goal=rp.goal,
+                    params=params, extra={}, source=source)
+    check_ok = bool(check_plan(scen, rp.plan).ok)
+    if truth_polys is None:
+        return check_ok, None
+    return check_ok, bool(check_plan(scen, rp.plan, min_clearance_m=truth_clear_m,
+                                     obstacles=truth_polys).ok)
+
+
+def _tick_bounds(prev: tuple[float, float, float, float] | None, chain: Sequence[Pose2D],
+                 polys: Sequence[Any], margin_m: float) -> tuple[float, float, float, float]:
+    """The previous tick's planning bounds while the chain and the obstacles stay well inside
+    them (half the margin), so that the planner's roadmap base can be reused; else new ones."""
+    from eval.pipeline import plan_bounds
+
+    if prev is not None and _inside(prev, chain, polys, 0.5 * margin_m):
+        return prev
+    return plan_bounds(chain, polys, margin_m=margin_m)
+
+
+def _frechet_to_previous(poses: np.ndarray, prev_xy: np.ndarray | None,
+                         start: Pose2D) -> float | None:
+    """Discrete Fréchet distance (m) between this plan and the part of the previous plan still
+    ahead of the vessel; None for the first plan or without a path."""
+    from eval.compare import discrete_frechet_m, resample_polyline
+
+    if not len(poses) or prev_xy is None or not len(prev_xy):
+        return None
+    a = resample_polyline(poses[:, :2], step_m=FRECHET_STEP_M, max_points=4000)
+    b = resample_polyline(_cut_ahead(prev_xy, start), step_m=FRECHET_STEP_M, max_points=4000)
+    return float(discrete_frechet_m(a, b))
+
+
+def _plan_figures(plan: Mapping[str, Any], legs: Sequence[Any], budget_s: float | None, *,
+                  found: bool) -> dict[str, Any]:
+    """Cost, timings, objects added and whether the budget held (per leg, as for the request's
+    own plan: every leg within it)."""
+    timing = plan.get("timing") or {}
+    total_s = timing.get("total_s")
+    first_s = timing.get("first_path_s")
+    return {
+        "cost_m": plan.get("cost"),
+        "first_path_ms": None if first_s is None else 1e3 * first_s,
+        "total_ms": None if total_s is None else 1e3 * total_s,
+        "objects_added": int((plan.get("stats") or {}).get("objects_added", 0)),
+        "met_budget": None if budget_s is None else bool(
+            found and all(float(leg.total_s) <= budget_s for leg in legs)),
+    }
 
 
 @dataclass(frozen=True)
