@@ -1069,8 +1069,8 @@ def planned_outputs(spec: Any, config: ReplayConfig) -> list[str]:
 def _planned_for(log_path: str | Path, config: ReplayConfig) -> list[str]:
     """planned_outputs of a log, or the fixed files only when its task file cannot be read
     (replay_log then reports that error for the log)."""
-    from replay.errors import LogError
     from eval.tasks import load_tasks, task_file_for
+    from replay.errors import LogError
 
     try:
         tasks_path = config.tasks_path or task_file_for(Path(log_path))
