@@ -33,10 +33,11 @@ from numpy.typing import NDArray
 
 from eval.errors import InputError
 from eval.tasks import TaskSpec, load_tasks, task_file_for
+from replay.base import LogReader
 from replay.clock import TimeBase, TopicClock, time_base_from, topic_clocks, utc
 from replay.errors import ClockError, FrameError, LogError, LogFormatError, MissingTopicError
+from replay.factory import open_log
 from replay.posetrack import PoseTrack
-from replay.reader import LogReader, open_log
 from replay.tf import StaticTf, find_vessel_frame
 from replay.topics import TopicMap, choose_topics
 from replay.types import LidarScan, PosedScan
@@ -51,7 +52,7 @@ def check_topics(topics: TopicMap, reader: LogReader, *, tasks_path: Path | None
     preset it matches), LogFormatError if a named topic has the wrong message type. /tf_static
     is optional (the task's extrinsics, or the sensor frames being the vessel frame, may do)."""
     from replay.decode import normalize_msgtype
-    from replay.presets import PRESETS, guess_preset
+    from replay.topics import PRESETS, guess_preset
 
     have = reader.topics()
     need = [t for t in topics.required() if t != topics.tf_static]

@@ -32,7 +32,7 @@ from replay.errors import TaskFileError
 from replay.topics import TopicMap
 
 if TYPE_CHECKING:
-    from replay.posetrack import Datum
+    from replay.types import Datum
 
 Pose3 = tuple[float, float, float]
 KNOWN_KEYS = {"source", "datum", "topics", "params", "requests", "extrinsics", "vessel_frame"}
@@ -111,7 +111,7 @@ def _topic(ctx: _Ctx, where: str, v: Any, *, optional: bool = True) -> str | Non
 
 
 def _topics(ctx: _Ctx, v: Any) -> TopicMap | None:
-    from replay.presets import PRESETS
+    from replay.topics import PRESETS
 
     def preset(name: Any, where: str) -> TopicMap:
         if not isinstance(name, str) or name not in PRESETS:
@@ -181,7 +181,7 @@ def _topics(ctx: _Ctx, v: Any) -> TopicMap | None:
 
 
 def _datum(ctx: _Ctx, v: Any) -> Datum | None:
-    from replay.posetrack import Datum
+    from replay.types import Datum
 
     if v is None:
         return None

@@ -2,6 +2,7 @@
 
 Task files (when to plan, to where) are the pipeline's: `eval.tasks`; `eval.job` joins the two."""
 
+from replay.base import LogReader, LogWarning, TopicInfo
 from replay.clock import TimeBase, detect_time_base
 from replay.errors import (
     ClockError,
@@ -13,12 +14,11 @@ from replay.errors import (
     TaskFileError,
     TopicChoiceError,
 )
-from replay.posetrack import Datum, PoseSamples, PoseTrack, VesselPose
-from replay.presets import PRESETS, guess_preset
-from replay.reader import LogReader, LogWarning, TopicInfo, open_log
+from replay.factory import open_log
+from replay.posetrack import PoseSamples, PoseTrack, VesselPose
 from replay.tf import StaticTf, find_vessel_frame
-from replay.topics import TopicMap, choose_topics
-from replay.types import Attitude, LidarScan, NavFix, Odometry, Record, StaticTransform
+from replay.topics import PRESETS, TopicMap, choose_topics, guess_preset
+from replay.types import Attitude, Datum, LidarScan, NavFix, Odometry, Record, StaticTransform
 
 __all__ = [
     "PRESETS",

@@ -21,7 +21,7 @@ import statistics
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
-from replay.reader import LogReader
+from replay.base import LogReader
 
 TOLERANCE_S = 5.0
 SAMPLES_PER_TOPIC = 5

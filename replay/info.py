@@ -8,7 +8,8 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
-from replay.reader import LogReader, TopicInfo, open_log
+from replay.base import LogReader, TopicInfo
+from replay.factory import open_log
 
 
 @dataclass(frozen=True)

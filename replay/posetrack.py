@@ -28,23 +28,14 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from replay.errors import LogError
-from replay.types import Attitude, NavFix, Odometry, StaticTransform
+from replay.types import Attitude, Datum, NavFix, Odometry, StaticTransform
 
 if TYPE_CHECKING:
+    from replay.base import LogReader
     from replay.clock import TimeBase
-    from replay.reader import LogReader
     from replay.tf import StaticTf
 
 VESSEL_FRAME = "base_link"
-
-
-@dataclass(frozen=True)
-class Datum:
-    """Origin of the local ENU frame (WGS-84 degrees, metres)."""
-
-    lat_deg: float
-    lon_deg: float
-    alt_m: float = 0.0
 
 
 @dataclass(frozen=True)

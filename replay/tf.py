@@ -17,7 +17,7 @@ from replay.errors import FrameError, LogError
 from replay.types import StaticTransform
 
 if TYPE_CHECKING:
-    from replay.reader import LogReader
+    from replay.base import LogReader
 
 VESSEL_FRAME_NAMES = ("base_link", "base_footprint")
 """Leaf names (after any namespace, e.g. `wamv/base_link`) that mark a vessel frame (REP 105)."""

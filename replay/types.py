@@ -98,6 +98,15 @@ class StaticTransform:
 Record = LidarScan | NavFix | Attitude | Odometry | StaticTransform
 
 
+@dataclass(frozen=True)
+class Datum:
+    """Origin of the local ENU frame (WGS-84 degrees, metres)."""
+
+    lat_deg: float
+    lon_deg: float
+    alt_m: float = 0.0
+
+
 @dataclass(frozen=True, slots=True)
 class PosedScan:
     """A lidar scan with the vessel pose at its stamp (4x4 world_from_vessel, or None in a GPS

@@ -15,7 +15,7 @@ from eval.cli import main
 from replay import LogCorruptError, LogFormatError, LogWarning, MissingTopicError, open_log
 
 # damaged logs warn by design; tests that care assert on them with pytest.warns
-pytestmark = pytest.mark.filterwarnings("ignore::replay.reader.LogWarning")
+pytestmark = pytest.mark.filterwarnings("ignore::replay.base.LogWarning")
 
 
 def _count(path: Path) -> tuple[int, list[str]]:

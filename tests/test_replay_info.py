@@ -30,7 +30,7 @@ def test_log_info_counts_and_rates(tmp_path: Path, fmt: str) -> None:
 
 
 # damaged logs warn by design; tests that care assert on them with pytest.warns
-pytestmark = pytest.mark.filterwarnings("ignore::replay.reader.LogWarning")
+pytestmark = pytest.mark.filterwarnings("ignore::replay.base.LogWarning")
 
 
 def test_cli_info_json(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from replay import LidarScan, NavFix, StaticTransform, open_log
-from replay.reader import LogReader
+from replay.base import LogReader
 
 FORMATS = ("ros1", "ros2-db3", "ros2-mcap", "mcap", "mcap-ros1")
 T0_NS = 1_700_000_000_000_000_000

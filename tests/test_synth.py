@@ -22,7 +22,7 @@ MOUNT_BY_FRAME = {m.frame_id: m for m in DEFAULT_MOUNTS}
 
 
 def _read_all(path: Path) -> dict[str, list]:
-    from replay.reader import open_log
+    from replay.factory import open_log
 
     out: dict[str, list] = {}
     with open_log(path) as r:
@@ -84,9 +84,10 @@ def test_same_seed_same_bytes_other_seed_differs(tmp_path: Path, dock_logs: dict
 def _world_points(path: Path, *, use_track: bool):
     """Every scan point in world ENU: via D's PoseTrack + StaticTf (replayed pose) or via the
     exact motion model (true pose). Returns (world xyz, vessel-frame xyz, sensor range)."""
-    from replay.posetrack import Datum, PoseTrack
-    from replay.reader import open_log
+    from replay.factory import open_log
+    from replay.posetrack import PoseTrack
     from replay.tf import StaticTf
+    from replay.types import Datum
 
     scene = get_scene("robotx2018-dock")
     motion = true_motion(scene, 3)
@@ -343,7 +344,7 @@ def test_shipped_dock_log_is_regenerable(tmp_path: Path, data_dir: Path) -> None
     synthesize("robotx2018-dock", fresh, seed=0)
     for suffix in (".tasks.json", ".truth.json"):
         assert fresh.with_suffix(suffix).read_text() == shipped.with_suffix(suffix).read_text()
-    from replay.reader import open_log
+    from replay.factory import open_log
 
     with open_log(shipped) as a, open_log(fresh) as b:
         assert {k: v.count for k, v in a.topics().items()} == {k: v.count for k, v in b.topics().items()}

@@ -27,7 +27,7 @@ def vrx_log(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 def _read(path: Path) -> dict[str, list]:
-    from replay.reader import open_log
+    from replay.factory import open_log
 
     out: dict[str, list] = {}
     with open_log(path) as r:

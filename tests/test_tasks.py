@@ -21,7 +21,7 @@ from replay import (
     guess_preset,
     open_log,
 )
-from replay.presets import preset_for
+from replay.topics import preset_for
 
 
 def check_topics(spec: Any, reader: Any) -> None:

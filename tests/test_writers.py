@@ -54,7 +54,7 @@ def _write(path: Path, fmt: str, seed: int = 1) -> None:
 
 @pytest.mark.parametrize("fmt", FORMATS)
 def test_round_trip_through_open_log(tmp_path: Path, fmt: str) -> None:
-    from replay.reader import open_log
+    from replay.factory import open_log
 
     path = tmp_path / NAMES[fmt]
     _write(path, fmt)

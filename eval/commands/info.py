@@ -27,8 +27,8 @@ def run(args: argparse.Namespace) -> int:
     import warnings
     from pathlib import Path
 
+    from replay.base import LogWarning
     from replay.info import format_info, log_info
-    from replay.reader import LogWarning
 
     logs: list[str] = []
     seen: set[Path] = set()

@@ -92,7 +92,7 @@ def run(args: argparse.Namespace) -> int:
     from eval.errors import InputError
     from eval.job import open_job, resolve_tasks_path
     from perception import perceive_scans
-    from replay.reader import LogWarning
+    from replay.base import LogWarning
 
     params = _parse_params(args.param)
     if args.at is not None and (not math.isfinite(args.at) or args.at < 0):

@@ -1,1 +1,1 @@
-"""Per-format LogReader implementations (picked by `replay.reader.open_log`)."""
+"""Per-format LogReader implementations (picked by `replay.factory.open_log`)."""

@@ -31,9 +31,9 @@ from mcap.reader import SeekingReader
 from mcap.records import Channel, Chunk, DataEnd, Footer, Header, Message, MessageIndex, Schema
 from mcap.stream_reader import StreamReader
 
+from replay.base import LogReader, Payload, RawMessage, TopicInfo
 from replay.decode import normalize_msgtype
 from replay.errors import LogCorruptError, LogFormatError
-from replay.reader import LogReader, TopicInfo
 
 RECORD_SIZE_LIMIT = 1 << 31  # 2 GiB: a longer record length is garbage, not data
 _OPCODE_MESSAGE_INDEX = 0x07
@@ -270,8 +270,13 @@ def _bundled_store(ros1: bool) -> Any:
 class McapLog(LogReader):
     """A plain .mcap file (see module docstring)."""
 
-    def __init__(self, path: Path, *, display_path: Path | None = None) -> None:
-        super().__init__(display_path or path)
+    def __init__(
+        self, path: Path, *, display_path: Path | None = None, format_name: str | None = None,
+        emit_warnings: bool = True,
+    ) -> None:
+        """Read `path`, named `display_path` in messages (a bag folder, a compressed file);
+        `format_name` None: mcap-ros2 / mcap-ros1 / mcap by the file's profile."""
+        super().__init__(display_path or path, emit_warnings=emit_warnings)
         self._file_path = path
         self._f: IO[bytes] = path.open("rb")
         self.format_name = "mcap"
@@ -297,6 +302,8 @@ class McapLog(LogReader):
             self.format_name = "mcap-ros1"
         elif self.profile == "ros2":
             self.format_name = "mcap-ros2"
+        if format_name is not None:
+            self.format_name = format_name
         try:
             self._f.seek(0)
             self._summary = SeekingReader(
@@ -416,12 +423,12 @@ class McapLog(LogReader):
     # --- messages ----------------------------------------------------------------------
     def _raw(
         self, topics: set[str] | None, start_ns: int | None, stop_ns: int | None
-    ) -> Iterator[tuple[str, int, str, Any]]:
+    ) -> Iterator[RawMessage]:
         for cid, t_ns, data in self._iter_records(topics, start_ns, stop_ns):
             ch = self._channels[cid]
             yield ch.topic, t_ns, self._msgtype(ch), data
 
-    def _deserialize(self, topic: str, msgtype: str, data: Any) -> Any:
+    def deserialize(self, topic: str, msgtype: str, data: Payload) -> object:
         deser = self._topic_deser.get((topic, msgtype))
         if deser is None:
             for ch in self._channels.values():

@@ -15,14 +15,16 @@ from __future__ import annotations
 
 import bz2
 import struct
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import IO, Any
+from typing import IO, TypeAlias
 
+from replay.base import ROS1_MAGIC, LogReader, Payload, RawMessage, TopicInfo
 from replay.decode import normalize_msgtype
 from replay.errors import LogCorruptError, LogFormatError
-from replay.reader import ROS1_MAGIC, LogReader, TopicInfo
+
+Deserializer: TypeAlias = "Callable[[Payload, str], object]"
 
 OP_MSG_DATA, OP_BAG_HEADER, OP_INDEX, OP_CHUNK, OP_CHUNK_INFO, OP_CONNECTION = 2, 3, 4, 5, 6, 7
 MAX_RECORD_BYTES = 1 << 31
@@ -93,29 +95,37 @@ def _decompress(kind: str) -> Callable[[bytes], bytes]:
     if kind == "bz2":
         return bz2.decompress
     if kind == "lz4":
-        from lz4.frame import decompress
+        import lz4.frame
 
-        return decompress  # type: ignore[no-any-return,unused-ignore]
+        def lz4_decompress(data: bytes) -> bytes:
+            out: bytes = lz4.frame.decompress(data)
+            return out
+
+        return lz4_decompress
     raise ValueError(f"unknown chunk compression {kind!r}")
 
 
 class Ros1SalvageLog(LogReader):
     """A ROS1 bag read front to back without its index (see module docstring)."""
 
-    def __init__(self, path: Path, *, reason: str, resume_after_ns: int | None = None) -> None:
-        """Open `path` for sequential reading. `resume_after_ns` (set when an indexed read hit
-        damage part-way) skips the up-front scan: only `_iter` is used then."""
-        super().__init__(path)
+    def __init__(
+        self, path: Path, *, reason: str, known: tuple[Mapping[str, TopicInfo], int, int] | None = None,
+        emit_warnings: bool = True,
+    ) -> None:
+        """Open `path` for sequential reading: one pass counts the messages (LogCorruptError
+        when none is readable); `reason` says why the index is not used (the first warning).
+        `known` = (topics, start_ns, end_ns) from an index skips that pass (`continuing`)."""
+        super().__init__(path, emit_warnings=emit_warnings)
         self.format_name = "ros1"
         self._f: IO[bytes] = path.open("rb")
         self._size = path.stat().st_size
         self._conns: dict[int, _Conn] = {}
-        self._deser: dict[int, Callable[[Any, str], Any]] = {}
+        self._deser: dict[int, Deserializer] = {}
         self._t0_seen: int | None = None
-        if resume_after_ns is not None:
-            self._emit_warnings = False  # the RosbagsLog that resumes with us relays them
-            self._span = (resume_after_ns, resume_after_ns)
-            self._infos = {}
+        if known is not None:
+            topics, start_ns, end_ns = known
+            self._infos = dict(topics)
+            self._span = (start_ns, end_ns)
             return
         self._warn(f"{path}: bag index unreadable ({reason}): reading the bag sequentially")
         counts: dict[int, int] = {}
@@ -144,6 +154,14 @@ class Ros1SalvageLog(LogReader):
             )
             for topic, cids in sorted(by_topic.items())
         }
+
+    @classmethod
+    def continuing(cls, indexed: LogReader, *, reason: str) -> Ros1SalvageLog:
+        """A reader that goes on where an indexed read of the same bag met damage (`reason`):
+        the topics and span are the index's, and its warnings are only collected, for the
+        indexed reader to relay."""
+        known = (indexed.topics(), indexed.start_ns, indexed.end_ns)
+        return cls(indexed.path, reason=reason, known=known, emit_warnings=False)
 
     def _rel(self, t_ns: int) -> str:
         """Seconds after the log start (or after the first message met, while scanning)."""
@@ -223,14 +241,15 @@ class Ros1SalvageLog(LogReader):
                 try:
                     raw = _decompress(header["compression"].decode("ascii", "replace"))(data)
                     for h, d, _end in _records(raw):
+                        if h is None:  # lengths fine, header fields damaged
+                            broken += 1
+                            continue
                         try:
-                            hop = h["op"][0] if h is not None else None
+                            hop = h["op"][0]
                             if hop == OP_CONNECTION:
-                                self._connection(h, d)  # type: ignore[arg-type]
+                                self._connection(h, d)
                             elif hop == OP_MSG_DATA:
-                                batch.append((_time_ns(h["time"]), _u32(h["conn"]), bytes(d)))  # type: ignore[index]
-                            elif hop is None:
-                                broken += 1
+                                batch.append((_time_ns(h["time"]), _u32(h["conn"]), bytes(d)))
                         except (KeyError, IndexError, struct.error, ValueError):
                             broken += 1
                     if broken:
@@ -274,12 +293,12 @@ class Ros1SalvageLog(LogReader):
 
     def _raw(
         self, topics: set[str] | None, start_ns: int | None, stop_ns: int | None
-    ) -> Iterator[tuple[str, int, str, Any]]:
+    ) -> Iterator[RawMessage]:
         for cid, t_ns, data in self._iter(topics, start_ns, stop_ns):
             c = self._conns[cid]
             yield c.topic, t_ns, c.msgtype, data
 
-    def _deserialize(self, topic: str, msgtype: str, data: Any) -> Any:
+    def deserialize(self, topic: str, msgtype: str, data: Payload) -> object:
         for cid, c in self._conns.items():
             if c.topic != topic or c.msgtype != msgtype:
                 continue

@@ -15,30 +15,29 @@ import heapq
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
-from typing import Any
 
 from replay.backends.mcap_file import McapLog
-from replay.backends.ros2_sqlite import (
-    _compare_metadata,
-    _resolve_bag_files,
-    _zstd_decompress_file,
+from replay.backends.ros2_bag import (
+    Metadata,
+    compare_metadata,
+    resolve_bag_files,
+    zstd_decompress_file,
 )
+from replay.base import LogReader, Payload, RawMessage, TopicInfo
 from replay.errors import LogCorruptError, LogFormatError
-from replay.reader import LogReader, TopicInfo
 
 
 class Ros2McapSplitLog(LogReader):
     """A ROS2 mcap-storage bag directory with several files or zstd compression."""
 
-    def __init__(self, path: Path, meta: dict[str, Any]) -> None:
+    def __init__(self, path: Path, meta: Metadata) -> None:
         super().__init__(path)
         self.format_name = "ros2-mcap"
-        self.count_mismatches: list[str] = []
         self._tmp: tempfile.TemporaryDirectory[str] | None = None
         self._logs: list[McapLog] = []
         mode = str(meta.get("compression_mode") or "").upper()
         self._message_zstd = mode == "MESSAGE"
-        files = _resolve_bag_files(self, path, meta, "*.mcap")
+        files = resolve_bag_files(path, meta, "*.mcap", warn=self._warn)
         self.paths = files
         try:
             for f in files:
@@ -65,7 +64,7 @@ class Ros2McapSplitLog(LogReader):
         firsts = [t.first_ns for t in infos.values() if t.first_ns is not None and t.count]
         lasts = [t.last_ns for t in infos.values() if t.last_ns is not None and t.count]
         self._span = (min(firsts), max(lasts)) if firsts else None
-        _compare_metadata(self, meta)
+        self.count_mismatches += compare_metadata(self.path, self.topics(), meta, warn=self._warn)
 
     def _open(self, f: Path) -> McapLog:
         if f.stat().st_size == 0:
@@ -76,33 +75,33 @@ class Ros2McapSplitLog(LogReader):
                 self._tmp = tempfile.TemporaryDirectory(prefix="vvplan-ros2-")
             read = Path(self._tmp.name) / f.stem
             try:
-                _zstd_decompress_file(f, read)
+                zstd_decompress_file(f, read)
             except Exception as exc:  # noqa: BLE001 - zstandard errors
                 raise LogCorruptError(
                     f"{f}: cannot decompress the zstd file ({exc}); the file is damaged"
                 ) from exc
-        log = McapLog(read, display_path=f)
-        log._emit_warnings = False  # relayed by this reader
-        return log
+        return McapLog(read, display_path=f, emit_warnings=False)  # relayed by this reader
 
     def _raw(
         self, topics: set[str] | None, start_ns: int | None, stop_ns: int | None
-    ) -> Iterator[tuple[str, int, str, Any]]:
-        def keyed(k: int, log: McapLog) -> Iterator[tuple[int, int, int, str, str, Any]]:
+    ) -> Iterator[RawMessage]:
+        def keyed(k: int, log: McapLog) -> Iterator[tuple[int, int, int, str, str, Payload]]:
             have = log.topics()
             sel = None if topics is None else {t for t in topics if t in have}
             if sel is not None and not sel:
                 return
-            for i, (topic, t_ns, msgtype, data) in enumerate(log._raw(sel, start_ns, stop_ns)):
+            raw = log.raw_messages(topics=sel, start_ns=start_ns, stop_ns=stop_ns)
+            for i, (topic, t_ns, msgtype, data) in enumerate(raw):
                 yield t_ns, k, i, topic, msgtype, data
 
         streams = [keyed(k, log) for k, log in enumerate(self._logs)]
         try:
             for t_ns, _k, _i, topic, msgtype, data in heapq.merge(*streams):
                 if self._message_zstd:
-                    data = self._unzstd(bytes(data), topic, t_ns)
-                    if data is None:
+                    plain = self._unzstd(bytes(data), topic, t_ns)
+                    if plain is None:
                         continue
+                    data = plain
                 yield topic, t_ns, msgtype, data
         finally:
             for log in self._logs:
@@ -120,10 +119,10 @@ class Ros2McapSplitLog(LogReader):
                        f"undecompressable message skipped ({exc})", key=("zstd", topic))
             return None
 
-    def _deserialize(self, topic: str, msgtype: str, data: Any) -> Any:
+    def deserialize(self, topic: str, msgtype: str, data: Payload) -> object:
         for log in self._logs:
             if topic in log.topics():
-                return log._deserialize(topic, msgtype, data)
+                return log.deserialize(topic, msgtype, data)
         raise LogFormatError(f"{self.path}: topic {topic} is in none of the bag's files")
 
     def close(self) -> None:

@@ -21,16 +21,32 @@ of a damaged file come from the rows readable in order before the damage.
 
 from __future__ import annotations
 
+import functools
 import heapq
 import sqlite3
 import tempfile
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, TypeAlias
 
+from replay.backends.ros2_bag import (
+    Metadata,
+    compare_metadata,
+    load_metadata,
+    resolve_bag_files,
+    zstd_decompress_file,
+)
+from replay.base import LogReader, Payload, RawMessage, TopicInfo
+from replay.decode import normalize_msgtype
 from replay.errors import LogCorruptError, LogFormatError
-from replay.reader import LogReader, TopicInfo
+
+if TYPE_CHECKING:
+    import zstandard
+    from rosbags.typesys.store import Typestore
+
+_Row: TypeAlias = "tuple[int, int, int, str, str, bytes]"
+"""(timestamp, file order, row id, topic, msgtype, data): merge-sortable across files."""
 
 
 @dataclass
@@ -41,121 +57,24 @@ class _File:
     topics: dict[int, tuple[str, str]]  # topic_id -> (name, type)
 
 
-def _zstd_decompress_file(src: Path, dst: Path) -> None:
-    import zstandard
-
-    with src.open("rb") as fin, dst.open("wb") as fout:
-        zstandard.ZstdDecompressor().copy_stream(fin, fout)
-
-
-def _load_metadata(bag_dir: Path) -> dict[str, Any]:
-    from ruamel.yaml import YAML
-
-    meta_path = bag_dir / "metadata.yaml"
-    try:
-        meta = YAML(typ="safe").load(meta_path.read_text())
-        info = meta["rosbag2_bagfile_information"]
-        if not isinstance(info, dict):
-            raise TypeError("rosbag2_bagfile_information is not a mapping")
-        return info
-    except Exception as exc:  # noqa: BLE001 - any YAML/shape problem means a broken metadata file
-        raise LogFormatError(
-            f"{meta_path}: unreadable ROS2 bag metadata ({type(exc).__name__}); restore the file or "
-            "open the .db3 inside directly"
-        ) from exc
-
-
-def _resolve_bag_files(
-    reader: LogReader, bag_dir: Path, meta: dict[str, Any], pattern: str
-) -> list[Path]:
-    """The storage files metadata.yaml lists, resolved against the bag directory (subfolders
-    kept; a listed file found elsewhere below the folder is used with a warning); every
-    `pattern` file in the folder when metadata lists none (very old bags)."""
-    rel = meta.get("relative_file_paths") or []
-    mode = str(meta.get("compression_mode") or "").upper()
-    fmt = str(meta.get("compression_format") or "").lower()
-    if mode and mode != "NONE" and fmt not in ("zstd", ""):
-        raise LogFormatError(
-            f"{bag_dir}: compression_format {fmt!r} is not supported (rosbag2 writes zstd)"
-        )
-    if rel:
-        files = [bag_dir / str(r) for r in rel]
-    else:
-        files = sorted(bag_dir.glob(pattern))
-    missing = [f for f in files if not f.is_file()]
-    if missing:
-        # rosbag2 sometimes lists bare names for files it wrote into a subfolder (or the
-        # reverse): look for the same file name anywhere below the bag directory.
-        found = []
-        for f in files:
-            if f.is_file():
-                found.append(f)
-                continue
-            alt = sorted(bag_dir.rglob(f.name))
-            if not alt:
-                break
-            found.append(alt[0])
-            reader._warn(f"{bag_dir}: metadata.yaml lists {f.relative_to(bag_dir)}, found it "
-                         f"at {alt[0].relative_to(bag_dir)}")
-        if len(found) != len(files):
-            names = ", ".join(str(f.relative_to(bag_dir)) for f in missing)
-            raise LogFormatError(
-                f"{bag_dir}: bag file(s) listed in metadata.yaml are missing: {names}; "
-                "copy the whole bag folder"
-            )
-        files = found
-    if not files:
-        raise LogFormatError(f"{bag_dir}: metadata.yaml lists no storage files and the folder "
-                             f"holds no {pattern}; copy the whole bag folder")
-    return files
-
-
-def _compare_metadata(reader: Any, meta: dict[str, Any]) -> None:
-    """Warn where metadata.yaml disagrees with the storage (types, topics); list count
-    mismatches in `reader.count_mismatches`."""
-    listed: dict[str, tuple[str, int]] = {}
-    for entry in meta.get("topics_with_message_count") or []:
-        tm = (entry or {}).get("topic_metadata") or {}
-        if "name" in tm:
-            listed[str(tm["name"])] = (str(tm.get("type", "")), int(entry.get("message_count", 0)))
-    have = reader._infos or {}
-    for name, (msgtype, n) in sorted(listed.items()):
-        info = have.get(name)
-        if info is None:
-            reader._warn(f"{reader.path}: metadata.yaml lists topic {name} ({msgtype}), which "
-                         "the storage does not have; ignored")
-            continue
-        if msgtype and msgtype != info.msgtype:
-            reader._warn(f"{reader.path}: metadata.yaml gives topic {name} type {msgtype}, the "
-                         f"storage {info.msgtype}; using the storage's")
-        if n != info.count:
-            text = f"{name}: metadata.yaml says {n} message(s), the storage holds {info.count}"
-            reader.count_mismatches.append(text)
-            reader._warn(f"{reader.path}: message count mismatch: {text}")
-    for name in sorted(set(have) - set(listed)):
-        if listed:
-            reader._warn(f"{reader.path}: topic {name} is in the storage but not in "
-                         "metadata.yaml; read anyway")
-
-
 class Ros2SqliteLog(LogReader):
     """A ROS2 sqlite3 bag directory (`metadata.yaml`) or a bare `.db3` file."""
 
-    def __init__(self, path: Path) -> None:
+    def __init__(self, path: Path, *, meta: Metadata | None = None) -> None:
+        """A bag directory (its metadata.yaml, or `meta` already read from it) or a .db3 file."""
         super().__init__(path)
         self.format_name = "ros2-sqlite3" if path.is_dir() else "ros2-db3"
-        self.count_mismatches: list[str] = []
         self._tmp: tempfile.TemporaryDirectory[str] | None = None
         self._files: list[_File] = []
         self._message_zstd = False
-        self._decompressor: Any = None
-        meta: dict[str, Any] | None = None
+        self._decompressor: zstandard.ZstdDecompressor | None = None
         if path.is_dir():
-            meta = _load_metadata(path)
+            meta = load_metadata(path) if meta is None else meta
             mode = str(meta.get("compression_mode") or "").upper()
             self._message_zstd = mode == "MESSAGE"
-            files = _resolve_bag_files(self, path, meta, "*.db3")
+            files = resolve_bag_files(path, meta, "*.db3", warn=self._warn)
         else:
+            meta = None
             files = [path]
         self.paths = files
         try:
@@ -176,7 +95,7 @@ class Ros2SqliteLog(LogReader):
                 self._tmp = tempfile.TemporaryDirectory(prefix="vvplan-ros2-")
             read = Path(self._tmp.name) / f.stem
             try:
-                _zstd_decompress_file(f, read)
+                zstd_decompress_file(f, read)
             except Exception as exc:  # noqa: BLE001 - zstandard raises ZstdError and others
                 raise LogCorruptError(
                     f"{f}: cannot decompress the zstd file ({exc}); the file is damaged"
@@ -192,7 +111,7 @@ class Ros2SqliteLog(LogReader):
         topics = {int(i): (str(n), str(t)) for i, n, t in rows}
         return _File(read, f, conn, topics)
 
-    def _index(self, meta: dict[str, Any] | None) -> None:
+    def _index(self, meta: Metadata | None) -> None:
         counts: dict[str, int] = {}
         first: dict[str, int] = {}
         last: dict[str, int] = {}
@@ -227,7 +146,7 @@ class Ros2SqliteLog(LogReader):
         else:
             self._span = None
         if meta is not None:
-            _compare_metadata(self, meta)
+            self.count_mismatches += compare_metadata(self.path, self.topics(), meta, warn=self._warn)
 
     def _count_until_damage(
         self, f: _File, exc: sqlite3.DatabaseError
@@ -266,7 +185,7 @@ class Ros2SqliteLog(LogReader):
     def _file_rows(
         self, f: _File, topics: set[str] | None, start_ns: int | None, stop_ns: int | None,
         order: int,
-    ) -> Iterator[tuple[int, int, int, str, str, Any]]:
+    ) -> Iterator[_Row]:
         ids = [i for i, (n, _t) in f.topics.items() if topics is None or n in topics]
         if not ids:
             return
@@ -294,7 +213,7 @@ class Ros2SqliteLog(LogReader):
     def _rows_after_damage(
         self, f: _File, ids: set[int], start_ns: int | None, stop_ns: int | None, order: int,
         last: tuple[int, int] | None, error: sqlite3.DatabaseError,
-    ) -> Iterator[tuple[int, int, int, str, str, Any]]:
+    ) -> Iterator[_Row]:
         """After SQLite met a damaged page: fetch the remaining rows one by one by row id (the
         rows on damaged pages fail and are skipped), in id order, which is rosbag2's write
         order. Rows already yielded (up to `last` in (timestamp, id) order) are not repeated."""
@@ -333,14 +252,15 @@ class Ros2SqliteLog(LogReader):
 
     def _raw(
         self, topics: set[str] | None, start_ns: int | None, stop_ns: int | None
-    ) -> Iterator[tuple[str, int, str, Any]]:
+    ) -> Iterator[RawMessage]:
         streams = [self._file_rows(f, topics, start_ns, stop_ns, k) for k, f in enumerate(self._files)]
         merged = heapq.merge(*streams) if len(streams) > 1 else streams[0] if streams else iter(())
         for t, _k, _rowid, name, msgtype, data in merged:
             if self._message_zstd:
-                data = self._unzstd(data, name, t)
-                if data is None:
+                plain = self._unzstd(data, name, t)
+                if plain is None:
                     continue
+                data = plain
             yield name, t, msgtype, data
 
     def _unzstd(self, data: bytes, topic: str, t_ns: int) -> bytes | None:
@@ -356,9 +276,7 @@ class Ros2SqliteLog(LogReader):
                        f"undecompressable message skipped ({exc})", key=("zstd", topic))
             return None
 
-    def _deserialize(self, topic: str, msgtype: str, data: Any) -> Any:
-        from replay.decode import normalize_msgtype
-
+    def deserialize(self, topic: str, msgtype: str, data: Payload) -> object:
         return _typestore().deserialize_cdr(bytes(data), normalize_msgtype(msgtype))
 
     def close(self) -> None:
@@ -370,14 +288,10 @@ class Ros2SqliteLog(LogReader):
             self._tmp = None
 
 
-_TS: Any = None
+@functools.cache
+def _typestore() -> Typestore:
+    """rosbags' bundled ROS2 Humble types (sqlite3 bags embed no message definitions)."""
+    from rosbags.typesys import Stores, get_typestore
 
-
-def _typestore() -> Any:
-    global _TS
-    if _TS is None:
-        from rosbags.typesys import Stores, get_typestore
-
-        _TS = get_typestore(Stores.ROS2_HUMBLE)
-    return _TS
+    return get_typestore(Stores.ROS2_HUMBLE)
 

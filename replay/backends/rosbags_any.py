@@ -1,21 +1,24 @@
-"""ROS1 .bag files (one, or several split bags merged), ROS2 bag directories and bare .db3 files,
-through rosbags' AnyReader (default typestore ROS2 Humble for bags without embedded definitions).
+"""ROS1 .bag files (one, or several split bags merged) and ROS2 bags of a storage our own
+backends do not read, through rosbags' AnyReader (default typestore ROS2 Humble for bags without
+embedded definitions).
 
-A ROS2 bag directory is read by our own backends: one uncompressed .mcap file by the MCAP
-backend (per-chunk CRC checks, salvage of damaged files), several or zstd-compressed .mcap
-files by `ros2_mcap_split`, sqlite3 storage by `ros2_sqlite`.
 Damage found while iterating (rosbags ReaderError, zstd/lz4 errors) stops replay with a warning
-saying where; rosbags cannot resume after a bad chunk.
+saying where, since rosbags cannot resume after a bad chunk, unless the reader was opened with
+`continue_with`: then that reader takes over from just after the last message replayed (for a
+ROS1 bag, `replay.factory` hands over to the sequential salvage reader).
 """
 
 from __future__ import annotations
 
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
-from typing import Any
 
-from replay.errors import LogCorruptError, LogFormatError
-from replay.reader import LogReader, TopicInfo
+from replay.base import LogReader, Payload, RawMessage, TopicInfo
+from replay.errors import LogCorruptError
+
+ContinueWith = Callable[[LogReader, str], LogReader]
+"""(the reader that met damage, what the damage was) -> a reader of the same log that reads on
+past it; its `raw_messages` is asked for the rest, its warnings are relayed."""
 
 
 def _iteration_errors() -> tuple[type[BaseException], ...]:
@@ -49,67 +52,24 @@ def _iteration_errors() -> tuple[type[BaseException], ...]:
     return tuple(errs)
 
 
-def open_ros2_dir(path: Path) -> LogReader:
-    """A ROS2 bag directory: single uncompressed mcap storage -> McapLog, else AnyReader."""
-    from ruamel.yaml import YAML
-
-    meta_path = path / "metadata.yaml"
-    try:
-        meta = YAML(typ="safe").load(meta_path.read_text())
-        info = meta["rosbag2_bagfile_information"]
-    except Exception as exc:  # noqa: BLE001 - any YAML/shape problem means a broken metadata file
-        raise LogFormatError(
-            f"{meta_path}: unreadable ROS2 bag metadata ({type(exc).__name__}); restore the file or "
-            "open the .db3/.mcap inside directly"
-        ) from exc
-    storage = str(info.get("storage_identifier", ""))
-    files = [path / f for f in info.get("relative_file_paths", []) or []]
-    compression = str(info.get("compression_mode", "") or "").lower()
-    if (
-        storage == "mcap"
-        and len(files) == 1
-        and compression in ("", "none")
-        and files[0].suffix == ".mcap"
-    ):
-        if not files[0].is_file():
-            raise LogFormatError(
-                f"{path}: bag file {files[0].name} listed in metadata.yaml is missing"
-            )
-        if files[0].stat().st_size == 0:
-            raise LogFormatError(
-                f"{files[0]}: file is empty (0 bytes); re-record or re-copy the log"
-            )
-        from replay.backends.mcap_file import McapLog
-
-        log = McapLog(files[0], display_path=path)
-        log.format_name = "ros2-mcap"
-        return log
-    if storage in ("sqlite3", ""):
-        from replay.backends.ros2_sqlite import Ros2SqliteLog
-
-        return Ros2SqliteLog(path)
-    if storage == "mcap":
-        from replay.backends.ros2_mcap_split import Ros2McapSplitLog
-
-        return Ros2McapSplitLog(path, info)
-    return RosbagsLog([path], format_name=f"ros2-{storage}")
-
-
 class RosbagsLog(LogReader):
     """rosbags AnyReader behind the LogReader interface."""
 
-    def __init__(self, paths: Sequence[Path], *, format_name: str) -> None:
-        from rosbags.highlevel import AnyReader, AnyReaderError
+    def __init__(
+        self, paths: Sequence[Path], *, format_name: str, continue_with: ContinueWith | None = None
+    ) -> None:
+        from rosbags.highlevel import AnyReader
         from rosbags.typesys import Stores, get_typestore
 
         super().__init__(paths[0] if len(paths) == 1 else Path(", ".join(map(str, paths))))
         self.paths = list(paths)
         self.format_name = format_name
+        self._continue_with = continue_with
         default = get_typestore(Stores.ROS2_HUMBLE)
         try:
             self._reader = AnyReader(self.paths, default_typestore=default)
             self._reader.open()
-        except (AnyReaderError, *_iteration_errors()) as exc:  # type: ignore[misc]
+        except _iteration_errors() as exc:
             detail = " ".join(str(a) for a in exc.args) or type(exc).__name__
             raise LogCorruptError(
                 f"{self.path}: cannot open the {format_name} log ({detail}); the file is damaged or "
@@ -145,7 +105,7 @@ class RosbagsLog(LogReader):
 
     def _raw(
         self, topics: set[str] | None, start_ns: int | None, stop_ns: int | None
-    ) -> Iterator[tuple[str, int, str, Any]]:
+    ) -> Iterator[RawMessage]:
         conns = [c for c in self._reader.connections if topics is None or c.topic in topics]
         if not conns:
             return
@@ -161,15 +121,15 @@ class RosbagsLog(LogReader):
         except errors as exc:
             detail = " ".join(str(a) for a in exc.args) or type(exc).__name__
         where = f"t={(last_t - self.start_ns) / 1e9:.3f} s" if last_t is not None else "the start"
-        if self.format_name == "ros1" and len(self.paths) == 1:
-            yield from self._resume_ros1(topics, start_ns, stop_ns, last_t, detail, where)
+        if self._continue_with is not None:
+            yield from self._continue(topics, start_ns, stop_ns, last_t, detail, where)
             return
         self._warn(
             key=("stop", start_ns, stop_ns),
             message=f"{self.path}: damaged data ({detail}); replay stopped after {where}",
         )
 
-    def _resume_ros1(
+    def _continue(
         self,
         topics: set[str] | None,
         start_ns: int | None,
@@ -177,29 +137,26 @@ class RosbagsLog(LogReader):
         last_t: int | None,
         detail: str,
         where: str,
-    ) -> Iterator[tuple[str, int, str, Any]]:
-        """After damage inside an indexed ROS1 bag, go on reading it sequentially (bad chunks
-        skipped) from just after the last message replayed."""
-        from replay.backends.ros1_salvage import Ros1SalvageLog
-
+    ) -> Iterator[RawMessage]:
+        """After damage part-way: `continue_with`'s reader yields the rest of the window, from
+        just after the last message replayed; its warnings become this reader's."""
+        assert self._continue_with is not None
         self._warn(
             key=("resume", start_ns, stop_ns),
             message=f"{self.path}: damaged data after {where} ({detail}); skipping the damaged "
             "chunk(s) and reading the rest of the bag sequentially",
         )
-        seq = Ros1SalvageLog(self.paths[0], reason=detail, resume_after_ns=self.start_ns)
+        rest = self._continue_with(self, detail)
         try:
             after = start_ns if last_t is None else max(last_t + 1, start_ns or 0)
-            for cid, t_ns, data in seq._iter(topics, after, stop_ns):
-                conn = seq._conns[cid]
-                yield conn.topic, t_ns, conn.msgtype, data
+            yield from rest.raw_messages(topics=topics, start_ns=after, stop_ns=stop_ns)
         finally:
-            for w in seq.warnings:
+            for w in rest.warnings:
                 self._warn(key=("resume", w), message=w)
-            seq.close()
+            rest.close()
 
-    def _deserialize(self, topic: str, msgtype: str, data: Any) -> Any:
-        return self._reader.deserialize(data, msgtype)
+    def deserialize(self, topic: str, msgtype: str, data: Payload) -> object:
+        return self._reader.deserialize(bytes(data), msgtype)
 
     def close(self) -> None:
         reader = getattr(self, "_reader", None)

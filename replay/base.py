@@ -1,5 +1,4 @@
-"""`open_log(path)`: one reader interface over ROS1 .bag, ROS2 bags (sqlite3 or mcap storage),
-bare .db3 and plain .mcap (ROS2 cdr or ROS1 encoding).
+"""The reader interface every log format implements, and the types it shares with them.
 
 A `LogReader` is a context manager. `messages()` yields `(topic, log_time_ns, record)` merged in
 log-time order, lazily, decoding only the requested topics into `replay.types` values. Damage is
@@ -7,27 +6,35 @@ handled where the format allows: the intact part is replayed and `reader.warning
 with `warnings.warn(..., LogWarning)`) says what was skipped or where replay stopped.
 A stamp going backwards within a topic is reported as a warning; records stay in log order.
 
-Format selection (`open_log`): a directory with metadata.yaml is a ROS2 bag; a file is picked by
-its magic bytes (MCAP magic, `#ROSBAG V2.0`, `SQLite format 3`) and then its suffix.
+A backend implements three hooks: `_raw` (undecoded messages in log-time order), `deserialize`
+(bytes -> message object) and `close`, and fills `_infos` and `_span` when it opens the log.
+Which backend reads a path, and what takes over when one meets damage, is `replay.factory`'s.
 """
 
 from __future__ import annotations
 
 import warnings as _warnings
 from abc import ABC, abstractmethod
-from collections.abc import Iterable, Iterator, Sequence
+from collections.abc import Hashable, Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from types import TracebackType
-from typing import Any
+from typing import TypeAlias
 
 from replay.decode import decoder_for
-from replay.errors import LogCorruptError, LogError, LogFormatError, MissingTopicError
+from replay.errors import LogError, LogFormatError, MissingTopicError
 from replay.types import Record, StaticTransform
 
+# First bytes of each file format (`replay.factory` picks the reader by them).
 MCAP_MAGIC = b"\x89MCAP0\r\n"
 ROS1_MAGIC = b"#ROSBAG V2.0\n"
 SQLITE_MAGIC = b"SQLite format 3\x00"
+
+Payload: TypeAlias = "bytes | memoryview"
+"""A message as the log stores it (serialised; a memoryview into a chunk where that saves a copy)."""
+
+RawMessage: TypeAlias = "tuple[str, int, str, Payload]"
+"""(topic, log_time_ns, msgtype, payload) of one undecoded message."""
 
 
 class LogWarning(UserWarning):
@@ -56,11 +63,15 @@ class LogReader(ABC):
     path: Path
     format_name: str = "?"
 
-    def __init__(self, path: Path) -> None:
+    def __init__(self, path: Path, *, emit_warnings: bool = True) -> None:
+        """`emit_warnings=False` for a reader whose warnings another reader relays (they are
+        still collected in `warnings`)."""
         self.path = path
         self.warnings: list[str] = []
-        self._warned: set[Any] = set()
-        self._emit_warnings = True  # False for helper readers whose warnings another reader relays
+        self.emit_warnings = emit_warnings
+        self.count_mismatches: list[str] = []
+        """Topics whose message count disagrees with the log's own metadata (ROS2 bags)."""
+        self._warned: set[Hashable] = set()
         # set by the backend when it opens the log
         self._infos: dict[str, TopicInfo] | None = None
         self._span: tuple[int, int] | None = None
@@ -85,12 +96,13 @@ class LogReader(ABC):
     @abstractmethod
     def _raw(
         self, topics: set[str] | None, start_ns: int | None, stop_ns: int | None
-    ) -> Iterator[tuple[str, int, str, Any]]:
-        """(topic, log_time_ns, msgtype, serialized bytes) in log-time order, within [start, stop)."""
+    ) -> Iterator[RawMessage]:
+        """Undecoded messages of `topics` (None: all) in log-time order, within [start, stop)."""
 
     @abstractmethod
-    def _deserialize(self, topic: str, msgtype: str, data: Any) -> Any:
-        """Serialized bytes -> a message object with ROS field attributes."""
+    def deserialize(self, topic: str, msgtype: str, data: Payload) -> object:
+        """Serialised bytes of a `msgtype` message on `topic` -> a message object with the
+        ROS fields as attributes (what `replay.decode` reads)."""
 
     @abstractmethod
     def close(self) -> None:
@@ -108,7 +120,7 @@ class LogReader(ABC):
     ) -> None:
         self.close()
 
-    def _warn(self, message: str, *, key: Any = None) -> None:
+    def _warn(self, message: str, *, key: Hashable = None) -> None:
         """Record a warning once per `key` (default: the text) in reader.warnings and emit it
         as a LogWarning."""
         key = message if key is None else key
@@ -116,7 +128,7 @@ class LogReader(ABC):
             return
         self._warned.add(key)
         self.warnings.append(message)
-        if self._emit_warnings:
+        if self.emit_warnings:
             _warnings.warn(message, LogWarning, stacklevel=3)
 
     @property
@@ -193,7 +205,7 @@ class LogReader(ABC):
             decoder = decoders[topic]
             assert decoder is not None
             try:
-                msg = self._deserialize(topic, msgtype, data)
+                msg = self.deserialize(topic, msgtype, data)
                 records = decoder(msg, topic=topic, log_time_ns=t_ns)
             except LogError as exc:
                 skipped[topic] = skipped.get(topic, 0) + 1
@@ -242,8 +254,9 @@ class LogReader(ABC):
         topics: Iterable[str] | None = None,
         start_ns: int | None = None,
         stop_ns: int | None = None,
-    ) -> Iterator[tuple[str, int, str, Any]]:
-        """Undecoded `(topic, log_time_ns, msgtype, bytes)` in log-time order (any type)."""
+    ) -> Iterator[RawMessage]:
+        """Undecoded `(topic, log_time_ns, msgtype, bytes)` in log-time order (any type);
+        naming a topic the log lacks raises MissingTopicError."""
         wanted = None
         if topics is not None:
             wanted = set([topics] if isinstance(topics, str) else topics)
@@ -262,92 +275,3 @@ class LogReader(ABC):
 def _is_tf(rec: Record) -> bool:
     # Static transforms are latched: republished stamps may legitimately be old.
     return isinstance(rec, StaticTransform)
-
-
-def _sniff(path: Path) -> bytes:
-    with path.open("rb") as f:
-        return f.read(16)
-
-
-def open_log(path: str | Path | Sequence[str | Path]) -> LogReader:
-    """Open a log, picking the reader from the path and the file's magic bytes.
-
-    Accepts a ROS1 `.bag` (or a list of split `.bag` files, merged), a ROS2 bag directory
-    (metadata.yaml; sqlite3 or mcap storage), a bare `.db3`, or a plain `.mcap` (profile ros2 ->
-    cdr, ros1 -> ROS1 encoding). Raises LogFormatError (missing, empty, not a log, unknown
-    suffix) or LogCorruptError (damaged with nothing salvageable); messages name the file.
-    """
-    if not isinstance(path, (str, Path)):
-        paths = [Path(p) for p in path]
-        if len(paths) == 1:
-            return open_log(paths[0])
-        if not paths or any(p.suffix != ".bag" for p in paths):
-            raise LogFormatError(
-                f"{', '.join(map(str, paths)) or '(none)'}: only split ROS1 .bag files can be opened together"
-            )
-        for p in paths:
-            _check_file(p)
-        from replay.backends.rosbags_any import RosbagsLog
-
-        return RosbagsLog(paths, format_name="ros1")
-    p = Path(path)
-    if not p.exists():
-        raise LogFormatError(f"{p}: no such file or directory; check the log path")
-    if p.is_dir():
-        return _open_dir(p)
-    magic = _check_file(p)
-    if magic.startswith(MCAP_MAGIC):
-        from replay.backends.mcap_file import McapLog
-
-        return McapLog(p)
-    if magic.startswith(ROS1_MAGIC[:12]):
-        if p.suffix != ".bag":
-            raise LogFormatError(
-                f"{p}: looks like a ROS1 bag but is not named *.bag; rename it to end in .bag"
-            )
-        from replay.backends.ros1_salvage import Ros1SalvageLog
-        from replay.backends.rosbags_any import RosbagsLog
-
-        try:
-            return RosbagsLog([p], format_name="ros1")
-        except LogCorruptError as exc:
-            reason = str(exc.__cause__ or exc)
-            try:
-                return Ros1SalvageLog(p, reason=reason)
-            except LogCorruptError:
-                raise exc from exc.__cause__
-    if magic.startswith(SQLITE_MAGIC):
-        if p.suffix != ".db3":
-            raise LogFormatError(
-                f"{p}: looks like a ROS2 sqlite3 bag but is not named *.db3; rename it"
-            )
-        from replay.backends.ros2_sqlite import Ros2SqliteLog
-
-        return Ros2SqliteLog(p)
-    kind = {".bag": "ROS1 bag", ".mcap": "MCAP file", ".db3": "ROS2 sqlite3 bag"}.get(p.suffix)
-    if kind:
-        raise LogFormatError(
-            f"{p}: not a valid {kind} (wrong magic bytes); the file is damaged or mislabelled"
-        )
-    raise LogFormatError(
-        f"{p}: not a log vvplan can read (expected a ROS1 .bag, a ROS2 bag directory, a .db3 or an .mcap)"
-    )
-
-
-def _check_file(p: Path) -> bytes:
-    if not p.is_file():
-        raise LogFormatError(f"{p}: not a regular file; pass a log file or a ROS2 bag directory")
-    if p.stat().st_size == 0:
-        raise LogFormatError(f"{p}: file is empty (0 bytes); re-record or re-copy the log")
-    return _sniff(p)
-
-
-def _open_dir(p: Path) -> LogReader:
-    meta = p / "metadata.yaml"
-    if not meta.is_file():
-        inner = sorted(x.name for x in p.iterdir() if x.suffix in (".db3", ".mcap", ".bag"))
-        hint = f" (it holds {', '.join(inner)}: open that file directly)" if inner else ""
-        raise LogFormatError(f"{p}: directory has no metadata.yaml, so it is not a ROS2 bag{hint}")
-    from replay.backends.rosbags_any import open_ros2_dir
-
-    return open_ros2_dir(p)
