@@ -106,7 +106,8 @@ def quat_slerp(
     w0 = np.where(small, 1.0 - frac, np.sin((1.0 - frac) * theta) / sin_t)
     w1 = np.where(small, frac, np.sin(frac * theta) / sin_t)
     q = w0[..., None] * q0 + w1[..., None] * q1
-    return q / np.linalg.norm(q, axis=-1, keepdims=True)
+    unit: NDArray[np.float64] = q / np.linalg.norm(q, axis=-1, keepdims=True)
+    return unit
 
 
 def quat_to_rpy(

@@ -7,8 +7,8 @@ the common ancestor and returns the 4x4 homogeneous `target_from_source` (so tha
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Mapping
-from typing import TYPE_CHECKING, Any
+from collections.abc import Iterable, Mapping, Sequence
+from typing import TYPE_CHECKING, TypedDict
 
 import numpy as np
 from numpy.typing import NDArray
@@ -18,6 +18,17 @@ from replay.types import StaticTransform
 
 if TYPE_CHECKING:
     from replay.base import LogReader
+
+class Mount(TypedDict, total=False):
+    """Where a sensor frame sits on its parent: `translation` [x, y, z] m (required) and either
+    `rotation_xyzw` [x, y, z, w] or `rpy_rad` [roll, pitch, yaw] (neither: no rotation);
+    `parent` defaults to base_link. A task file's `extrinsics` is a mapping child -> Mount."""
+
+    parent: str
+    translation: Sequence[float]
+    rotation_xyzw: Sequence[float]
+    rpy_rad: Sequence[float]
+
 
 VESSEL_FRAME_NAMES = ("base_link", "base_footprint")
 """Leaf names (after any namespace, e.g. `wamv/base_link`) that mark a vessel frame (REP 105)."""
@@ -75,7 +86,7 @@ class StaticTf:
     @classmethod
     def for_log(
         cls, reader: LogReader, *, topic: str = "/tf_static",
-        extrinsics: Mapping[str, Any] | None = None,
+        extrinsics: Mapping[str, Mount] | None = None,
     ) -> StaticTf:
         """The log's static tree (`topic`, if the log has it) with a task file's `extrinsics` on
         top (they win); an empty tree when neither gives a transform."""
@@ -85,17 +96,18 @@ class StaticTf:
         return tree
 
     @classmethod
-    def from_extrinsics(cls, extrinsics: Mapping[str, Any]) -> StaticTf:
-        """A task file's `extrinsics`: {child: {"parent": "base_link", "translation": [x, y, z],
-        "rotation_xyzw": [x, y, z, w] | "rpy_rad": [r, p, y]}} (validated by load_tasks)."""
+    def from_extrinsics(cls, extrinsics: Mapping[str, Mount]) -> StaticTf:
+        """Sensor mounts by child frame (`Mount`; a task file's `extrinsics`, which the task
+        loader validates: three translation and four or three rotation numbers)."""
         trs = []
         for child, e in extrinsics.items():
             if "rotation_xyzw" in e:
-                q = tuple(float(c) for c in e["rotation_xyzw"])
+                qx, qy, qz, qw = (float(c) for c in e["rotation_xyzw"])
+                q = (qx, qy, qz, qw)
             else:
                 q = quat_from_rpy(*(float(c) for c in e.get("rpy_rad", (0.0, 0.0, 0.0))))
-            t = tuple(float(c) for c in e["translation"])
-            trs.append(StaticTransform(0, str(e.get("parent", "base_link")), str(child), t, q))  # type: ignore[arg-type]
+            x, y, z = (float(c) for c in e["translation"])
+            trs.append(StaticTransform(0, str(e.get("parent", "base_link")), str(child), (x, y, z), q))
         return cls.from_transforms(trs)
 
     def merged(self, other: StaticTf) -> StaticTf:

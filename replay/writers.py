@@ -21,12 +21,15 @@ from abc import ABC, abstractmethod
 from collections.abc import Sequence
 from io import StringIO
 from pathlib import Path
-from typing import Any, BinaryIO
+from typing import TYPE_CHECKING, Any, BinaryIO
 
 import numpy as np
 from numpy.typing import NDArray
 
 from replay.types import Attitude, LidarScan, NavFix, Odometry, StaticTransform
+
+if TYPE_CHECKING:
+    from rosbags.typesys.store import Typestore
 
 FORMATS = ("mcap", "ros1", "ros2-db3", "ros2-mcap")
 """Format names accepted by `open_writer`: plain MCAP file (ROS2 CDR), ROS1 bag, ROS2 bag folder
@@ -63,7 +66,7 @@ class WriterError(Exception):
     """The writer was misused (bad format name, existing output, bad array shape)."""
 
 
-def _typestores() -> tuple[Any, Any]:
+def _typestores() -> tuple[Typestore, Typestore]:
     from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
     ts2 = get_typestore(Stores.ROS2_HUMBLE)
@@ -199,7 +202,7 @@ class LogWriter(ABC):
         return self._ts.serialize_cdr(msg, msgtype)
 
     def _write(
-        self, topic: str, msgtype: str, msg: Any, log_time_ns: int, *, latched=False
+        self, topic: str, msgtype: str, msg: Any, log_time_ns: int, *, latched: bool = False
     ) -> None:
         entry = self._topics.get(topic)
         if entry is None:

@@ -23,7 +23,7 @@ import struct
 import zlib
 from collections.abc import Callable, Iterator
 from pathlib import Path
-from typing import IO, Any
+from typing import IO, TYPE_CHECKING, Any, TypeAlias
 
 from mcap.data_stream import ReadDataStream
 from mcap.exceptions import McapError
@@ -35,6 +35,13 @@ from replay.base import LogReader, Payload, RawMessage, TopicInfo
 from replay.decode import normalize_msgtype
 from replay.errors import LogCorruptError, LogFormatError
 
+if TYPE_CHECKING:
+    from rosbags.interfaces.typing import Typesdict
+    from rosbags.typesys.store import Typestore
+
+Deserializer: TypeAlias = "Callable[[Payload, str], object]"
+"""deserialize(data, msgtype) of one channel (a rosbags typestore's cdr or ros1 deserializer)."""
+
 RECORD_SIZE_LIMIT = 1 << 31  # 2 GiB: a longer record length is garbage, not data
 _OPCODE_MESSAGE_INDEX = 0x07
 IDL_SEPARATOR = "=" * 80 + "\n"
@@ -42,7 +49,7 @@ IDL_SEPARATOR = "=" * 80 + "\n"
 
 def _typestore_for(
     schema: Schema | None, message_encoding: str
-) -> tuple[str, Callable[[Any, str], Any] | None]:
+) -> tuple[str, Deserializer | None]:
     """(normalised msgtype, deserialize(data, msgtype)) for one channel; cached per schema
     content because building a rosbags typestore costs tens of milliseconds."""
     if schema is None:
@@ -53,7 +60,7 @@ def _typestore_for(
 @functools.lru_cache(maxsize=128)
 def _typestore_cached(
     schema_name: str, schema_encoding: str, schema_data: bytes, message_encoding: str
-) -> tuple[str, Callable[[Any, str], Any] | None]:
+) -> tuple[str, Deserializer | None]:
     return _build_typestore(
         Schema(id=0, name=schema_name, encoding=schema_encoding, data=schema_data), message_encoding
     )
@@ -61,7 +68,7 @@ def _typestore_cached(
 
 def _build_typestore(
     schema: Schema | None, message_encoding: str
-) -> tuple[str, Callable[[Any, str], Any] | None]:
+) -> tuple[str, Deserializer | None]:
     """(normalised msgtype, deserialize(data, msgtype)) for one channel."""
     from rosbags.typesys import Stores, get_types_from_idl, get_types_from_msg, get_typestore
 
@@ -77,7 +84,7 @@ def _build_typestore(
         if schema.encoding in ("ros2msg", "ros1msg"):
             store.register(get_types_from_msg(text, msgtype))
         elif schema.encoding == "ros2idl":
-            typs: dict[str, Any] = {}
+            typs: Typesdict = {}
             if text.startswith(f"{IDL_SEPARATOR}IDL: "):
                 for block in text.split(IDL_SEPARATOR)[1:]:
                     typs.update(get_types_from_idl(block.split("\n", 1)[1]))
@@ -249,10 +256,10 @@ def _parse_chunk(data: bytes) -> tuple[list[Any], str | None]:
     return out, None
 
 
-_BUNDLED: dict[bool, Any] = {}
+_BUNDLED: dict[bool, Typestore] = {}
 
 
-def _bundled_store(ros1: bool) -> Any:
+def _bundled_store(ros1: bool) -> Typestore:
     from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
     if ros1 not in _BUNDLED:
@@ -284,7 +291,7 @@ class McapLog(LogReader):
         self.library = ""
         self._schemas: dict[int, Schema] = {}
         self._channels: dict[int, Channel] = {}
-        self._topic_deser: dict[tuple[str, str], Callable[[Any, str], Any]] = {}
+        self._topic_deser: dict[tuple[str, str], Deserializer] = {}
         self._t0_seen: int | None = None  # first message time met before the span is known
         self._chunk_counts: dict[int, int] = {}  # chunk offset -> messages its index lists
         self._summary = None
