@@ -67,6 +67,8 @@ class LogReader(ABC):
         """`emit_warnings=False` for a reader whose warnings another reader relays (they are
         still collected in `warnings`)."""
         self.path = path
+        self.paths: list[Path] = [path]
+        """The files (or bag folder) the log is read from; a backend that reads several sets it."""
         self.warnings: list[str] = []
         self.emit_warnings = emit_warnings
         self.count_mismatches: list[str] = []

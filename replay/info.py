@@ -87,18 +87,17 @@ def log_info(log: str | Path | LogReader, *, check: bool = False) -> LogInfo:
             ):
                 rate = (t.count - 1) / ((t.last_ns - t.first_ns) / 1e9)
             topics.append(TopicSummary(t.name, t.msgtype, t.count, rate, t.first_ns, t.last_ns))
-        paths = getattr(reader, "paths", [reader.path])
         return LogInfo(
             path=str(reader.path),
             format=reader.format_name,
-            size_bytes=sum(_size(Path(p)) for p in paths),
+            size_bytes=sum(_size(p) for p in reader.paths),
             start_ns=reader.start_ns,
             end_ns=reader.end_ns,
             duration_s=reader.duration_ns / 1e9,
             message_count=sum(t.count for t in topics),
             topics=tuple(topics),
             warnings=tuple(reader.warnings),
-            count_mismatches=tuple(getattr(reader, "count_mismatches", ())),
+            count_mismatches=tuple(reader.count_mismatches),
             roles=log_roles(reader, infos),
         )
     finally:

@@ -165,8 +165,7 @@ class Ros1SalvageLog(LogReader):
 
     def _rel(self, t_ns: int) -> str:
         """Seconds after the log start (or after the first message met, while scanning)."""
-        span = getattr(self, "_span", None)
-        t0 = span[0] if span else self._t0_seen
+        t0 = self._span[0] if self._span else self._t0_seen
         return f"{(t_ns - t0) / 1e9:.3f} s" if t0 is not None else f"{t_ns / 1e9:.3f} s (log time)"
 
     def _connection(self, header: dict[str, bytes], data: memoryview) -> None:
