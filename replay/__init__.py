@@ -1,5 +1,14 @@
 """Read USV logs (ROS1 .bag, ROS2 bags with sqlite3/mcap storage, plain .mcap) into value types.
 
+Layout (each module imports only modules listed before it):
+- `types`, `errors`: the value types (integer-ns stamps) and the error family.
+- `decode`, `pointcloud`: ROS messages -> value types.
+- `base`: the `LogReader` interface, `TopicInfo`, `LogWarning`.
+- `backends/`: one reader per format, each knowing only its format and `base`.
+- `factory`: `open_log` - which backend reads a path, and which takes over after damage.
+- `topics` (topic maps by role, presets, choice by message type), `clock` (time bases),
+  `tf` (static tree, vessel frame), `posetrack` (vessel pose over time), `info`, `writers`.
+
 Task files (when to plan, to where) are the pipeline's: `eval.tasks`; `eval.job` joins the two."""
 
 from replay.base import LogReader, LogWarning, TopicInfo
