@@ -283,9 +283,9 @@ def test_manoeuvre_edges_end_exactly_at_the_terminal() -> None:
     """The goal's manoeuvre edge 'straight, then arc' (reversed prefix) ends at n_g with n_g's
     heading; the start's 'arc, then straight' begins at n_s."""
     from eval.bench.scenarios import random_scenario, scenario_seed
+    from planner.escape import manoeuvres
     from planner.geometry import CollisionChecker, Obstacles
     from planner.roadmap import Roadmap
-    from planner.escape import manoeuvres
 
     sc = random_scenario(500, seed=scenario_seed(0, 500, 39))
     obs = Obstacles(list(sc.obstacles), sc.params, sc.start, sc.goal)
