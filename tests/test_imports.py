@@ -212,6 +212,37 @@ def test_find_cycles_on_small_graphs() -> None:
     ]
 
 
+def test_knots_agree_with_mutual_reachability() -> None:
+    """On random graphs: two modules share a knot exactly when each reaches the other."""
+    import random
+
+    rng = random.Random(15)
+    for _ in range(200):
+        n = rng.randint(1, 9)
+        names = [f"m{i}" for i in range(n)]
+        graph = {v: [w for w in names if w != v and rng.random() < 0.2] for v in names}
+
+        def reach(v: str, graph: dict[str, list[str]] = graph) -> set[str]:
+            seen, todo = set(), [v]
+            while todo:
+                for w in graph[todo.pop()]:
+                    if w not in seen:
+                        seen.add(w)
+                        todo.append(w)
+            return seen
+
+        r = {v: reach(v) for v in names}
+        expect = {
+            frozenset({v} | {w for w in names if w in r[v] and v in r[w]}) for v in names
+        }
+        expect = {k for k in expect if len(k) > 1}
+        assert {frozenset(k) for k in knots(graph)} == expect, graph
+        for cycle in find_cycles(graph):
+            assert cycle[0] == cycle[-1] and all(
+                b in graph[a] for a, b in zip(cycle[:-1], cycle[1:], strict=True)
+            )
+
+
 def _write(root: Path, files: Mapping[str, str]) -> None:
     for rel, text in files.items():
         p = root / rel
