@@ -116,14 +116,14 @@ class Job:
     @cached_property
     def planner_params(self) -> PlannerParams:
         """PlannerParams from the task's params (d_min, d_safe, turn_radius)."""
-        from eval.pipeline import planner_params
+        from eval.planning import planner_params
 
         return planner_params(self.spec.params, source=str(self.tasks_path))
 
     @cached_property
     def budget_s(self) -> float | None:
         """Planning budget in seconds (None = to completion): the override wins."""
-        from eval.pipeline import budget_seconds
+        from eval.planning import budget_seconds
 
         return budget_seconds(self.budget_ms, self.spec.params)
 

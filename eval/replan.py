@@ -14,7 +14,7 @@ chain) or the log ends. At every tick the planner runs
 
 Reuse: when the map of a tick has the same polygons as the previous tick's (exact equality of
 the coordinates), the previous polygon objects and planning bounds are passed again, so
-ReusingPlanner (eval/pipeline.py) keeps its VVPlanner with the buffers and groups it built; the
+ReusingPlanner (eval/planning.py) keeps its VVPlanner with the buffers and groups it built; the
 bounds are recomputed only when the start, the goal or an obstacle leaves them.
 
 Every replan plan is certified by eval.check.check_plan against the tick's perceived map
@@ -214,7 +214,7 @@ def replan_request(
     """Replan one request at every tick (see the module docstring) with `planner` (a PlanFn:
     ReusingPlanner, or a stand-in in tests). `previous` = (obstacles, bounds) of the planner's
     last call (the request's own plan), so that the first tick can reuse it too."""
-    from eval.pipeline import plan_request  # the pipeline imports us lazily too
+    from eval.planning import plan_request
 
     wps = [Pose2D.from_seq(w) for w in (request.waypoints or [])]
     goal = wps[-1] if wps else Pose2D.from_seq(request.goal)
@@ -298,7 +298,7 @@ def _tick_bounds(prev: tuple[float, float, float, float] | None, chain: Sequence
                  polys: Sequence[Any], margin_m: float) -> tuple[float, float, float, float]:
     """The previous tick's planning bounds while the chain and the obstacles stay well inside
     them (half the margin), so that the planner's roadmap base can be reused; else new ones."""
-    from eval.pipeline import plan_bounds
+    from eval.planning import plan_bounds
 
     if prev is not None and _inside(prev, chain, polys, 0.5 * margin_m):
         return prev
@@ -337,7 +337,7 @@ def _plan_figures(plan: Mapping[str, Any], legs: Sequence[Any], budget_s: float 
 
 @dataclass(frozen=True)
 class _SubRequest:
-    """The part of a request still ahead: what eval.pipeline.plan_request needs."""
+    """The part of a request still ahead: what eval.planning.plan_request needs."""
 
     name: str
     goal: Any

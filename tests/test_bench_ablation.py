@@ -20,7 +20,7 @@ from eval.bench.ablation import (
 )
 from eval.bench.families import FAMILIES, family_scenario
 from eval.cli import main
-from eval.pipeline import planner_params
+from eval.planning import planner_params
 from planner.types import PlannerOptions
 
 DATA = Path(__file__).resolve().parents[1] / "data" / "scenarios"

@@ -164,14 +164,10 @@ def describe(cycle: list[str], graph: Mapping[str, Mapping[str, int]]) -> str:
 
 
 # --- the project ----------------------------------------------------------------------------
-# Knots that another part of issue #15 cuts (named here so that the gate holds for every other
-# file meanwhile; `test_known_knots_still_exist` fails once one is gone, so the entry goes too):
-# eval.job's typed parameters call eval.pipeline's planner_params/budget_seconds, eval.pipeline
-# types its stages with eval.job.Job and runs eval.replan, which plans through eval.pipeline
-# (issue #15 part 2, the pipeline split into stages).
-KNOWN_KNOTS: tuple[frozenset[str], ...] = (
-    frozenset({"eval.job", "eval.pipeline", "eval.replan"}),
-)
+# Knots allowed for now: none. (An entry names a knot another change is about to cut, so the
+# gate holds for every other file meanwhile; `test_known_knots_still_exist` fails once it is
+# gone, so the entry cannot go stale.)
+KNOWN_KNOTS: tuple[frozenset[str], ...] = ()
 
 
 def _report(graph: Mapping[str, Mapping[str, int]], found: list[set[str]]) -> str:

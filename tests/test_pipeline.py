@@ -22,13 +22,15 @@ from eval.pipeline import (
     Components,
     LogOutcome,
     ReplayConfig,
-    budget_seconds,
-    concatenate_legs,
     exit_code,
-    plan_bounds,
-    plan_request,
     replay_log,
     replay_logs,
+)
+from eval.planning import (
+    budget_seconds,
+    concatenate_legs,
+    plan_bounds,
+    plan_request,
     request_chain,
 )
 from eval.recording import RecordingOptions

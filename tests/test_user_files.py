@@ -245,7 +245,7 @@ def test_short_synth_warns_and_its_replay_is_not_a_silent_success(tmp_path: Path
 def test_budget_ms_zero_means_no_budget_everywhere(tmp_path: Path, data_dir: Path,
                                                    capsys) -> None:
     from eval.commands._common import budget_ms
-    from eval.pipeline import budget_seconds
+    from eval.planning import budget_seconds
 
     assert budget_ms(0) is None and budget_ms(float("inf")) is None and budget_ms(5) == 5
     assert budget_seconds(0, {}) is None
