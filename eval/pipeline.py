@@ -920,17 +920,8 @@ def replay_logs(
     if executor not in ("local", "ray"):
         raise InputError(f"--executor must be local or ray, got {executor!r}")
     outs = log_out_dirs(log_paths, Path(config.out_dir))
-    # Output folders are checked (and earlier vvplan outputs removed) before any work starts;
-    # the per-log runs then only replace what this check allowed.
     top = Path(config.out_dir)
-    planned = [_planned_for(p, config) for p in log_paths]
-    if len(outs) == 1:
-        prepare_run_dir(top, planned[0], force=config.force)
-    else:
-        nested = [f"{o.name}/{f}" for o, files in zip(outs, planned, strict=True) for f in files]
-        for o in outs:  # a per-log folder that is a file, or the baseline, is refused too
-            check_run_dir(o, [], force=True)
-        prepare_run_dir(top, [*TOP_OUTPUTS, *nested], force=config.force)
+    _prepare_out_dirs(log_paths, config, outs)
     configs = [replace(config, out_dir=o, force=True) for o in outs]
     if len(outs) == 1 and executor == "local":
         return [replay_log(log_paths[0], configs[0], components=components)]
@@ -967,34 +958,43 @@ def replay_logs(
         status = "interrupted"
         raise
     finally:
-        ordered = [results[i] for i in sorted(results)]
-        write_json_atomic(
-            top / "metrics.json",
-            {
-                "logs": {
-                    Path(o.out_dir).name: {
-                        "log": o.log,
-                        "status": o.status,
-                        "error": o.error,
-                        **o.log_metrics,
-                        "plans": o.plans,
-                    }
-                    for o in ordered
-                },
-            },
-        )
-        write_json_atomic(
-            top / "manifest.json",
-            finish_manifest(
-                manifest,
-                status=status,
-                logs=[
-                    {"log": o.log, "out_dir": o.out_dir, "status": o.status, "error": o.error}
-                    for o in ordered
-                ],
-            ),
-        )
+        _write_run_summary(top, manifest, status, [results[i] for i in sorted(results)])
     return [results[i] for i in range(len(outs))]
+
+
+def _prepare_out_dirs(log_paths: Sequence[str | Path], config: ReplayConfig,
+                      outs: Sequence[Path]) -> None:
+    """Output folders are checked (and earlier vvplan outputs removed) before any work starts;
+    the per-log runs then only replace what this check allowed."""
+    top = Path(config.out_dir)
+    planned = [_planned_for(p, config) for p in log_paths]
+    if len(outs) == 1:
+        prepare_run_dir(top, planned[0], force=config.force)
+        return
+    nested = [f"{o.name}/{f}" for o, files in zip(outs, planned, strict=True) for f in files]
+    for o in outs:  # a per-log folder that is a file, or the baseline, is refused too
+        check_run_dir(o, [], force=True)
+    prepare_run_dir(top, [*TOP_OUTPUTS, *nested], force=config.force)
+
+
+def _write_run_summary(top: Path, manifest: dict[str, Any], status: str,
+                       ordered: Sequence[LogOutcome]) -> None:
+    """DIR/metrics.json (every log's metrics and plans) and the finished DIR/manifest.json."""
+    logs = {
+        Path(o.out_dir).name: {"log": o.log, "status": o.status, "error": o.error,
+                               **o.log_metrics, "plans": o.plans}
+        for o in ordered
+    }
+    write_json_atomic(top / "metrics.json", {"logs": logs})
+    write_json_atomic(
+        top / "manifest.json",
+        finish_manifest(
+            manifest,
+            status=status,
+            logs=[{"log": o.log, "out_dir": o.out_dir, "status": o.status, "error": o.error}
+                  for o in ordered],
+        ),
+    )
 
 
 def _run_one_item(item: tuple[str, ReplayConfig, Components]) -> LogOutcome:

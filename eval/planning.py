@@ -184,14 +184,7 @@ def concatenate_legs(legs: Sequence[PlanResult], chain: Sequence[Pose2D]) -> dic
         raise ValueError("concatenate_legs: need len(chain) - 1 >= 1 legs")
     found = all(r.found for r in legs)
     if found:
-        parts = [np.asarray(legs[0].poses, dtype=np.float64).reshape(-1, 3)]
-        for r in legs[1:]:
-            p = np.asarray(r.poses, dtype=np.float64).reshape(-1, 3)
-            prev = parts[-1][-1]
-            if len(p) and np.allclose(p[0, :2], prev[:2], atol=1e-6):
-                p = p[1:]
-            parts.append(p)
-        poses = np.concatenate(parts)
+        poses = _joined_poses(legs)
         cost: float | None = float(sum(float(r.cost or 0.0) for r in legs))
         status = (
             PlanStatus.INTERRUPTED
@@ -210,6 +203,36 @@ def concatenate_legs(legs: Sequence[PlanResult], chain: Sequence[Pose2D]) -> dic
     for r in legs:
         for name, v in r.stats.items():
             stats[name] = stats.get(name, 0) + int(v)
+    iterations, leg_info = _iterations_and_legs(legs, chain, found=found)
+    return {
+        "status": status.value,
+        "cost": cost,
+        "poses": [[float(a), float(b), float(c)] for a, b, c in poses],
+        "timing": {"first_path_s": first_path_s, "total_s": float(sum(r.total_s for r in legs))},
+        "stats": stats,
+        "iterations": iterations,
+        "termination": termination.value,
+        "legs": leg_info,
+    }
+
+
+def _joined_poses(legs: Sequence[PlanResult]) -> np.ndarray:
+    """The legs' poses end to end, each later leg's first pose (the shared waypoint) once."""
+    parts = [np.asarray(legs[0].poses, dtype=np.float64).reshape(-1, 3)]
+    for r in legs[1:]:
+        p = np.asarray(r.poses, dtype=np.float64).reshape(-1, 3)
+        prev = parts[-1][-1]
+        if len(p) and np.allclose(p[0, :2], prev[:2], atol=1e-6):
+            p = p[1:]
+        parts.append(p)
+    return np.concatenate(parts)
+
+
+def _iterations_and_legs(
+    legs: Sequence[PlanResult], chain: Sequence[Pose2D], *, found: bool
+) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
+    """The legs' iterations numbered on (t_s offset by the earlier legs' total time, with
+    "leg") and one summary per leg (with its range of the joined poses when all found one)."""
     iterations: list[dict[str, Any]] = []
     t_off = 0.0
     it_off = 0
@@ -245,16 +268,7 @@ def concatenate_legs(legs: Sequence[PlanResult], chain: Sequence[Pose2D]) -> dic
         i0 = a + len(r.poses)
         t_off += r.total_s
         it_off += len(r.iterations)
-    return {
-        "status": status.value,
-        "cost": cost,
-        "poses": [[float(a), float(b), float(c)] for a, b, c in poses],
-        "timing": {"first_path_s": first_path_s, "total_s": float(sum(r.total_s for r in legs))},
-        "stats": stats,
-        "iterations": iterations,
-        "termination": termination.value,
-        "legs": leg_info,
-    }
+    return iterations, leg_info
 
 
 def plan_request(

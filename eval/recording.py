@@ -297,7 +297,6 @@ def build_blueprint(layout: BlueprintLayout) -> Any:
     vessel (lidar of the last few seconds) and plot tabs; time panel on bag_time, following."""
     import rerun.blueprint as rrb
 
-    reqs = layout.requests
     planner_views = [
         rrb.Spatial2DView(
             name=f"planner: {r.name}",
@@ -305,10 +304,34 @@ def build_blueprint(layout: BlueprintLayout) -> Any:
             contents=[f"/plans/{entity_name(r.name)}/**"],
             visual_bounds=_north_up_bounds(r.bounds),
         )
-        for r in reqs
+        for r in layout.requests
     ]
+    return rrb.Blueprint(
+        rrb.Horizontal(
+            rrb.Tabs(
+                rrb.Spatial2DView(
+                    name="map",
+                    origin="/",
+                    contents=["/map/**"],
+                    visual_bounds=_north_up_bounds(layout.map_bounds),
+                ),
+                *planner_views,
+            ),
+            rrb.Vertical(_view_3d(layout), rrb.Tabs(*_plot_views(layout)), row_shares=[1, 1]),
+            column_shares=[3, 2],
+        ),
+        rrb.TimePanel(timeline=BAG_TIME, play_state="following", state="collapsed"),
+        collapse_panels=True,
+    )
+
+
+def _plot_views(layout: BlueprintLayout) -> list[Any]:
+    """Per request: best cost against planning time (per leg for waypoint requests, with bar
+    charts of cost and time per leg); per replanned request its three figures; perception."""
+    import rerun.blueprint as rrb
+
     plots: list[Any] = []
-    for r in reqs:
+    for r in layout.requests:
         e = entity_name(r.name)
         if r.legs > 1:
             plots.append(
@@ -342,6 +365,12 @@ def build_blueprint(layout: BlueprintLayout) -> Any:
                 )
             )
     plots.append(rrb.TimeSeriesView(name="perceived objects", origin="/metrics/perception"))
+    return plots
+
+
+def _view_3d(layout: BlueprintLayout) -> Any:
+    """3-D view of /world following the vessel, showing the lidar of the last few seconds."""
+    import rerun.blueprint as rrb
 
     eye = None
     if layout.vessel_pose is not None:
@@ -369,23 +398,7 @@ def build_blueprint(layout: BlueprintLayout) -> Any:
             end=rrb.TimeRangeBoundary.cursor_relative(),
         ),
     )
-    return rrb.Blueprint(
-        rrb.Horizontal(
-            rrb.Tabs(
-                rrb.Spatial2DView(
-                    name="map",
-                    origin="/",
-                    contents=["/map/**"],
-                    visual_bounds=_north_up_bounds(layout.map_bounds),
-                ),
-                *planner_views,
-            ),
-            rrb.Vertical(view3d, rrb.Tabs(*plots), row_shares=[1, 1]),
-            column_shares=[3, 2],
-        ),
-        rrb.TimePanel(timeline=BAG_TIME, play_state="following", state="collapsed"),
-        collapse_panels=True,
-    )
+    return view3d
 
 
 def _arrows(poses: Sequence[Sequence[float]]) -> tuple[list[list[float]], list[list[float]]]:
