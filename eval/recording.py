@@ -93,6 +93,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from replay.rotation import rpy_to_quat
+
 BAG_TIME = "bag_time"
 PLANNER_ITERATION = "planner_iteration"
 
@@ -215,23 +217,6 @@ def lidar_entity_name(topic: str) -> str:
 def entity_name(name: str) -> str:
     """A request or log name made safe as one entity path component."""
     return re.sub(r"[^A-Za-z0-9_\-]", "_", name) or "_"
-
-
-def _quaternions_xyzw(
-    roll: NDArray[np.float64], pitch: NDArray[np.float64], yaw: NDArray[np.float64]
-) -> NDArray[np.float64]:
-    """(N, 4) x, y, z, w of intrinsic Z-Y-X (yaw, pitch, roll) rotations, vectorised."""
-    cr, sr = np.cos(roll / 2), np.sin(roll / 2)
-    cp, sp = np.cos(pitch / 2), np.sin(pitch / 2)
-    cy, sy = np.cos(yaw / 2), np.sin(yaw / 2)
-    return np.column_stack(
-        [
-            sr * cp * cy - cr * sp * sy,
-            cr * sp * cy + sr * cp * sy,
-            cr * cp * sy - sr * sp * cy,
-            cr * cp * cy + sr * sp * sy,
-        ]
-    )
 
 
 class Extent:
@@ -527,7 +512,7 @@ class Recording:
             return np.zeros(n) if v is None else np.asarray(v, dtype=np.float64).reshape(n)
 
         xs, ys, zs, yaw = col(x), col(y), col(z), col(yaw_rad)
-        quat = _quaternions_xyzw(col(roll_rad), col(pitch_rad), yaw)
+        quat = rpy_to_quat(col(roll_rad), col(pitch_rad), yaw)
         index = [rr.TimeColumn(BAG_TIME, timestamp=t.astype("datetime64[ns]"))]
         self.rec.send_columns(
             "/world/vessel",
@@ -542,7 +527,7 @@ class Recording:
             indexes=index,
             columns=rr.Transform3D.columns(
                 translation=np.column_stack([xs, ys, zero]),
-                quaternion=_quaternions_xyzw(zero, zero, yaw),
+                quaternion=rpy_to_quat(zero, zero, yaw),
             ),
         )
         self._vessel_pose = (float(xs[-1]), float(ys[-1]), float(yaw[-1]))
@@ -555,7 +540,7 @@ class Recording:
         rr = self._rr
         x, y, h = (float(v) for v in pose)
         self._iteration(iteration)
-        q = _quaternions_xyzw(np.zeros(1), np.zeros(1), np.array([h]))[0]
+        q = rpy_to_quat(np.zeros(1), np.zeros(1), np.array([h]))[0]
         for root in ("/world/vessel", "/map/vessel"):
             self.rec.log(root, rr.Transform3D(translation=[x, y, 0.0], quaternion=q))
 

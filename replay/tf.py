@@ -14,6 +14,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from replay.errors import FrameError, LogError
+from replay.rotation import rpy_to_quat
 from replay.types import StaticTransform
 
 if TYPE_CHECKING:
@@ -38,15 +39,8 @@ def quat_from_rpy(
     roll_rad: float, pitch_rad: float, yaw_rad: float
 ) -> tuple[float, float, float, float]:
     """(x, y, z, w) for R = Rz(yaw) Ry(pitch) Rx(roll) (ROS fixed-axis RPY)."""
-    cr, sr = np.cos(roll_rad / 2), np.sin(roll_rad / 2)
-    cp, sp = np.cos(pitch_rad / 2), np.sin(pitch_rad / 2)
-    cy, sy = np.cos(yaw_rad / 2), np.sin(yaw_rad / 2)
-    return (
-        float(sr * cp * cy - cr * sp * sy),
-        float(cr * sp * cy + sr * cp * sy),
-        float(cr * cp * sy - sr * sp * cy),
-        float(cr * cp * cy + sr * sp * sy),
-    )
+    x, y, z, w = (float(v) for v in rpy_to_quat(roll_rad, pitch_rad, yaw_rad))
+    return x, y, z, w
 
 
 def _inverse(m: NDArray[np.float64]) -> NDArray[np.float64]:

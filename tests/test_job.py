@@ -315,7 +315,7 @@ def _odometry_only(src: Path, dst: Path) -> None:
             m = track.world_from_vessel(rec.stamp_ns)
             if m is None:
                 return None
-            from replay.posetrack import matrix_to_quat
+            from replay.rotation import matrix_to_quat
 
             q = matrix_to_quat(m[:3, :3])
             return "/odometry/filtered", Odometry(

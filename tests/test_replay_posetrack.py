@@ -147,7 +147,7 @@ def test_roll_pitch_and_imu_mounting() -> None:
     q_wb = np.array(quat_from_rpy(0.02, -0.01, 0.7))
     # the IMU is mounted yawed 90 deg on the vessel: q_world_imu = q_world_base * q_base_imu
     q_bi = np.array(quat_from_rpy(0.0, 0.0, np.pi / 2))
-    from replay.posetrack import quat_multiply
+    from replay.rotation import quat_multiply
 
     q_wi = quat_multiply(q_wb[None], q_bi[None])[0]
     atts = [Attitude(T0_NS + int(x * S), "imu", *map(float, q_wi)) for x in t]

@@ -157,7 +157,7 @@ def test_open_water_is_silent_except_near_field_spray(dock_logs: dict[str, Path]
 def test_imu_and_fix_match_the_true_motion(dock_logs: dict[str, Path]) -> None:
     import pymap3d
 
-    from replay.posetrack import quat_to_matrix, quat_to_rpy
+    from replay.rotation import quat_to_matrix, quat_to_rpy
 
     motion = true_motion(get_scene("robotx2018-dock"), 3)
     recs = _read_all(dock_logs["ros1"])
