@@ -10,9 +10,9 @@ base_link_from_lidar). Each log is measured in its own child process so that pea
     .venv/bin/python scripts/bench_replay.py --synth-minutes 1 10 --points 2000   # streaming check
     ... --jsonl bench/replay.jsonl   # append one JSON row per log (git SHA, versions, machine)
 
-Synthetic logs (--synth-minutes) are plain MCAP (ros2/cdr, zstd chunks) written here, streaming:
-four 10 Hz lidars with --points points each (x, y, z, intensity float32 + ring uint16), 10 Hz
-NavSatFix, 50 Hz Imu, /tf_static; the vessel drives a 40 m circle at 1.5 m/s.
+Synthetic logs (--synth-minutes) come from the real synthesizer (`vvplan synth`, eval/synth): the
+dock scene driven for that many minutes, four 10 Hz lidars with about --points rays a scan, GNSS,
+IMU and /tf_static, written as plain MCAP.
 """
 
 from __future__ import annotations
@@ -34,144 +34,19 @@ REPO = Path(__file__).resolve().parents[1]
 if str(REPO) not in sys.path:  # allow running from a checkout without installing
     sys.path.insert(0, str(REPO))
 
-LIDARS = {
-    "/lidar/front/points": ("lidar_front", (2.2, 0.0, 1.05), 0.0),
-    "/lidar/rear/points": ("lidar_rear", (-2.2, 0.0, 1.05), np.pi),
-    "/lidar/port/points": ("lidar_port", (0.3, 1.0, 0.95), np.pi / 2),
-    "/lidar/starboard/points": ("lidar_starboard", (0.3, -1.0, 0.95), -np.pi / 2),
-}
-LAT0, LON0 = 21.30996, -157.8901
+def write_synthetic_log(path: Path, *, minutes: float, rays: int, seed: int = 0) -> Path:
+    """The real synthesizer (`vvplan synth`, eval/synth) on the dock scene for `minutes` of log:
+    four 10 Hz lidars whose scan pattern has about `rays` rays (16 beams; the azimuth step set
+    to match), GNSS and IMU, streamed to a plain MCAP."""
+    from dataclasses import replace
 
+    from eval.synth.generate import synthesize
+    from eval.synth.suites import get_suite
 
-def write_synthetic_log(path: Path, *, minutes: float, points: int, seed: int = 0) -> Path:
-    """Stream a synthetic plain-MCAP log (see module docstring) to `path`."""
-    import pymap3d as pm
-    from mcap.well_known import MessageEncoding, SchemaEncoding
-    from mcap.writer import CompressionType, Writer
-    from rosbags.typesys import Stores, get_typestore
-
-    ts = get_typestore(Stores.ROS2_HUMBLE)
-    T = ts.types
-    rng = np.random.default_rng(seed)
-    t0 = 1_544_738_400 * 10**9
-    dur_ns = int(minutes * 60 * 1e9)
-    radius, speed = 20.0, 1.5
-
-    def hdr(t: int, frame: str) -> Any:
-        return T["std_msgs/msg/Header"](
-            stamp=T["builtin_interfaces/msg/Time"](sec=t // 10**9, nanosec=t % 10**9),
-            frame_id=frame,
-        )
-
-    def quat(yaw: float) -> Any:
-        return T["geometry_msgs/msg/Quaternion"](
-            x=0.0, y=0.0, z=float(np.sin(yaw / 2)), w=float(np.cos(yaw / 2))
-        )
-
-    pf = T["sensor_msgs/msg/PointField"]
-    fields = [
-        pf(name=n, offset=4 * i, datatype=7, count=1)
-        for i, n in enumerate(("x", "y", "z", "intensity"))
-    ]
-    fields.append(pf(name="ring", offset=16, datatype=4, count=1))
-    dtype = np.dtype(
-        {
-            "names": ["x", "y", "z", "intensity", "ring"],
-            "formats": ["<f4"] * 4 + ["<u2"],
-            "offsets": [0, 4, 8, 12, 16],
-            "itemsize": 20,
-        }
-    )
-    with path.open("wb") as f:
-        w = Writer(f, compression=CompressionType.ZSTD)
-        w.start(profile="ros2", library="vvplan-bench")
-        chans: dict[str, int] = {}
-
-        def chan(topic: str, msgtype: str) -> int:
-            if topic not in chans:
-                text, _ = ts.generate_msgdef(msgtype, ros_version=2)
-                sid = w.register_schema(msgtype, SchemaEncoding.ROS2, text.encode())
-                chans[topic] = w.register_channel(topic, MessageEncoding.CDR, sid)
-            return chans[topic]
-
-        def put(topic: str, msgtype: str, t: int, msg: Any) -> None:
-            w.add_message(
-                chan(topic, msgtype),
-                log_time=t,
-                publish_time=t,
-                data=bytes(ts.serialize_cdr(msg, msgtype)),
-            )
-
-        trs = []
-        for frame, xyz, yaw in [
-            *LIDARS.values(),
-            ("gps", (0.0, 0.0, 0.0), 0.0),
-            ("imu", (0.0, 0.0, 0.3), 0.0),
-        ]:
-            trs.append(
-                T["geometry_msgs/msg/TransformStamped"](
-                    header=hdr(t0, "base_link"),
-                    child_frame_id=frame,
-                    transform=T["geometry_msgs/msg/Transform"](
-                        translation=T["geometry_msgs/msg/Vector3"](x=xyz[0], y=xyz[1], z=xyz[2]),
-                        rotation=quat(yaw),
-                    ),
-                )
-            )
-        put("/tf_static", "tf2_msgs/msg/TFMessage", t0, T["tf2_msgs/msg/TFMessage"](transforms=trs))
-        zeros9 = np.zeros(9)
-        step_ns = 20_000_000  # 50 Hz base tick
-        for k in range(dur_ns // step_ns):
-            t = t0 + k * step_ns
-            s = k * step_ns / 1e9
-            ang = speed * s / radius
-            x, y, yaw = radius * np.cos(ang), radius * np.sin(ang), ang + np.pi / 2
-            imu = T["sensor_msgs/msg/Imu"](
-                header=hdr(t, "imu"),
-                orientation=quat(yaw),
-                orientation_covariance=zeros9,
-                angular_velocity=T["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=speed / radius),
-                angular_velocity_covariance=zeros9,
-                linear_acceleration=T["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=9.81),
-                linear_acceleration_covariance=zeros9,
-            )
-            put("/imu/data", "sensor_msgs/msg/Imu", t, imu)
-            if k % 5 == 0:
-                lat, lon, alt = pm.enu2geodetic(x, y, 0.0, LAT0, LON0, 0.0)
-                fix = T["sensor_msgs/msg/NavSatFix"](
-                    header=hdr(t, "gps"),
-                    status=T["sensor_msgs/msg/NavSatStatus"](status=2, service=1),
-                    latitude=float(lat),
-                    longitude=float(lon),
-                    altitude=float(alt),
-                    position_covariance=np.full(9, 4e-4),
-                    position_covariance_type=2,
-                )
-                put("/gps/fix", "sensor_msgs/msg/NavSatFix", t, fix)
-                for topic, (frame, _xyz, _yaw) in LIDARS.items():
-                    pts = np.zeros(points, dtype=dtype)
-                    rng_m = rng.uniform(2.0, 60.0, points).astype(np.float32)
-                    az = rng.uniform(-1.7, 1.7, points).astype(np.float32)
-                    ring = rng.integers(0, 16, points)
-                    el = np.deg2rad(-15.0 + 2.0 * ring).astype(np.float32)
-                    pts["x"] = rng_m * np.cos(el) * np.cos(az)
-                    pts["y"] = rng_m * np.cos(el) * np.sin(az)
-                    pts["z"] = rng_m * np.sin(el)
-                    pts["intensity"] = rng.uniform(0, 255, points).astype(np.float32)
-                    pts["ring"] = ring
-                    cloud = T["sensor_msgs/msg/PointCloud2"](
-                        header=hdr(t, frame),
-                        height=1,
-                        width=points,
-                        fields=fields,
-                        is_bigendian=False,
-                        point_step=20,
-                        row_step=20 * points,
-                        data=pts.view(np.uint8).reshape(-1),
-                        is_dense=True,
-                    )
-                    put(topic, "sensor_msgs/msg/PointCloud2", t, cloud)
-        w.finish()
+    base = get_suite("vvplan").pattern
+    az_step = base.n_beams * base.hfov_deg / max(1, rays)
+    synthesize("robotx2018-dock", path, fmt="mcap", seed=seed, duration_s=minutes * 60.0,
+               pattern=replace(base, az_step_deg=az_step))
     return path
 
 
@@ -254,7 +129,8 @@ def main(argv: list[str] | None = None) -> int:
         help="also benchmark synthetic logs of these lengths",
     )
     ap.add_argument(
-        "--points", type=int, default=1500, help="points per synthetic scan (default 1500)"
+        "--points", type=int, default=1500,
+        help="rays per synthetic scan (default 1500; returns are fewer: water rays give none)"
     )
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument(
@@ -265,9 +141,14 @@ def main(argv: list[str] | None = None) -> int:
         "--workdir", type=Path, help="where synthetic logs go (default: a temp dir, deleted)"
     )
     ap.add_argument("--child", type=Path, help=argparse.SUPPRESS)
+    ap.add_argument("--synth-child", nargs=2, metavar=("PATH", "MINUTES"), help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.child:
         print(json.dumps(measure(args.child, repeat=args.repeat)))
+        return 0
+    if args.synth_child:
+        write_synthetic_log(Path(args.synth_child[0]), minutes=float(args.synth_child[1]),
+                            rays=args.points, seed=args.seed)
         return 0
     if not args.logs and not args.synth_minutes:
         ap.error("give LOG paths and/or --synth-minutes")
@@ -283,7 +164,10 @@ def main(argv: list[str] | None = None) -> int:
         p = workdir / f"synthetic_{minutes:g}min_{args.points}pts.mcap"
         if not p.exists():
             t = time.perf_counter()
-            write_synthetic_log(p, minutes=minutes, points=args.points, seed=args.seed)
+            # in a child process of its own: Linux carries a process's peak RSS over into the
+            # children it starts, so the parent stays small for the measurements below
+            subprocess.run([sys.executable, __file__, "--synth-child", str(p), str(minutes),
+                            "--points", str(args.points), "--seed", str(args.seed)], check=True)
             print(
                 f"wrote {p} ({p.stat().st_size / 2**20:.1f} MiB) in {time.perf_counter() - t:.1f} s",
                 file=sys.stderr,
