@@ -392,8 +392,7 @@ def check_plan(
     """
     r = scenario.params.turn_radius_m
     d_limit = scenario.params.d_min_m if min_clearance_m is None else float(min_clearance_m)
-    k_max = 1.0 / r
-    k_limit = k_max * (1.0 + CURVATURE_REL_TOL)
+    k_limit = (1.0 / r) * (1.0 + CURVATURE_REL_TOL)
     h_tol = (1.0 + CURVATURE_REL_TOL) * 0.5 * MAX_SPACING_M / r + 1e-6
     limits = {"min_clearance_m": d_limit, "max_curvature_per_m": k_limit,
               "heading_tol_rad": h_tol, "max_spacing_m": MAX_SPACING_M,
@@ -417,7 +416,27 @@ def check_plan(
                            length_m=length, n_poses=n, status=status, notes=tuple(notes),
                            limits=limits)
 
-    # status vs poses / cost
+    if not _path_to_certify(out, notes, status, cost, n):
+        return report(None, None)
+    _check_ends_bounds_spacing(out, scenario, poses, ds)
+    if cost is None:
+        out.add("cost", f"cost is null but status is {status!r}; write the path length")
+    elif abs(float(cost) - float(s[-1])) > COST_REL_TOL * float(s[-1]) + 1e-9:
+        out.add("cost", f"cost {cost} != polyline length {s[-1]:.6g} m (tolerance "
+                f"{100 * COST_REL_TOL:g} %)")
+    min_clear = None
+    if obs:
+        min_clear = _check_clearance(out, xy, s, obs, d_limit)
+    else:
+        notes.append("no obstacles: clearance not checked")
+    max_k = _check_curvature_heading(out, poses, ds, r, h_tol) if n > 1 else None
+    return report(min_clear, max_k)
+
+
+def _path_to_certify(out: _Collector, notes: list[str], status: str, cost: Any,
+                     n: int) -> bool:
+    """Status against poses and cost; False when there is no path to certify (or the plan
+    contradicts itself about having one)."""
     if status not in _PATH_STATUSES:
         if n:
             out.add("status", f"status {status!r} says there is no path, but {n} poses are "
@@ -426,7 +445,7 @@ def check_plan(
             out.add("status", f"status {status!r} says there is no path, but cost is {cost}")
         if not out.items:
             notes.append(f"status {status!r}: no path, nothing to certify")
-        return report(None, None)
+        return False
     if n == 0:
         if status == "interrupted" and cost is None:
             notes.append("status 'interrupted' before a first path (cost null, no poses): "
@@ -434,9 +453,15 @@ def check_plan(
         else:
             out.add("status", f"status {status!r} with cost {cost} says a path exists, but "
                     "poses is empty")
-        return report(None, None)
+        return False
+    return True
 
-    # start / goal
+
+def _check_ends_bounds_spacing(out: _Collector, scenario: Scenario,
+                               poses: NDArray[np.float64], ds: NDArray[np.float64]) -> None:
+    """First/last pose on the scenario's start/goal, every pose inside the bounds, consecutive
+    poses at most MAX_SPACING_M apart."""
+    n, xy = len(poses), poses[:, :2]
     st, gl = scenario.start.as_tuple(), scenario.goal.as_tuple()
     err = _pose_mismatch(poses[0], st)
     if err > POSE_TOL:
@@ -446,94 +471,89 @@ def check_plan(
     if err > POSE_TOL:
         out.add("goal", f"last pose {poses[-1].tolist()} != goal {list(gl)} (off by {err:.3g})",
                 at=float(n - 1))
-
-    # bounds
     xmin, ymin, xmax, ymax = scenario.bounds
     outside = np.maximum.reduce([xmin - xy[:, 0], xy[:, 0] - xmax, ymin - xy[:, 1],
                                  xy[:, 1] - ymax])
     out.runs("bounds", outside > 1e-9, outside,
              lambda k, a, b, c: f"{c} pose(s) outside bounds {list(scenario.bounds)}, up to "
                                 f"{outside[k]:.3g} m (poses {a}..{b})")
-
-    # spacing
     if n > 1:
         out.runs("spacing", ds > MAX_SPACING_M + 1e-9, ds,
                  lambda k, a, b, c: f"pose spacing {ds[k]:.4g} m > {MAX_SPACING_M} m "
                                     f"({c} gap(s), segments {a}..{b})",
                  where=np.arange(len(ds)) + 0.5)
 
-    # cost
-    if cost is None:
-        out.add("cost", f"cost is null but status is {status!r}; write the path length")
-    elif abs(float(cost) - float(s[-1])) > COST_REL_TOL * float(s[-1]) + 1e-9:
-        out.add("cost", f"cost {cost} != polyline length {s[-1]:.6g} m (tolerance "
-                f"{100 * COST_REL_TOL:g} %)")
 
-    # clearance
-    min_clear: float | None = None
-    if obs and n:
-        seg_xy = xy if n > 1 else np.vstack([xy, xy])
-        d_seg, t_seg = _clearance(seg_xy, obs, horizon_m=d_limit)
-        if n == 1:
-            d_seg, t_seg = d_seg[:1], np.zeros(1)
-        k = int(np.argmin(d_seg))
-        min_clear = float(d_seg[k])
-        where = np.arange(len(d_seg)) + t_seg
-        out.runs("clearance", d_seg < d_limit - CLEARANCE_ROUNDOFF_M, -d_seg,
-                 lambda k, a, b, c: f"clearance {d_seg[k]:.4g} m < {d_limit:g} m"
-                                    f"{' (inside an obstacle)' if d_seg[k] == 0 else ''} over "
-                                    f"s = {s[a]:.2f}..{s[b + 1] if b + 1 < n else s[b]:.2f} m "
-                                    f"({c} segment(s))",
-                 where=where)
-    elif not obs:
-        notes.append("no obstacles: clearance not checked")
+def _check_clearance(out: _Collector, xy: NDArray[np.float64], s: NDArray[np.float64],
+                     obs: Sequence[Any], d_limit: float) -> float:
+    """Exact segment-to-polygon clearance along the polyline; the minimum (m)."""
+    n = len(xy)
+    seg_xy = xy if n > 1 else np.vstack([xy, xy])
+    d_seg, t_seg = _clearance(seg_xy, obs, horizon_m=d_limit)
+    if n == 1:
+        d_seg, t_seg = d_seg[:1], np.zeros(1)
+    k = int(np.argmin(d_seg))
+    min_clear = float(d_seg[k])
+    where = np.arange(len(d_seg)) + t_seg
+    out.runs("clearance", d_seg < d_limit - CLEARANCE_ROUNDOFF_M, -d_seg,
+             lambda k, a, b, c: f"clearance {d_seg[k]:.4g} m < {d_limit:g} m"
+                                f"{' (inside an obstacle)' if d_seg[k] == 0 else ''} over "
+                                f"s = {s[a]:.2f}..{s[b + 1] if b + 1 < n else s[b]:.2f} m "
+                                f"({c} segment(s))",
+             where=where)
+    return min_clear
 
-    # curvature and heading (on distinct consecutive positions)
-    max_k: float | None = None
-    if n > 1:
-        heads = poses[:, 2]
-        moving = ds > POS_NOISE_M
-        idx_seg = np.flatnonzero(moving)
-        # heading change per chord length, with a 1e-9 rad noise allowance
-        dpsi = np.abs(_wrap(np.diff(heads)))
-        with np.errstate(divide="ignore", invalid="ignore"):
-            k_head = np.where(moving, dpsi / ds, np.where(dpsi > HEADING_NOISE_RAD, np.inf, 0.0))
-            head_allow = np.where(moving, HEADING_NOISE_RAD / ds, 0.0)
-        # Menger curvature of consecutive distinct positions: 4 area / (|ab| |bc| |ca|)
-        keep = np.r_[0, idx_seg + 1]
-        pts = xy[keep]
-        if len(pts) >= 3:
-            a, b, c = pts[:-2], pts[1:-1], pts[2:]
-            ab = np.hypot(*(b - a).T)
-            bc = np.hypot(*(c - b).T)
-            ca = np.hypot(*(a - c).T)
-            area2 = np.abs((b - a)[:, 0] * (c - a)[:, 1] - (b - a)[:, 1] * (c - a)[:, 0])
-            k_men = 2.0 * area2 / (ab * bc * ca)
-            men_allow = 4.0 * POS_NOISE_M / (ab * bc)
-        else:
-            k_men = men_allow = np.zeros(0)
-        max_k = float(max(k_head.max(initial=0.0), k_men.max(initial=0.0)))
-        bad_h = k_head > k_limit + head_allow
-        out.runs("curvature", bad_h, k_head,
-                 lambda k, a, b, c: f"heading turns {k_head[k]:.4g} rad/m > 1/r = {k_max:.4g} "
-                                    f"(+{100 * CURVATURE_REL_TOL:g} %) over {c} segment(s)",
-                 where=np.arange(len(k_head)) + 0.5)
-        bad_m = k_men > k_limit + men_allow
-        out.runs("curvature", bad_m, k_men,
-                 lambda k, a, b, c: f"path bends {k_men[k]:.4g} 1/m (three-point curvature) > "
-                                    f"1/r = {k_max:.4g} (+{100 * CURVATURE_REL_TOL:g} %) at "
-                                    f"{c} pose(s)",
-                 where=keep[1:-1].astype(np.float64) if len(keep) >= 3 else None)
-        # heading consistent with the direction of travel (forward motion)
-        seg_dir = np.arctan2(np.diff(xy[:, 1]), np.diff(xy[:, 0]))
-        off_fwd = np.abs(_wrap(heads[:-1] - seg_dir))   # pose i vs direction to pose i+1
-        off_bwd = np.abs(_wrap(heads[1:] - seg_dir))    # pose i+1 vs direction from pose i
-        off = np.where(moving, np.maximum(off_fwd, off_bwd), 0.0)
-        out.runs("heading", off > h_tol, off,
-                 lambda k, a, b, c: f"heading differs from the direction of travel by "
-                                    f"{math.degrees(off[k]):.3g} deg > "
-                                    f"{math.degrees(h_tol):.3g} deg"
-                                    f"{' (moving backwards)' if off[k] > math.pi / 2 else ''} "
-                                    f"over {c} segment(s)",
-                 where=np.arange(len(off)) + 0.5)
-    return report(min_clear, max_k)
+
+def _check_curvature_heading(out: _Collector, poses: NDArray[np.float64],
+                             ds: NDArray[np.float64], r: float, h_tol: float) -> float:
+    """Curvature <= 1/r from the heading change per chord and from three consecutive distinct
+    positions (Menger), and headings along the direction of travel; the largest curvature."""
+    xy = poses[:, :2]
+    k_max = 1.0 / r
+    k_limit = k_max * (1.0 + CURVATURE_REL_TOL)
+    heads = poses[:, 2]
+    moving = ds > POS_NOISE_M
+    idx_seg = np.flatnonzero(moving)
+    # heading change per chord length, with a 1e-9 rad noise allowance
+    dpsi = np.abs(_wrap(np.diff(heads)))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        k_head = np.where(moving, dpsi / ds, np.where(dpsi > HEADING_NOISE_RAD, np.inf, 0.0))
+        head_allow = np.where(moving, HEADING_NOISE_RAD / ds, 0.0)
+    # Menger curvature of consecutive distinct positions: 4 area / (|ab| |bc| |ca|)
+    keep = np.r_[0, idx_seg + 1]
+    pts = xy[keep]
+    if len(pts) >= 3:
+        a, b, c = pts[:-2], pts[1:-1], pts[2:]
+        ab = np.hypot(*(b - a).T)
+        bc = np.hypot(*(c - b).T)
+        ca = np.hypot(*(a - c).T)
+        area2 = np.abs((b - a)[:, 0] * (c - a)[:, 1] - (b - a)[:, 1] * (c - a)[:, 0])
+        k_men = 2.0 * area2 / (ab * bc * ca)
+        men_allow = 4.0 * POS_NOISE_M / (ab * bc)
+    else:
+        k_men = men_allow = np.zeros(0)
+    max_k = float(max(k_head.max(initial=0.0), k_men.max(initial=0.0)))
+    bad_h = k_head > k_limit + head_allow
+    out.runs("curvature", bad_h, k_head,
+             lambda k, a, b, c: f"heading turns {k_head[k]:.4g} rad/m > 1/r = {k_max:.4g} "
+                                f"(+{100 * CURVATURE_REL_TOL:g} %) over {c} segment(s)",
+             where=np.arange(len(k_head)) + 0.5)
+    bad_m = k_men > k_limit + men_allow
+    out.runs("curvature", bad_m, k_men,
+             lambda k, a, b, c: f"path bends {k_men[k]:.4g} 1/m (three-point curvature) > "
+                                f"1/r = {k_max:.4g} (+{100 * CURVATURE_REL_TOL:g} %) at "
+                                f"{c} pose(s)",
+             where=keep[1:-1].astype(np.float64) if len(keep) >= 3 else None)
+    # heading consistent with the direction of travel (forward motion)
+    seg_dir = np.arctan2(np.diff(xy[:, 1]), np.diff(xy[:, 0]))
+    off_fwd = np.abs(_wrap(heads[:-1] - seg_dir))   # pose i vs direction to pose i+1
+    off_bwd = np.abs(_wrap(heads[1:] - seg_dir))    # pose i+1 vs direction from pose i
+    off = np.where(moving, np.maximum(off_fwd, off_bwd), 0.0)
+    out.runs("heading", off > h_tol, off,
+             lambda k, a, b, c: f"heading differs from the direction of travel by "
+                                f"{math.degrees(off[k]):.3g} deg > "
+                                f"{math.degrees(h_tol):.3g} deg"
+                                f"{' (moving backwards)' if off[k] > math.pi / 2 else ''} "
+                                f"over {c} segment(s)",
+             where=np.arange(len(off)) + 0.5)
+    return max_k
