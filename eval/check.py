@@ -250,6 +250,20 @@ def _clearance(
     take = np.concatenate([np.arange(a, b + 1) for a, b in zip(lo, hi, strict=True)])
     ids = np.repeat(np.arange(n_chunks), hi - lo + 1)
     chunk_lines = shapely.linestrings(xy[take], indices=ids)
+    cand = _candidate_pairs(tree, chunk_lines, xy, lo, hi, horizon_m)
+    best_d, best_t = _segment_distances(p0, p1, edges, cand, lo, hi)
+    inside = _vertices_inside(xy, edges, cand, n_chunks)
+    best_t = np.where(inside[:-1], 0.0, np.where(inside[1:] & ~inside[:-1], 1.0, best_t))
+    best_d = np.where(inside[:-1] | inside[1:], 0.0, best_d)
+    return best_d, best_t
+
+
+def _candidate_pairs(tree: Any, chunk_lines: Any, xy: NDArray[np.float64],
+                     lo: NDArray[np.int64], hi: NDArray[np.int64],
+                     horizon_m: float | None) -> NDArray[np.int64]:
+    """(chunk, obstacle) pairs that hold every segment's nearest obstacle (see _clearance)."""
+    p0, p1 = xy[:-1], xy[1:]
+    n_chunks = len(lo)
     near_c = near_o = np.zeros(0, dtype=np.int64)
     if horizon_m is not None:
         near_c, near_o = tree.query(chunk_lines, predicate="dwithin",
@@ -277,8 +291,16 @@ def _clearance(
         keep = np.isin(c_near, act)
         cand = np.concatenate([np.stack([act[cand_c], cand_o], axis=1),
                                np.stack([c_near[keep], o_near[keep]], axis=1)])
-    cand = np.unique(cand, axis=0)
-    # exact segment-edge distances over candidate (chunk, obstacle) pairs, in blocks
+    out: NDArray[np.int64] = np.unique(cand, axis=0)
+    return out
+
+
+def _segment_distances(p0: NDArray[np.float64], p1: NDArray[np.float64], edges: _Edges,
+                       cand: NDArray[np.int64], lo: NDArray[np.int64], hi: NDArray[np.int64]
+                       ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Exact segment-edge distances over candidate (chunk, obstacle) pairs, in blocks: each
+    segment's distance to its nearest edge and the parameter t of its closest point."""
+    m = len(p0)
     best_d = np.full(m, np.inf)
     best_t = np.zeros(m)
     seg_start, seg_count = lo[cand[:, 0]], (hi - lo)[cand[:, 0]]
@@ -301,6 +323,12 @@ def _clearance(
         better = blk < best_d
         best_d[better] = blk[better]
         best_t[better] = blk_t[better]
+    return best_d, best_t
+
+
+def _vertices_inside(xy: NDArray[np.float64], edges: _Edges, cand: NDArray[np.int64],
+                     n_chunks: int) -> NDArray[np.bool_]:
+    """Which polyline vertices lie inside an obstacle."""
     # vertices inside an obstacle (even-odd test against their chunk's candidates): distance 0
     # for the segments they bound. Vertex v belongs to chunk v // 64 (the last one to the last
     # chunk); a vertex of a skipped chunk is outside every obstacle (U_c > 0).
@@ -314,9 +342,7 @@ def _clearance(
     inside_pair = _inside(xy, vert, cand[k, 1], edges)
     inside = np.zeros(len(xy), dtype=bool)
     inside[vert[inside_pair]] = True
-    best_t = np.where(inside[:-1], 0.0, np.where(inside[1:] & ~inside[:-1], 1.0, best_t))
-    best_d = np.where(inside[:-1] | inside[1:], 0.0, best_d)
-    return best_d, best_t
+    return inside
 
 
 def _polygon_parts(obstacles: Sequence[Any]) -> list[Any]:
