@@ -128,3 +128,16 @@ def test_update_baseline_writes_a_comparable_copy(demo_run, tmp_path: Path) -> N
     assert (bl / "README.md").exists() and (bl / "robotx2018_dock" / "plans" / "dock.json").exists()
     assert compare_runs(bl, out).ok
     assert main(["compare", str(bl), str(out)]) == 0
+
+
+def test_update_baseline_refuses_a_dirty_tree(monkeypatch: pytest.MonkeyPatch, tmp_path: Path,
+                                              capsys: pytest.CaptureFixture[str]) -> None:
+    """A baseline no commit reproduces is refused before any work (and the baseline is kept)."""
+    import eval.manifest
+
+    monkeypatch.setattr(eval.manifest, "git_info", lambda *a: {"sha": "abc", "dirty": True})
+    bl = tmp_path / "baseline"
+    rc = main(["demo", "--update-baseline", "--baseline", str(bl), "--out", str(tmp_path / "o")])
+    assert rc == 2
+    assert "uncommitted changes" in capsys.readouterr().err
+    assert not bl.exists() and not (tmp_path / "o").exists()

@@ -4,9 +4,10 @@ shipped baseline and print the figures next to the paper's.
 
 Outputs: runs/demo/<log stem>/{plans/, metrics.json, manifest.json, recording.rrd} (one
 recording per log), runs/demo/{metrics.json, manifest.json, compare.json}.
-`--update-baseline` rewrites data/baseline/ from this run, only when every check passes and
-every plan is optimal (finished within its budget, so the baseline does not depend on machine
-speed); nothing else ever writes there.
+`--update-baseline` rewrites data/baseline/ from this run, only from a clean checkout (its README
+names the commit that reproduces it) and only when every check passes and every plan is optimal
+(finished within its budget, so the baseline does not depend on machine speed); nothing else
+ever writes there.
 """
 
 from __future__ import annotations
@@ -244,6 +245,14 @@ def run(args: argparse.Namespace) -> int:
     )
     if args.update_baseline and args.variant != "default":
         raise InputError("the baseline holds the default variant's plans; drop --variant")
+    if args.update_baseline:
+        from eval.manifest import git_info
+
+        if git_info()["dirty"]:
+            raise InputError(
+                "the source tree has uncommitted changes, so no commit would reproduce the new "
+                "baseline; commit them first (the baseline's README names the commit)"
+            )
     print(f"vvplan demo: replaying {', '.join(p.name for p in logs)} -> {out}/", flush=True)
     outcomes = replay_logs(logs, config, workers=args.workers)
     print(summary_table(outcomes))
