@@ -8,12 +8,13 @@ and each disagreement is a warning, passed to the reader's `warn`.
 
 from __future__ import annotations
 
+import tempfile
 from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
 from replay.base import TopicInfo
-from replay.errors import LogFormatError
+from replay.errors import LogCorruptError, LogFormatError
 
 Metadata = dict[str, Any]
 """The `rosbag2_bagfile_information` mapping of a metadata.yaml (YAML values, versions 1-9)."""
@@ -119,3 +120,33 @@ def zstd_decompress_file(src: Path, dst: Path) -> None:
 
     with src.open("rb") as fin, dst.open("wb") as fout:
         zstandard.ZstdDecompressor().copy_stream(fin, fout)
+
+
+class StorageFiles:
+    """The storage files of one bag as their reader opens them: an empty file is refused, a
+    file-compressed one (`.zstd`) is decompressed into a temporary folder that `close` removes."""
+
+    def __init__(self) -> None:
+        self._tmp: tempfile.TemporaryDirectory[str] | None = None
+
+    def readable(self, f: Path) -> Path:
+        """The path to read `f` from (itself, or its decompressed copy)."""
+        if f.stat().st_size == 0:
+            raise LogFormatError(f"{f}: file is empty (0 bytes); re-record or re-copy the log")
+        if f.suffix != ".zstd":
+            return f
+        if self._tmp is None:
+            self._tmp = tempfile.TemporaryDirectory(prefix="vvplan-ros2-")
+        read = Path(self._tmp.name) / f.stem
+        try:
+            zstd_decompress_file(f, read)
+        except Exception as exc:  # noqa: BLE001 - zstandard raises ZstdError and others
+            raise LogCorruptError(
+                f"{f}: cannot decompress the zstd file ({exc}); the file is damaged"
+            ) from exc
+        return read
+
+    def close(self) -> None:
+        if self._tmp is not None:
+            self._tmp.cleanup()
+            self._tmp = None

@@ -12,19 +12,18 @@ like the sqlite3 reader does (`count_mismatches`).
 from __future__ import annotations
 
 import heapq
-import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 
 from replay.backends.mcap_file import McapLog
 from replay.backends.ros2_bag import (
     Metadata,
+    StorageFiles,
     compare_metadata,
     resolve_bag_files,
-    zstd_decompress_file,
 )
 from replay.base import LogReader, Payload, RawMessage, TopicInfo
-from replay.errors import LogCorruptError, LogFormatError
+from replay.errors import LogFormatError
 
 
 class Ros2McapSplitLog(LogReader):
@@ -33,7 +32,7 @@ class Ros2McapSplitLog(LogReader):
     def __init__(self, path: Path, meta: Metadata) -> None:
         super().__init__(path)
         self.format_name = "ros2-mcap"
-        self._tmp: tempfile.TemporaryDirectory[str] | None = None
+        self._storage = StorageFiles()
         self._logs: list[McapLog] = []
         mode = str(meta.get("compression_mode") or "").upper()
         self._message_zstd = mode == "MESSAGE"
@@ -67,19 +66,7 @@ class Ros2McapSplitLog(LogReader):
         self.count_mismatches += compare_metadata(self.path, self.topics(), meta, warn=self._warn)
 
     def _open(self, f: Path) -> McapLog:
-        if f.stat().st_size == 0:
-            raise LogFormatError(f"{f}: file is empty (0 bytes); re-record or re-copy the log")
-        read = f
-        if f.suffix == ".zstd":
-            if self._tmp is None:
-                self._tmp = tempfile.TemporaryDirectory(prefix="vvplan-ros2-")
-            read = Path(self._tmp.name) / f.stem
-            try:
-                zstd_decompress_file(f, read)
-            except Exception as exc:  # noqa: BLE001 - zstandard errors
-                raise LogCorruptError(
-                    f"{f}: cannot decompress the zstd file ({exc}); the file is damaged"
-                ) from exc
+        read = self._storage.readable(f)
         return McapLog(read, display_path=f, emit_warnings=False)  # relayed by this reader
 
     def _raw(
@@ -129,6 +116,4 @@ class Ros2McapSplitLog(LogReader):
         for log in self._logs:
             log.close()
         self._logs = []
-        if self._tmp is not None:
-            self._tmp.cleanup()
-            self._tmp = None
+        self._storage.close()

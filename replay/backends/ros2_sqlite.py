@@ -24,22 +24,21 @@ from __future__ import annotations
 import functools
 import heapq
 import sqlite3
-import tempfile
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, TypeAlias
+from typing import TYPE_CHECKING, Any, TypeAlias
 
 from replay.backends.ros2_bag import (
     Metadata,
+    StorageFiles,
     compare_metadata,
     load_metadata,
     resolve_bag_files,
-    zstd_decompress_file,
 )
 from replay.base import LogReader, Payload, RawMessage, TopicInfo
 from replay.decode import normalize_msgtype
-from replay.errors import LogCorruptError, LogFormatError
+from replay.errors import LogCorruptError
 
 if TYPE_CHECKING:
     import zstandard
@@ -64,7 +63,7 @@ class Ros2SqliteLog(LogReader):
         """A bag directory (its metadata.yaml, or `meta` already read from it) or a .db3 file."""
         super().__init__(path)
         self.format_name = "ros2-sqlite3" if path.is_dir() else "ros2-db3"
-        self._tmp: tempfile.TemporaryDirectory[str] | None = None
+        self._storage = StorageFiles()
         self._files: list[_File] = []
         self._message_zstd = False
         self._decompressor: zstandard.ZstdDecompressor | None = None
@@ -87,19 +86,7 @@ class Ros2SqliteLog(LogReader):
 
     # --- opening ------------------------------------------------------------------------
     def _open_file(self, f: Path) -> _File:
-        if f.stat().st_size == 0:
-            raise LogFormatError(f"{f}: file is empty (0 bytes); re-record or re-copy the log")
-        read = f
-        if f.suffix == ".zstd":
-            if self._tmp is None:
-                self._tmp = tempfile.TemporaryDirectory(prefix="vvplan-ros2-")
-            read = Path(self._tmp.name) / f.stem
-            try:
-                zstd_decompress_file(f, read)
-            except Exception as exc:  # noqa: BLE001 - zstandard raises ZstdError and others
-                raise LogCorruptError(
-                    f"{f}: cannot decompress the zstd file ({exc}); the file is damaged"
-                ) from exc
+        read = self._storage.readable(f)
         try:
             conn = sqlite3.connect(f"file:{read}?mode=ro&immutable=1", uri=True)
             rows = conn.execute("SELECT id, name, type FROM topics").fetchall()
@@ -154,29 +141,15 @@ class Ros2SqliteLog(LogReader):
         """Counts by fetching the rows one by one by row id (rows on damaged pages skipped),
         with a warning."""
         stats: dict[int, list[int]] = {}
-        try:
-            row = f.conn.execute("SELECT max(id) FROM messages").fetchone()
-            max_id = int(row[0]) if row and row[0] is not None else 0
-        except sqlite3.DatabaseError:
-            max_id = 0
-        lost = 0
-        for rowid in range(1, max_id + 1):
-            try:
-                r = f.conn.execute(
-                    "SELECT topic_id, timestamp FROM messages WHERE id = ?", (rowid,)
-                ).fetchone()
-            except sqlite3.DatabaseError:
-                lost += 1
-                continue
-            if r is None:
-                continue
+        lost = [0]
+        for _rowid, r in _rows_by_id(f.conn, "topic_id, timestamp", lost):
             tid, t = int(r[0]), int(r[1])
             s = stats.setdefault(tid, [0, t, t])
             s[0] += 1
             s[1], s[2] = min(s[1], t), max(s[2], t)
         self._warn(
             f"{f.shown}: damaged SQLite data ({exc}); {sum(s[0] for s in stats.values())} "
-            f"message(s) readable, {lost} on damaged pages skipped",
+            f"message(s) readable, {lost[0]} on damaged pages skipped",
             key=("damaged", str(f.shown)),
         )
         return [(tid, s[0], s[1], s[2]) for tid, s in stats.items()]
@@ -218,22 +191,9 @@ class Ros2SqliteLog(LogReader):
         rows on damaged pages fail and are skipped), in id order, which is rosbag2's write
         order. Rows already yielded (up to `last` in (timestamp, id) order) are not repeated."""
         where = "the start" if last is None else f"t={(last[0] - self.start_ns) / 1e9:.3f} s"
-        try:
-            row = f.conn.execute("SELECT max(id) FROM messages").fetchone()
-            max_id = int(row[0]) if row and row[0] is not None else 0
-        except sqlite3.DatabaseError:
-            max_id = 0
-        lost = kept = 0
-        for rowid in range(1, max_id + 1):
-            try:
-                r = f.conn.execute(
-                    "SELECT timestamp, topic_id, data FROM messages WHERE id = ?", (rowid,)
-                ).fetchone()
-            except sqlite3.DatabaseError:
-                lost += 1
-                continue
-            if r is None:
-                continue
+        lost = [0]
+        kept = 0
+        for rowid, r in _rows_by_id(f.conn, "timestamp, topic_id, data", lost):
             t, tid = int(r[0]), int(r[1])
             if last is not None and (t, rowid) <= last:
                 continue
@@ -245,7 +205,7 @@ class Ros2SqliteLog(LogReader):
             name, msgtype = f.topics[tid]
             yield t, order, rowid, name, msgtype, r[2]
         self._warn(
-            f"{f.shown}: damaged SQLite data ({error}) after {where}: {lost} row(s) on damaged "
+            f"{f.shown}: damaged SQLite data ({error}) after {where}: {lost[0]} row(s) on damaged "
             f"pages skipped, {kept} later row(s) read by row id",
             key=("stop", str(f.shown), start_ns, stop_ns),
         )
@@ -283,9 +243,7 @@ class Ros2SqliteLog(LogReader):
         for f in self._files:
             f.conn.close()
         self._files = []
-        if self._tmp is not None:
-            self._tmp.cleanup()
-            self._tmp = None
+        self._storage.close()
 
 
 @functools.cache
@@ -295,3 +253,21 @@ def _typestore() -> Typestore:
 
     return get_typestore(Stores.ROS2_HUMBLE)
 
+
+def _rows_by_id(conn: sqlite3.Connection, columns: str,
+                lost: list[int]) -> Iterator[tuple[int, tuple[Any, ...]]]:
+    """(row id, row) of every messages row fetched one by one by row id, in id order (rosbag2's
+    write order); a row on a damaged page fails, is skipped and counted in lost[0]."""
+    try:
+        row = conn.execute("SELECT max(id) FROM messages").fetchone()
+        max_id = int(row[0]) if row and row[0] is not None else 0
+    except sqlite3.DatabaseError:
+        max_id = 0
+    for rowid in range(1, max_id + 1):
+        try:
+            r = conn.execute(f"SELECT {columns} FROM messages WHERE id = ?", (rowid,)).fetchone()
+        except sqlite3.DatabaseError:
+            lost[0] += 1
+            continue
+        if r is not None:
+            yield rowid, tuple(r)
