@@ -28,8 +28,14 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from replay.errors import TaskFileError
+from replay.errors import LogError
 from replay.topics import TopicMap
+
+
+class TaskFileError(LogError):
+    """A task file is missing, malformed, or refers to something that does not exist (a
+    LogError, so the CLI reports it in one line with exit 2)."""
+
 
 if TYPE_CHECKING:
     from replay.types import Datum

@@ -20,7 +20,6 @@ from replay.errors import (
     LogError,
     LogFormatError,
     MissingTopicError,
-    TaskFileError,
     TopicChoiceError,
 )
 from replay.factory import open_log
@@ -51,7 +50,6 @@ __all__ = [
     "Record",
     "StaticTf",
     "StaticTransform",
-    "TaskFileError",
     "TopicInfo",
     "TopicMap",
     "VesselPose",

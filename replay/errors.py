@@ -19,10 +19,6 @@ class MissingTopicError(LogError):
     """A topic the task needs is not in the log. The message lists the topics the log has."""
 
 
-class TaskFileError(LogError):
-    """A task file is missing, malformed, or refers to something that does not exist."""
-
-
 class TopicChoiceError(LogError):
     """Topics were to be chosen by message type, and a role has several candidates."""
 

@@ -10,13 +10,12 @@ import pytest
 from test_replay_logs import write_log
 
 from eval.job import check_topics as _check_topics
-from eval.tasks import load_tasks, task_file_for
+from eval.tasks import TaskFileError, load_tasks, task_file_for
 from replay import (
     PRESETS,
     Datum,
     LogFormatError,
     MissingTopicError,
-    TaskFileError,
     TopicMap,
     guess_preset,
     open_log,
@@ -254,7 +253,6 @@ def test_request_params_override(tmp_path) -> None:
     import json
 
     from eval.tasks import load_tasks
-    from replay.errors import TaskFileError
 
     doc = {
         "topics": "vvplan",
