@@ -22,9 +22,7 @@ from eval.pipeline import (
     Components,
     LogOutcome,
     ReplayConfig,
-    exit_code,
     replay_log,
-    replay_logs,
 )
 from eval.planning import (
     budget_seconds,
@@ -34,6 +32,7 @@ from eval.planning import (
     request_chain,
 )
 from eval.recording import RecordingOptions
+from eval.runs import exit_code, replay_logs
 from planner.types import (
     IterationEvent,
     PlannerParams,

@@ -27,7 +27,8 @@ from test_pipeline import (
 from eval.cli import main
 from eval.errors import InputError, warning_channel
 from eval.manifest import BASELINE_README_HEAD, check_run_dir, owned_outputs
-from eval.pipeline import Components, replay_logs
+from eval.pipeline import Components
+from eval.runs import replay_logs
 
 
 @pytest.fixture(scope="module")
@@ -198,12 +199,12 @@ def test_ctrl_c_in_a_many_log_replay_is_interrupted_not_ok(logdir: Path, tmp_pat
 
 
 def test_interrupted_demo_stops_without_comparing(tmp_path: Path, monkeypatch, capsys) -> None:
-    import eval.pipeline
+    import eval.runs
 
     def ctrl_c(*a, **k):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(eval.pipeline, "replay_logs", ctrl_c)
+    monkeypatch.setattr(eval.runs, "replay_logs", ctrl_c)
     out = tmp_path / "demo"
     assert main(["demo", "--out", str(out), "--no-recording"]) == 130
     cap = capsys.readouterr()

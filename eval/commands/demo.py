@@ -221,7 +221,8 @@ def run(args: argparse.Namespace) -> int:
     from eval.compare import compare_runs, format_table
     from eval.errors import InputError
     from eval.manifest import write_json_atomic
-    from eval.pipeline import ReplayConfig, replay_logs, summary_table
+    from eval.pipeline import ReplayConfig
+    from eval.runs import replay_logs, summary_table
 
     budget_ms(args.budget_ms)  # 0 = no budget, as in every command
     logs_dir = Path(args.logs_dir)
