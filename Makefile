@@ -29,9 +29,10 @@ demo: setup
 test: setup
 	$(PY) -m pytest -q -n $(TEST_WORKERS) --dist loadfile
 
+# mypy is strict on planner/ and replay/ (pyproject.toml), plain on perception/ and eval/.
 lint: setup
-	$(VENV)/bin/ruff check replay perception planner eval tests
-	$(VENV)/bin/mypy planner
+	$(VENV)/bin/ruff check replay perception planner eval tests scripts
+	$(VENV)/bin/mypy planner replay perception eval
 
 bench: setup
 	$(VENV)/bin/vvplan bench --scenarios 100 --workers 1 --out runs/bench --force
