@@ -9,7 +9,7 @@ Rules (each violation carries rule, message, arc length s and x, y of its worst 
 
 - ``status``     "optimal", and "interrupted" with a cost, need poses; "interrupted" with cost
                  null and poses [] (budget ran out before a first path) and the no-path
-                 statuses (no_path, invalid_start, invalid_goal) with poses [] and cost null
+                 statuses (no_path, smoothing_failed, invalid_start, invalid_goal) with poses [] and cost null
                  are valid with nothing to certify;
 - ``start`` / ``goal``  first / last pose equal the scenario's start / goal within 1e-6 in x, y
                  and heading (mod 2 pi);

@@ -13,7 +13,7 @@ paper's defaults d_min = 1.5 m, d_safe = 5 m, r = 2.5 m apply. Any other key is 
 in `Scenario.extra` and written back after the known keys. Obstacles are exterior rings: holes
 of polygons built in code are not written by `Scenario.to_json`. Plan (output of `vvplan plan`)::
 
-    {"status": "optimal" | "interrupted" | "no_path" (| "invalid_start" | "invalid_goal"),
+    {"status": "optimal" | "interrupted" | "no_path" (| "smoothing_failed" | "invalid_start" | "invalid_goal"),
      "cost": 123.4 | null, "poses": [[x, y, heading_rad], ...],
      "timing": {"first_path_s": ..., "total_s": ...}, "stats": {...}, "iterations": [...]}
 

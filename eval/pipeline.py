@@ -297,6 +297,7 @@ _STATUS_RANK = {
     PlanStatus.OPTIMAL: 0,
     PlanStatus.INTERRUPTED: 1,
     PlanStatus.NO_PATH: 2,
+    PlanStatus.SMOOTHING_FAILED: 2,
     PlanStatus.INVALID_START: 3,
     PlanStatus.INVALID_GOAL: 3,
 }

@@ -46,7 +46,14 @@ Because every edge depends only on its two nodes and the true B′, the anytime 
 batch roadmap restricted to the added groups, and pruning only removes groups that cannot
 improve the bound — so, run to completion, anytime returns the batch path (same cost).
 IterationEvent.cost is the ROADMAP cost (A*) of the best path so far (monotone); PlanResult.cost
-is the length of the emitted smoothed path. The termination condition is checked between stages
+is the length of the emitted smoothed path. Honest ranking (options.rank_by_smoothed): the path
+emitted is the SHORTEST smoothed, checked path among the roadmap paths smoothed so far, so a
+result under a budget is never shorter than the one at completion (docking scene: the roadmap
+path of 75.43 m smooths to 69.75 m, the roadmap optimum of 70.58 m to 70.00 m; the paper's
+ranking returned 70.00 m as "optimal" after 69.75 m under MaxIterations(2)). Batch smooths only
+the roadmap optimum, so at completion anytime's roadmap cost equals batch's and its path is at
+most as long. When R has paths but every one tried fails smoothing, the status is
+smoothing_failed, not no_path. The termination condition is checked between stages
 as well as between iterations. If smoothing cannot keep clearance, the offending roadmap edge is
 banned and A* re-run (next-best path), up to `_MAX_FALLBACKS` times.
 """
@@ -66,7 +73,7 @@ from planner.escape import can_escape, manoeuvres, near_groups, turning_circles_
 from planner.geometry import CollisionChecker, Obstacles
 from planner.roadmap import Roadmap
 from planner.search import shortest_path
-from planner.smoothing import Smoother
+from planner.smoothing import SmoothResult, Smoother
 from planner.termination import Never, TerminationCondition
 from planner.types import (
     IterationEvent,
@@ -161,12 +168,13 @@ class _Query:
         self.events: list[IterationEvent] = []
         self.best_cost = math.inf          # roadmap cost of the emitted path
         self.best_edges = np.empty(0, np.int64)
-        self.emitted = None                # SmoothResult
+        self.emitted: SmoothResult | None = None
         self.first_path_s: float | None = None
         self.iteration = 0
         self.objects_added = 0
         self.manoeuvre_nodes = 0
         self._escape_done: set[int] = set()
+        self.smoothing_failures = 0        # roadmap paths that did not survive smoothing
 
     def _elapsed(self) -> float:
         return self.clock() - self.t0
@@ -181,11 +189,15 @@ class _Query:
         found = self.emitted is not None
         if status in (PlanStatus.OPTIMAL, PlanStatus.NO_PATH):
             status = PlanStatus.OPTIMAL if found else PlanStatus.NO_PATH
+        if status == PlanStatus.NO_PATH and self.smoothing_failures:
+            status = PlanStatus.SMOOTHING_FAILED   # R had paths; none survived smoothing
+        stats["smoothing_failures"] = self.smoothing_failures
         poses = self.emitted.poses if found else np.empty((0, 3))
         return PlanResult(status=status, cost=self.emitted.cost if found else None,
                           poses=poses, first_path_s=self.first_path_s,
                           total_s=self._elapsed(), termination=reason, stats=stats,
-                          iterations=tuple(self.events), profile=dict(self.profile))
+                          iterations=tuple(self.events), profile=dict(self.profile),
+                          roadmap_cost=self.best_cost if math.isfinite(self.best_cost) else None)
 
     def run(self) -> PlanResult:
         self.t0 = self.clock()
@@ -261,11 +273,16 @@ class _Query:
                 self.best_cost = res.cost
                 if self.mode == "anytime" and self.p.options.edge_pruning:
                     rm.bound = res.cost * (1 + 1e-9) + 1e-9
-                self.best_edges = res.edge_ids
-                self.emitted = sm
+                if (self.emitted is None or not self.p.options.rank_by_smoothed
+                        or float(sm.cost) < float(self.emitted.cost)):
+                    # PlannerOptions.rank_by_smoothed: a cheaper roadmap path whose smoothed
+                    # path is longer does not replace the one emitted (it still bounds c)
+                    self.best_edges = res.edge_ids
+                    self.emitted = sm
                 if self.first_path_s is None:
                     self.first_path_s = self._elapsed()
                 return
+            self.smoothing_failures += 1
             rm.banned.add(int(res.edge_ids[sm.fail_edge]))
 
     def _smoothing_cancel(self) -> Callable[[], bool] | None:

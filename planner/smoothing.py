@@ -35,8 +35,8 @@ candidates is the exact GEOS distance over the (point, polygon) pairs of one `dw
 from __future__ import annotations
 
 import functools
-from collections.abc import Callable
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np

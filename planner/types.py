@@ -82,6 +82,12 @@ class PlannerOptions:
     terminal_edges     default "tangent" | paper "all" (Alg. 2 l.7–8, Alg. 3 l.11–12: e_s =
                        Dubins(n_s, n_B)). "all": every boundary node; "tangent": boundary nodes
                        on a supporting line from n_s / to n_g, plus every one within d_SG.
+    rank_by_smoothed   default True | paper False (§3.3 smooths the A* path; the result is the
+                       path of the least ROADMAP cost). Ours keeps, among the roadmap paths the
+                       anytime loop has smoothed, the one whose smoothed, checked path is
+                       shortest: an "optimal" result is then never longer than one returned
+                       earlier under a budget (the bound c used for pruning stays the roadmap
+                       cost, so the roadmap itself is unchanged).
     """
 
     sg_diameter_r: float = 4.0
@@ -96,6 +102,7 @@ class PlannerOptions:
     directed_vprime: bool = True
     edge_pruning: bool = True
     terminal_edges: str = "tangent"
+    rank_by_smoothed: bool = True
 
     def __post_init__(self) -> None:
         if not (isinstance(self.sg_diameter_r, (int, float)) and math.isfinite(self.sg_diameter_r)
@@ -130,7 +137,8 @@ class PlannerOptions:
         return cls(sg_diameter_r=3.0, sg_turning_discs=False, termination="paper",
                    object_order="segment", deferred_vprime=False, manoeuvre_nodes=False,
                    channel_width_m=0.0, concavity_vprime=False, groups_per_step=1,
-                   directed_vprime=False, edge_pruning=False, terminal_edges="all")
+                   directed_vprime=False, edge_pruning=False, terminal_edges="all",
+                   rank_by_smoothed=False)
 
     @classmethod
     def for_variant(cls, name: str) -> PlannerOptions:
@@ -222,6 +230,9 @@ class PlanStatus(str, enum.Enum):
     OPTIMAL = "optimal"            # roadmap complete (anytime queue emptied), best path returned
     INTERRUPTED = "interrupted"    # a termination condition fired; best path so far returned
     NO_PATH = "no_path"            # no path exists in the roadmap
+    # roadmap paths exist, but none of those tried survived smoothing (curvature <= 1/r with
+    # clearance > d_min): not proof that no path exists, so not reported as no_path
+    SMOOTHING_FAILED = "smoothing_failed"
     INVALID_START = "invalid_start"  # start inside K (closer than d_min to an obstacle)
     INVALID_GOAL = "invalid_goal"    # goal inside K
 
@@ -248,7 +259,12 @@ class IterationEvent:
 
 @dataclass(frozen=True, slots=True)
 class PlanResult:
-    """A planning result. `poses` samples the final smoothed path (N, 3): x, y, heading_rad."""
+    """A planning result. `poses` samples the final smoothed path (N, 3): x, y, heading_rad.
+
+    cost: length of that smoothed path (m). roadmap_cost: A* cost in the roadmap R of the best
+    roadmap path found (the bound c; None: none). With PlannerOptions.rank_by_smoothed the
+    emitted path may come from an earlier, dearer roadmap path whose smoothed path is shorter.
+    """
 
     status: PlanStatus
     cost: float | None
@@ -259,6 +275,7 @@ class PlanResult:
     stats: dict[str, int] = field(default_factory=dict)
     iterations: tuple[IterationEvent, ...] = ()
     profile: dict[str, float] = field(default_factory=dict)
+    roadmap_cost: float | None = None
 
     @property
     def found(self) -> bool:

@@ -75,7 +75,8 @@ def test_field_cost_bounds_and_anytime_equals_batch() -> None:
     a = _certified(FIELD, start, goal, mode="anytime")
     b = _certified(FIELD, start, goal, mode="batch")
     assert a.status is PlanStatus.OPTIMAL and b.status is PlanStatus.OPTIMAL
-    assert a.cost == pytest.approx(b.cost, rel=1e-6)
+    assert a.roadmap_cost == pytest.approx(b.roadmap_cost, rel=1e-6)
+    assert a.cost <= b.cost * (1 + 1e-6)      # honest ranking: never longer than batch
     dubins = shortest_path(start, goal, turn_radius_m=P.turn_radius_m).length_m
     assert a.cost >= dubins - 1e-9
     assert a.cost >= start.distance_to(goal)
@@ -283,9 +284,9 @@ def test_manoeuvre_edges_end_exactly_at_the_terminal() -> None:
     """The goal's manoeuvre edge 'straight, then arc' (reversed prefix) ends at n_g with n_g's
     heading; the start's 'arc, then straight' begins at n_s."""
     from eval.bench.scenarios import random_scenario, scenario_seed
+    from planner.escape import manoeuvres
     from planner.geometry import CollisionChecker, Obstacles
     from planner.roadmap import Roadmap
-    from planner.escape import manoeuvres
 
     sc = random_scenario(500, seed=scenario_seed(0, 500, 39))
     obs = Obstacles(list(sc.obstacles), sc.params, sc.start, sc.goal)

@@ -62,7 +62,9 @@ def test_field_leg_anytime_equals_batch(lawn_mower, leg: int) -> None:
     _, res = lawn_mower[leg]
     assert res["anytime"].status is res["batch"].status
     if res["batch"].cost is not None:
-        assert res["anytime"].cost == pytest.approx(res["batch"].cost, rel=1e-6)
+        # same roadmap optimum; the path emitted (shortest smoothed) is never longer
+        assert res["anytime"].roadmap_cost == pytest.approx(res["batch"].roadmap_cost, rel=1e-6)
+        assert res["anytime"].cost <= res["batch"].cost * (1 + 1e-6)
 
 
 def test_field_legs_share_one_group_map(lawn_mower) -> None:

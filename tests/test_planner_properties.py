@@ -5,8 +5,9 @@
 - every plan on ≥ 300 random scenarios (500 m × 500 m, non-overlapping regular 16-gons of
   circumradius 0.5–2 m, 0…200 objects, random free start/goal) passes check_plan and never
   raises; plus a dense group (60 m × 60 m) where objects actually block, group and form gaps;
-- run to completion, anytime cost == batch cost (relative 1e-6) and the same status on the same
-  ≥ 300 scenarios; the best cost never increases across iterations;
+- run to completion, anytime roadmap cost == batch roadmap cost (relative 1e-6), its emitted
+  (shortest smoothed) path never longer than batch's, and the same status on the same ≥ 300
+  scenarios; the best cost never increases across iterations;
 - every returned path passes check_plan whatever the budget (Deadline 1 ms, 10 ms, 100 ms, none);
 - without obstacles the cost equals the Dubins distance (1e-6); with obstacles it is never below.
 
@@ -147,7 +148,9 @@ def test_anytime_equals_batch_to_completion(case: tuple[str, int, int, float]) -
     if batch.cost is None:
         assert anytime.cost is None
     else:
-        assert anytime.cost == pytest.approx(batch.cost, rel=1e-6)
+        # same roadmap optimum; the path emitted (shortest smoothed) is never longer
+        assert anytime.roadmap_cost == pytest.approx(batch.roadmap_cost, rel=1e-6)
+        assert anytime.cost <= batch.cost * (1 + 1e-6)
 
 
 @pytest.mark.parametrize("budget_ms", [1.0, 10.0, 100.0, None], ids=lambda b: f"budget{b}")

@@ -84,7 +84,8 @@ def test_anytime_equals_batch_on_dense_scenes(n: int, seed: int) -> None:
     if b.cost is None:
         assert a.cost is None
     else:
-        assert a.cost == pytest.approx(b.cost, rel=1e-6)
+        assert a.roadmap_cost == pytest.approx(b.roadmap_cost, rel=1e-6)
+        assert a.cost <= b.cost * (1 + 1e-6)    # honest ranking: never longer than batch
         assert a.stats["objects_added"] <= b.stats["objects_added"]
 
 
@@ -94,7 +95,8 @@ def test_cli_plan_writes_a_plan_and_exits_0(data_dir, tmp_path, capsys) -> None:
     assert rc == 0
     obj = json.loads(out.read_text())
     assert obj["status"] == "optimal" and obj["cost"] > 0 and len(obj["poses"]) > 100
-    assert set(obj["stats"]) == {"objects_added", "nodes", "edges", "iterations", "manoeuvre_nodes"}
+    assert set(obj["stats"]) == {"objects_added", "nodes", "edges", "iterations", "manoeuvre_nodes",
+                                 "smoothing_failures"}
     err = capsys.readouterr().err
     assert "smoothing" in err and "optimal" in err
     assert main(["check", str(data_dir / DOCK), str(out)]) == 0

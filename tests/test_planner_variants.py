@@ -157,12 +157,16 @@ def test_paper_variant_anytime_equals_batch_on_the_dock() -> None:
 
 
 def test_field_leg3_has_no_path_in_the_paper_variant_but_in_ours() -> None:
-    """RobotX field leg 3 (README): the paper variant's roadmap holds no path (the queue
-    empties: status no_path, termination completed); ours with the 1 m channel groups has one."""
+    """RobotX field leg 3 (README): the paper variant's roadmap has paths, but none survives
+    smoothing (the queue empties: status smoothing_failed, termination completed); without the
+    channel groups the roadmap holds no path at all (no_path); ours with the 1 m channel groups
+    has one."""
     sc = load_scenario(LEGS / "field_leg3.json")
     res = plan(list(sc.obstacles), sc.start, sc.goal,
                params=_with(sc.params, PlannerOptions.paper()), bounds=sc.bounds)
-    assert (res.status, res.termination) == (PlanStatus.NO_PATH, TerminationReason.COMPLETED)
+    assert (res.status, res.termination) == (PlanStatus.SMOOTHING_FAILED,
+                                             TerminationReason.COMPLETED)
+    assert res.stats["smoothing_failures"] > 0
     no_channels = _with(sc.params, dataclasses.replace(PlannerOptions(), channel_width_m=0.0))
     res = plan(list(sc.obstacles), sc.start, sc.goal, params=no_channels, bounds=sc.bounds)
     assert res.status is PlanStatus.NO_PATH

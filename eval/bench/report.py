@@ -36,7 +36,8 @@ __all__ = [
     "summarize",
 ]
 
-NO_SOLUTION_STATUSES = frozenset({"no_path", "invalid_start", "invalid_goal"})
+NO_SOLUTION_STATUSES = frozenset({"no_path", "smoothing_failed", "invalid_start",
+                                  "invalid_goal"})
 
 # Figures read from the paper's §5.2 text (Fig. 10/11 captions and discussion).
 PAPER: dict[str, Any] = {
