@@ -224,7 +224,8 @@ def test_rows_identical_on_local_ray() -> None:
 def test_row_figures_are_consistent() -> None:
     rows = list(run_all(LocalExecutor(1), make_jobs([0, 50], 4, seed=1, check=True)))
     for r in rows:
-        assert r["status"] in {"optimal", "no_path", "invalid_start", "invalid_goal"}, r
+        assert r["status"] in {"optimal", "no_path", "smoothing_failed", "invalid_start",
+                               "invalid_goal"}, r
         assert r["total_s"] <= r["wall_s"] + 1e-9
         if r["found"]:
             assert r["cost"] > 0 and r["check_ok"], r

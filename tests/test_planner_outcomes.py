@@ -84,3 +84,18 @@ def test_no_roadmap_path_stays_no_path() -> None:
     res = plan([ring], Pose2D(0, 0, 0), Pose2D(60, 0, 0), bounds=(-80, -80, 80, 80))
     assert res.status is PlanStatus.NO_PATH
     assert res.stats["smoothing_failures"] == 0
+
+
+def test_real_scene_where_the_roadmap_path_fails_smoothing() -> None:
+    """A dense random scene (budget-dense-n25-s9003 of the property tests) where R has a path
+    whose smoothing cannot keep d_min, and no other path once its edge is banned: before the
+    issue this was reported as no_path."""
+    from eval.bench.scenarios import random_scenario
+
+    s = random_scenario(25, seed=9003, size_m=60.0)
+    for mode in ("anytime", "batch"):
+        res = plan(list(s.obstacles), s.start, s.goal, params=s.params, mode=mode,
+                   bounds=s.bounds)
+        assert res.status is PlanStatus.SMOOTHING_FAILED, (mode, res.status)
+        assert res.stats["smoothing_failures"] >= 1
+        assert check_plan(s, res.to_json()).ok

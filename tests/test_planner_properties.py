@@ -49,7 +49,8 @@ EQ_CASES += DENSE_CASES
 BUDGET_CASES = [("budget", (25, 50, 100)[i % 3], 8000 + i, 500.0) for i in range(15)] + [
     ("budget-dense", 10 + (i * 5) % 30, 9000 + i, 60.0) for i in range(9)]
 
-NO_SOLUTION = {PlanStatus.NO_PATH, PlanStatus.INVALID_START, PlanStatus.INVALID_GOAL}
+NO_SOLUTION = {PlanStatus.NO_PATH, PlanStatus.SMOOTHING_FAILED, PlanStatus.INVALID_START,
+               PlanStatus.INVALID_GOAL}
 
 
 def _id(case: tuple[str, int, int, float]) -> str:
