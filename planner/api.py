@@ -71,9 +71,9 @@ import shapely
 
 from planner.escape import can_escape, manoeuvres, near_groups, turning_circles_blocked
 from planner.geometry import CollisionChecker, Obstacles
-from planner.roadmap import Roadmap
+from planner.roadmap import DubinsEdgeCache, Roadmap
 from planner.search import shortest_path
-from planner.smoothing import SmoothResult, Smoother
+from planner.smoothing import Smoother, SmoothResult
 from planner.termination import Never, TerminationCondition
 from planner.types import (
     IterationEvent,
@@ -116,15 +116,18 @@ class VVPlanner:
         for i, o in enumerate(polys):
             if not isinstance(o, shapely.Geometry) or o.geom_type not in ("Polygon", "MultiPolygon"):
                 raise TypeError(f"obstacles[{i}] must be a shapely Polygon, got {type(o).__name__}")
+        box: tuple[float, float, float, float] | None = None
         if bounds is not None:
             b = tuple(float(v) for v in bounds)
             if len(b) != 4 or not (b[0] < b[2] and b[1] < b[3]):
                 raise ValueError(f"bounds must be (xmin, ymin, xmax, ymax) with min < max, got {bounds}")
-            bounds = b  # type: ignore[assignment]
+            box = (b[0], b[1], b[2], b[3])
         self.obstacles = polys
         self.params = params
-        self.bounds = bounds
+        self.bounds = box
         self._base: Obstacles | None = None
+        # Dubins edges checked on this map, reused by later queries (planner/roadmap.py)
+        self.edge_cache = DubinsEdgeCache()
 
     def plan(self, start: Pose2D, goal: Pose2D, *, mode: Literal["anytime", "batch"] = "anytime",
              termination: TerminationCondition | None = None,
@@ -154,7 +157,9 @@ def plan(obstacles: Sequence[shapely.Geometry], start: Pose2D, goal: Pose2D, *,
 
 class _Query:
     def __init__(self, planner: VVPlanner, start: Pose2D, goal: Pose2D, mode: str,
-                 cond: TerminationCondition, on_iteration, on_snapshot) -> None:  # type: ignore[no-untyped-def]
+                 cond: TerminationCondition,
+                 on_iteration: Callable[[IterationEvent], None] | None,
+                 on_snapshot: Callable[[RoadmapSnapshot], None] | None) -> None:
         self.pl = planner
         self.p = planner.params
         self.start = start
@@ -186,14 +191,15 @@ class _Query:
                  "edges": 0 if rm is None else rm.n_edges,
                  "iterations": self.iteration,
                  "manoeuvre_nodes": self.manoeuvre_nodes}
-        found = self.emitted is not None
+        em = self.emitted
+        found = em is not None
         if status in (PlanStatus.OPTIMAL, PlanStatus.NO_PATH):
             status = PlanStatus.OPTIMAL if found else PlanStatus.NO_PATH
         if status == PlanStatus.NO_PATH and self.smoothing_failures:
             status = PlanStatus.SMOOTHING_FAILED   # R had paths; none survived smoothing
         stats["smoothing_failures"] = self.smoothing_failures
-        poses = self.emitted.poses if found else np.empty((0, 3))
-        return PlanResult(status=status, cost=self.emitted.cost if found else None,
+        poses = em.poses if em is not None else np.empty((0, 3))
+        return PlanResult(status=status, cost=em.cost if em is not None else None,
                           poses=poses, first_path_s=self.first_path_s,
                           total_s=self._elapsed(), termination=reason, stats=stats,
                           iterations=tuple(self.events), profile=dict(self.profile),
@@ -220,7 +226,7 @@ class _Query:
         self.checker = CollisionChecker(obs, refine_all=self.mode == "batch", bounds=pl.bounds)
         self.profile["buffer"] += self.clock() - t
         self.rm = Roadmap(obs, self.checker, p, self.start, self.goal, profile=self.profile,
-                          clock=self.clock)
+                          clock=self.clock, edge_cache=pl.edge_cache)
         self.smoother = Smoother(obs.polys, p, self.checker.in_bounds)
         t = self.clock()
         for key, pose in ((0, self.start), (1, self.goal)):
@@ -273,8 +279,9 @@ class _Query:
                 self.best_cost = res.cost
                 if self.mode == "anytime" and self.p.options.edge_pruning:
                     rm.bound = res.cost * (1 + 1e-9) + 1e-9
-                if (self.emitted is None or not self.p.options.rank_by_smoothed
-                        or float(sm.cost) < float(self.emitted.cost)):
+                em = self.emitted
+                if (em is None or not self.p.options.rank_by_smoothed
+                        or sm.cost is None or em.cost is None or sm.cost < em.cost):
                     # PlannerOptions.rank_by_smoothed: a cheaper roadmap path whose smoothed
                     # path is longer does not replace the one emitted (it still bounds c)
                     self.best_edges = res.edge_ids

@@ -76,6 +76,26 @@ def channel_width_m(params: PlannerParams) -> float:
     return min(params.options.channel_width_m, params.turn_radius_m)
 
 
+def relief_discs(params: PlannerParams, start: Pose2D, goal: Pose2D
+                 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Centres (k, 2) and radii (k,) of the discs whose polygons make up `relief_region`."""
+    r_sg = params.d_sg_m / 2.0
+    r = params.turn_radius_m
+    r_turn = r / math.cos(math.pi / (4 * _SG_QUAD_SEGS)) + _TOUCH_EPS_M
+    centres: list[tuple[float, float]] = []
+    radii: list[float] = []
+    for p in (start, goal):
+        if r_sg > 0:
+            centres.append((p.x, p.y))
+            radii.append(r_sg)
+        if r > 0 and params.options.sg_turning_discs:
+            nx, ny = -math.sin(p.heading_rad), math.cos(p.heading_rad)
+            for side in (1.0, -1.0):
+                centres.append((p.x + side * r * nx, p.y + side * r * ny))
+                radii.append(r_turn)
+    return np.array(centres, dtype=np.float64).reshape(-1, 2), np.array(radii, dtype=np.float64)
+
+
 def relief_region(params: PlannerParams, start: Pose2D, goal: Pose2D) -> shapely.Geometry:
     """SG of §3.4 for the Dubins motion model: at n_s and at n_g the disc of diameter d_SG
     (inscribed 64-gon: removes slightly LESS than the disc) united with the vessel's two
@@ -92,24 +112,10 @@ def relief_region(params: PlannerParams, start: Pose2D, goal: Pose2D) -> shapely
     forbids although it never comes near K. The turning discs are CIRCUMSCRIBED polygons
     (radius r / cos(π/64) + 1 mm) so that an arc on the turning circle lies inside them. K is
     never relieved: B′ = (B − SG) ∪ K keeps the d_min guarantee."""
-    r_sg = params.d_sg_m / 2.0
-    r = params.turn_radius_m
-    r_turn = r / math.cos(math.pi / (4 * _SG_QUAD_SEGS)) + _TOUCH_EPS_M
-    centres: list[tuple[float, float]] = []
-    radii: list[float] = []
-    for p in (start, goal):
-        if r_sg > 0:
-            centres.append((p.x, p.y))
-            radii.append(r_sg)
-        if r > 0 and params.options.sg_turning_discs:
-            nx, ny = -math.sin(p.heading_rad), math.cos(p.heading_rad)
-            for side in (1.0, -1.0):
-                centres.append((p.x + side * r * nx, p.y + side * r * ny))
-                radii.append(r_turn)
-    if not centres:
+    centres, radii = relief_discs(params, start, goal)
+    if not len(centres):
         return shapely.Polygon()
-    parts = shapely.buffer(shapely.points(np.array(centres)), np.array(radii),
-                           quad_segs=_SG_QUAD_SEGS)
+    parts = shapely.buffer(shapely.points(centres), radii, quad_segs=_SG_QUAD_SEGS)
     return shapely.union_all(parts)
 
 

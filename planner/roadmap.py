@@ -41,6 +41,7 @@ covered by the buffer margin).
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -53,9 +54,17 @@ from planner.geometry import (
     Obstacles,
     collision_step_m,
     dubins_polylines,
+    relief_discs,
 )
 from planner.types import PlannerParams, Pose2D
 from planner.voronoi import VPrime, build_vprime
+
+Cancel = Callable[[], bool]
+
+
+def _never() -> bool:
+    return False
+
 
 KIND_STRAIGHT = 0
 KIND_DUBINS = 1
@@ -112,6 +121,77 @@ class _Vertices:
                 ("xy", "prev", "nxt", "node_plus", "node_minus", "ring", "local", "ring_len")}
 
 
+class DubinsEdgeCache:
+    """Dubins edge candidates checked on one obstacle map, shared by the queries on it (issue
+    13 part 1: the legs of a waypoint request and replans on an unchanged map).
+
+    Key: the exact bytes of the two end poses (x, y, ψ) — the ring vertices and the ports on
+    ∂b are the same floats in every query on the map. Value (one float row): Dubins length,
+    word, the three segment lengths, validity (bounds and B′) and the curve's three pieces as
+    capsules (arc: its turning circle, centre and radius r; straight: the segment). B′ =
+    ((b − SG) ∪ K) shrunk by ε depends on the query only inside its relief region SG (K ⊂ b,
+    `Obstacles._k_in_b`), so a result is stored only when every capsule keeps `margin_m` from
+    every disc of the SG of the query that checked it, and reused only when it does so from
+    the SG of the query that asks: B′ of the two queries is then the same polygon near the
+    curve, and the answer is the one a cold check gives (same edges, same ids, same plans).
+    Bounded: at most `max_entries` rows are kept."""
+
+    ROW = 21     # length, word, seg (3), ok, capsules 3 × (px, py, qx, qy, radius)
+
+    def __init__(self, *, margin_m: float = 0.1, max_entries: int = 200_000) -> None:
+        self.margin_m = margin_m
+        self.max_entries = max_entries
+        self.entries: dict[bytes, NDArray[np.float64]] = {}
+        self.hits = 0
+        self.misses = 0
+
+    @staticmethod
+    def keys(a: NDArray[np.float64], b: NDArray[np.float64]) -> list[bytes]:
+        ab = np.ascontiguousarray(np.concatenate([a, b], axis=1), dtype=np.float64)
+        return [row.tobytes() for row in ab]
+
+    def usable(self, caps: NDArray[np.float64], centres: NDArray[np.float64],
+               radii: NDArray[np.float64]) -> NDArray[np.bool_]:
+        """caps (n, 3, 5): True where every capsule keeps margin_m from every SG disc."""
+        if not len(centres) or not len(caps):
+            return np.ones(len(caps), dtype=bool)
+        p = caps[:, :, None, 0:2]                      # (n, 3, 1, 2)
+        q = caps[:, :, None, 2:4]
+        c = centres[None, None, :, :]                  # (1, 1, k, 2)
+        d = q - p
+        dd = (d * d).sum(axis=-1)
+        t = np.clip(((c - p) * d).sum(axis=-1) / np.where(dd > 0, dd, 1.0), 0.0, 1.0)
+        foot = p + t[..., None] * d
+        dist = np.hypot(*(c - foot).transpose(3, 0, 1, 2))
+        near = dist <= caps[:, :, None, 4] + radii[None, None, :] + self.margin_m
+        return np.asarray(~near.any(axis=(1, 2)))
+
+
+def dubins_capsules(a: NDArray[np.float64], word: NDArray[np.int8], seg: NDArray[np.float64],
+                    r: float) -> NDArray[np.float64]:
+    """(n, 3, 5) capsules covering the Dubins curves from poses a: an arc by its whole turning
+    disc (centre, radius r; its sampled chords lie inside it), a straight piece by its segment
+    (radius 0)."""
+    from planner.geometry import _TURNS, _advance
+
+    turns = _TURNS[np.asarray(word, dtype=np.int64)]
+    caps = np.zeros((len(a), 3, 5))
+    pose = np.asarray(a, dtype=np.float64)
+    for k in range(3):
+        t = turns[:, k].astype(np.float64)
+        nxt = _advance(pose, turns[:, k], seg[:, k], r)
+        arc = (t != 0) & (seg[:, k] > 0)      # a zero-length arc is its point
+        cx = pose[:, 0] - t * r * np.sin(pose[:, 2])
+        cy = pose[:, 1] + t * r * np.cos(pose[:, 2])
+        caps[:, k, 0] = np.where(arc, cx, pose[:, 0])
+        caps[:, k, 1] = np.where(arc, cy, pose[:, 1])
+        caps[:, k, 2] = np.where(arc, cx, nxt[:, 0])
+        caps[:, k, 3] = np.where(arc, cy, nxt[:, 1])
+        caps[:, k, 4] = np.where(arc, r, 0.0)
+        pose = nxt
+    return caps
+
+
 @dataclass
 class EdgeBatch:
     src: NDArray[np.int64]
@@ -127,8 +207,12 @@ class Roadmap:
 
     def __init__(self, obstacles: Obstacles, checker: CollisionChecker, params: PlannerParams,
                  start: Pose2D, goal: Pose2D, *, profile: dict[str, float],
-                 clock) -> None:  # type: ignore[no-untyped-def]
+                 clock: Callable[[], float],
+                 edge_cache: DubinsEdgeCache | None = None) -> None:
         self.obs = obstacles
+        # map-level Dubins results (DubinsEdgeCache): only where B′ near SG cannot differ
+        self.edge_cache = edge_cache if obstacles._k_in_b else None
+        self._sg_discs = relief_discs(params, start, goal)
         self.checker = checker
         self.params = params
         self.r = params.turn_radius_m
@@ -190,7 +274,9 @@ class Roadmap:
         return np.stack([self.nx[ids], self.ny[ids], self.nh[ids]], axis=1)
 
     # -- edges ------------------------------------------------------------------------------
-    def _push(self, src, dst, cost, kind, word=None, seg=None) -> None:  # type: ignore[no-untyped-def]
+    def _push(self, src: NDArray[np.int64] | list[int], dst: NDArray[np.int64] | list[int],
+              cost: NDArray[np.float64], kind: int, word: NDArray[np.int8] | None = None,
+              seg: NDArray[np.float64] | None = None) -> None:
         n = len(src)
         if not n:
             return
@@ -255,21 +341,71 @@ class Roadmap:
         a = self.poses(src)
         b = self.poses(dst)
         t0 = self.clock()
-        length, word, seg = dubins.shortest_lengths(a, b, turn_radius_m=self.r)
+        cache = self.edge_cache
+        if cache is None:
+            length, word, seg = dubins.shortest_lengths(a, b, turn_radius_m=self.r)
+            known = np.zeros(len(src), dtype=bool)
+            ok = np.zeros(len(src), dtype=bool)
+        else:
+            keys = cache.keys(a, b)
+            length, word, seg, known, ok = self._cached(cache, keys, a, b)
         if math.isfinite(self.bound):
             keep = self._through_cost(a[:, :2], b[:, :2], length) < self.bound
             if not keep.all():
-                src, dst, a, length, word, seg = (src[keep], dst[keep], a[keep], length[keep],
-                                                  word[keep], seg[keep])
+                src, dst, a, length, word, seg, known, ok = (
+                    src[keep], dst[keep], a[keep], length[keep], word[keep], seg[keep],
+                    known[keep], ok[keep])
+                if cache is not None:
+                    keys = [k for k, kp in zip(keys, keep, strict=True) if kp]
                 if not len(src):
                     return
+        todo = np.flatnonzero(~known)
+        if len(todo):
+            ok[todo] = self._check_dubins(a[todo], word[todo], seg[todo], t0,
+                                          None if cache is None else [keys[i] for i in todo],
+                                          length[todo])
+        else:
+            self._tick("edges", t0)
+        self._push(src[ok], dst[ok], length[ok], KIND_DUBINS, word[ok], seg[ok])
+
+    def _cached(self, cache: DubinsEdgeCache, keys: list[bytes], a: NDArray[np.float64],
+                b: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.int8],
+                                                 NDArray[np.float64], NDArray[np.bool_],
+                                                 NDArray[np.bool_]]:
+        """Dubins length / word / segments for every pair (from the cache where it has the
+        pair) and, where the cached validity holds for this query's SG, that validity
+        (`known`)."""
+        n = len(keys)
+        found = [cache.entries.get(k) for k in keys]
+        hi = np.array([i for i, f in enumerate(found) if f is not None], dtype=np.int64)
+        rows = np.empty((n, DubinsEdgeCache.ROW))
+        known = np.zeros(n, dtype=bool)
+        if len(hi):
+            rows[hi] = np.stack([f for f in found if f is not None])
+            known[hi] = cache.usable(rows[hi, 6:].reshape(-1, 3, 5), *self._sg_discs)
+        mi = np.flatnonzero(~np.isin(np.arange(n), hi))
+        if len(mi):
+            rows[mi, 0], w, rows[mi, 2:5] = dubins.shortest_lengths(a[mi], b[mi],
+                                                                    turn_radius_m=self.r)
+            rows[mi, 1] = w
+        cache.hits += int(known.sum())
+        cache.misses += int(n - known.sum())
+        ok = rows[:, 5] > 0.5
+        ok[~known] = False
+        return rows[:, 0].copy(), rows[:, 1].astype(np.int8), rows[:, 2:5].copy(), known, ok
+
+    def _check_dubins(self, a: NDArray[np.float64], word: NDArray[np.int8],
+                      seg: NDArray[np.float64], t0: float, keys: list[bytes] | None,
+                      length: NDArray[np.float64]) -> NDArray[np.bool_]:
+        """Validity (bounds, B′) of the Dubins curves from poses a; stores the results that do
+        not depend on this query's SG in the edge cache (when `keys` is given)."""
         pts, off = dubins_polylines(a, word, seg, turn_radius_m=self.r, step_m=self.step)
         t0 = self._tick("edges", t0)
         inb = self.checker.in_bounds(pts)
         counts = np.diff(off)
-        bad = np.zeros(len(src), dtype=bool)
+        bad = np.zeros(len(a), dtype=bool)
         if not inb.all():
-            bad[np.repeat(np.arange(len(src)), counts)[~inb]] = True
+            bad[np.repeat(np.arange(len(a)), counts)[~inb]] = True
         ok = ~bad
         if ok.any():
             if ok.all():
@@ -280,7 +416,21 @@ class Roadmap:
                 sub_off = np.concatenate([[0], np.cumsum(counts[idx])])
                 ok[idx] = self.checker.free_polylines(pts[sel], sub_off)
         self._tick("collision", t0)
-        self._push(src[ok], dst[ok], length[ok], KIND_DUBINS, word[ok], seg[ok])
+        cache = self.edge_cache
+        room = 0 if cache is None else cache.max_entries - len(cache.entries)
+        if keys is not None and cache is not None and room > 0 and len(a):
+            caps = dubins_capsules(a, word, seg, self.r)
+            store = np.flatnonzero(cache.usable(caps, *self._sg_discs))[:room]
+            rows = np.empty((len(store), DubinsEdgeCache.ROW))
+            rows[:, 0] = length[store]
+            rows[:, 1] = word[store]
+            rows[:, 2:5] = seg[store]
+            rows[:, 5] = ok[store]
+            rows[:, 6:] = caps[store].reshape(len(store), 15)
+            for j, i in enumerate(store.tolist()):
+                cache.entries[keys[i]] = rows[j]
+            self._tick("collision", t0)
+        return ok
 
     def _through_cost(self, p: NDArray[np.float64], q: NDArray[np.float64],
                       length: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -348,7 +498,7 @@ class Roadmap:
             self.goal_nodes.extend(nodes.tolist())
         return len(nodes)
 
-    def add_groups(self, gids: list[int], cancelled=lambda: False, *,  # type: ignore[no-untyped-def]
+    def add_groups(self, gids: list[int], cancelled: Cancel = _never, *,
                    vprime: bool | set[int] = True) -> bool:
         """Add groups (their nodes and every edge to what is in R already). Returns False if
         `cancelled()` fired between stages (the roadmap is then partially extended but every
@@ -399,8 +549,9 @@ class Roadmap:
         if case1_src:
             self._straight(np.concatenate(case1_src), np.concatenate(case1_dst), check=False)
         nv = new_v.arrays()
-        for k in ("xy", "prev", "nxt", "node_plus", "node_minus", "ring", "local", "ring_len"):
-            getattr(self.verts, k).append(nv[k])
+        for name in ("xy", "prev", "nxt", "node_plus", "node_minus", "ring", "local",
+                     "ring_len"):
+            getattr(self.verts, name).append(nv[name])
         all_v = self.verts.arrays()
         # case 2: bitangents new × old and new × new
         self._bitangents(nv, old_v, same=False)
@@ -453,7 +604,7 @@ class Roadmap:
         self.added_groups.extend(gids)
         return True
 
-    def add_vprime(self, gids: list[int], cancelled=lambda: False) -> bool:  # type: ignore[no-untyped-def]
+    def add_vprime(self, gids: list[int], cancelled: Cancel = _never) -> bool:
         """Add the V′ of groups already in R (added with vprime=False): its nodes and pieces,
         its ports with their e_s / e_g, case-3 and case-4 edges, and the relief edges. Together
         with the earlier add_groups call this gives the same edges as adding the group with
@@ -471,7 +622,7 @@ class Roadmap:
                                            self.verts.arrays(), _Vertices().arrays(), t0,
                                            cancelled)
 
-    def _build_vprimes(self, gids: list[int], cancelled) -> bool:  # type: ignore[no-untyped-def]
+    def _build_vprimes(self, gids: list[int], cancelled: Cancel) -> bool:
         """Build the V′ of the groups not yet having one, polling `cancelled` between groups."""
         for g in gids:
             if g in self.vprime_groups:
@@ -486,7 +637,7 @@ class Roadmap:
                                dst_l: list[NDArray[np.int64]], old_ports: dict[str, NDArray],
                                new_port_start: int, all_v: dict[str, NDArray],
                                new_v: dict[str, NDArray], t0: float,
-                               cancelled) -> bool:  # type: ignore[no-untyped-def]
+                               cancelled: Cancel) -> bool:
         """Last stage of a step: the pending relief edges and the ports' Dubins pairs join the
         candidate pairs (src_l, dst_l), which are then checked and added."""
         src_l += self._relief_src
@@ -529,9 +680,9 @@ class Roadmap:
             dst_l += d
         # case 3: port → port (different points), new × all and old × new
         for pa, pb in ((new_ports, all_ports), (old_ports, new_ports)):
-            s, d = self._port_port_pairs(pa, pb)
-            src_l.append(s)
-            dst_l.append(d)
+            ps, pd = self._port_port_pairs(pa, pb)
+            src_l.append(ps)
+            dst_l.append(pd)
         return src_l, dst_l
 
     def _useful(self, v: dict[str, NDArray]) -> dict[str, NDArray]:

@@ -1,0 +1,98 @@
+"""Timing of the planner on the RobotX scenes (issue 13 targets), as a recorded experiment.
+
+Scenes: the hand-made docking scene (data/scenarios/robotx2018_dock.json, the `make demo`
+docking plan's scene), the dock as perceived (data/baseline/robotx2018_dock/plans/dock.json)
+and the nine obstacle-field legs as perceived (tests/data/field_legs/field_leg{1..9}.json, one
+map). Figures, medians over --runs repetitions:
+
+- dock_total_s        docking scene, planned cold to optimal;
+- field_cold_total_s  the 9 legs, each on a new planner (sum);
+- field_warm_total_s  the 9 legs on ONE planner.api.VVPlanner (the waypoint request as the
+                      demo plans it), sum; field_warm_leg_s: its per-leg median after leg 1;
+- first_path_median_s the 10 RobotX plans (perceived dock + 9 legs) planned cold one by one:
+                      median of their time to first path.
+
+Prints one JSON line (git SHA, load average, params) per invocation.
+
+    PYTHONPATH=$PWD python scripts/bench_robotx.py --runs 5
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+import time
+import warnings
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+
+from eval.formats import load_scenario  # noqa: E402
+from planner.api import VVPlanner  # noqa: E402
+
+DOCK = REPO / "data" / "scenarios" / "robotx2018_dock.json"
+DOCK_PERCEIVED = REPO / "data" / "baseline" / "robotx2018_dock" / "plans" / "dock.json"
+LEGS = [REPO / "tests" / "data" / "field_legs" / f"field_leg{i}.json" for i in range(1, 10)]
+
+
+def _load(path: Path):  # type: ignore[no-untyped-def]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        return load_scenario(str(path))
+
+
+def _cold(sc):  # type: ignore[no-untyped-def]
+    t = time.perf_counter()
+    res = VVPlanner(list(sc.obstacles), sc.params, bounds=sc.bounds).plan(sc.start, sc.goal)
+    return time.perf_counter() - t, res
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--runs", type=int, default=5)
+    args = ap.parse_args()
+    dock = _load(DOCK)
+    perceived = _load(DOCK_PERCEIVED)
+    legs = [_load(p) for p in LEGS]
+    rows: dict[str, list[float]] = {k: [] for k in (
+        "dock_total_s", "field_cold_total_s", "field_warm_total_s", "field_warm_leg_s",
+        "first_path_median_s")}
+    costs: dict[str, list[float | None]] = {}
+    for _ in range(args.runs):
+        t, res = _cold(dock)
+        rows["dock_total_s"].append(t)
+        costs["dock"] = [res.cost]
+        cold = [_cold(sc) for sc in legs]
+        rows["field_cold_total_s"].append(sum(t for t, _ in cold))
+        costs["field_cold"] = [r.cost for _, r in cold]
+        vv = VVPlanner(list(legs[0].obstacles), legs[0].params, bounds=legs[0].bounds)
+        warm_t, warm_c = [], []
+        for sc in legs:
+            t0 = time.perf_counter()
+            r = vv.plan(sc.start, sc.goal)
+            warm_t.append(time.perf_counter() - t0)
+            warm_c.append(r.cost)
+        rows["field_warm_total_s"].append(sum(warm_t))
+        rows["field_warm_leg_s"].append(statistics.median(warm_t[1:]))
+        costs["field_warm"] = warm_c
+        firsts = []
+        for sc in [perceived, *legs]:
+            _, r = _cold(sc)
+            firsts.append(r.first_path_s if r.first_path_s is not None else float("inf"))
+        rows["first_path_median_s"].append(statistics.median(firsts))
+    sha = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=REPO, capture_output=True,
+                         text=True).stdout.strip()
+    out = {"git": sha, "runs": args.runs, "loadavg": os.getloadavg(),
+           **{k: round(statistics.median(v), 4) for k, v in rows.items()},
+           "costs": {k: [None if c is None else round(c, 3) for c in v]
+                     for k, v in costs.items()}}
+    print(json.dumps(out))
+
+
+if __name__ == "__main__":
+    main()
