@@ -28,6 +28,10 @@ that is due is built in that one step. After the first path an iteration adds up
 options.groups_per_step (6) groups, the next unpruned ones in queue order (one A* and one
 smoothing per step, not per group; the groups that pruning would have dropped mid-step only add
 work, never change the optimum).
+Deferred links (options.defer_links, fast first path): before the first path a group step
+adds its nodes, ∂b, V′, relief and e_s / e_g edges, runs A* (and smoothing) on that, and only
+then adds the step's bitangents and port curves (cases 2–4, most of the candidates) and
+searches again — in the same iteration, pruned by the bound of a path found in between.
 Early no-path stop: the paper stops once the objects within 2r of n_s / n_g are in R and n_s
 (or n_g) still has no edge. Taken literally that is not sound (a farther node can still be
 reachable), so by default (options.termination = "escape_proof") we stop only on a PROOF,
@@ -70,7 +74,7 @@ import numpy as np
 import shapely
 
 from planner.escape import can_escape, manoeuvres, near_groups, turning_circles_blocked
-from planner.geometry import CollisionChecker, Obstacles
+from planner.geometry import CollisionChecker, Obstacles, working_outlines
 from planner.roadmap import DubinsEdgeCache, Roadmap
 from planner.search import shortest_path
 from planner.smoothing import Smoother, SmoothResult
@@ -123,6 +127,9 @@ class VVPlanner:
                 raise ValueError(f"bounds must be (xmin, ymin, xmax, ymax) with min < max, got {bounds}")
             box = (b[0], b[1], b[2], b[3])
         self.obstacles = polys
+        # what the planner plans around (PlannerOptions.outline_tolerance_m: jagged outlines
+        # replaced by simplified polygons that contain them)
+        self._outlines = working_outlines(polys, params.options.outline_tolerance_m)
         self.params = params
         self.bounds = box
         self._base: Obstacles | None = None
@@ -212,10 +219,10 @@ class _Query:
         pl = self.pl
         t = self.clock()
         if pl._base is None:
-            pl._base = Obstacles(pl.obstacles, p, self.start, self.goal)
+            pl._base = Obstacles(pl._outlines, p, self.start, self.goal)
             self.obs = pl._base
         else:
-            self.obs = Obstacles(pl.obstacles, p, self.start, self.goal, base=pl._base)
+            self.obs = Obstacles(pl._outlines, p, self.start, self.goal, base=pl._base)
         self.profile["buffer"] = self.clock() - t
         obs = self.obs
         if obs.clearance(self.start.x, self.start.y) <= p.d_min_m or not self._inside(self.start):
@@ -498,7 +505,8 @@ class _Query:
                     now.add(g)                             # a start / goal inside b needs it
                 else:
                     later.append((key, g))
-            ok = self.rm.add_groups(gs, cancelled=self.cond, vprime=now)
+            ok = self.rm.add_groups(gs, cancelled=self.cond, vprime=now,
+                                    defer_links=opts.defer_links and self.emitted is None)
             self.objects_added += sum(len(obs.members[g]) for g in gs)
             if not ok:
                 return self._interrupted()
@@ -506,6 +514,12 @@ class _Query:
                 heapq.heappush(vq, (key, g))
                 vq_lb[g] = float(lb[obs.members[g]].min())
             self._search_and_smooth()                      # A*, bound c, smoothing
+            if self.rm.pending:
+                # PlannerOptions.defer_links: the step's bitangents and port curves, pruned by
+                # the bound of a path found without them (same step, same iteration)
+                if self.cond() or not self.rm.add_pending(cancelled=self.cond):
+                    return self._interrupted()
+                self._search_and_smooth()
             if (self._paper_stop(in_r) if opts.termination == "paper"
                     else self._proven_no_path(gs) or self._trapped(in_r)):
                 self._emit()

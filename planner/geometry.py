@@ -68,6 +68,53 @@ def buffer_distance(d_m: float, quad_segs: int, margin_m: float = _MARGIN_M) -> 
     return d_m / math.cos(math.pi / (4 * quad_segs)) + margin_m
 
 
+# Objects with more vertices than this (perceived outlines: the RobotX dock has 990) are grown
+# in two steps, buffer(buffer(o, s), d − s) with s = _FIRST_GROW_M: GEOS's offset of a jagged
+# outline by the full d nodes every pair of overlapping offset pieces (a 1000-vertex outline:
+# 0.87 s for d_safe), the small first step fills the jags finer than s (0.03 s), after which
+# the rest is cheap (0.09 s). Each step contains the true offset by its distance (inscribed
+# joins, `buffer_distance`), so the result contains the true d-offset as a one-step buffer
+# does; objects with few vertices (16-gon balls, hand-made scenes) are buffered in one step.
+_JAGGED_VERTICES = 64
+_FIRST_GROW_M = 0.3
+
+
+def grow(polys: NDArray[np.object_], d_m: float, quad_segs: int) -> NDArray[np.object_]:
+    """buffer(polys, d_m), in two steps for objects with many vertices (see above)."""
+    polys = np.asarray(polys, dtype=object)
+    out = np.empty(len(polys), dtype=object)
+    many = shapely.get_num_coordinates(polys) > _JAGGED_VERTICES + 1
+    two = many & (d_m > 2.0 * _FIRST_GROW_M)
+    if (~two).any():
+        out[~two] = shapely.buffer(polys[~two], d_m, quad_segs=quad_segs)
+    if two.any():
+        first = shapely.buffer(polys[two], _FIRST_GROW_M, quad_segs=quad_segs)
+        out[two] = shapely.buffer(first, d_m - _FIRST_GROW_M, quad_segs=quad_segs)
+    return out
+
+
+def working_outlines(polys: Sequence[shapely.Geometry], tolerance_m: float
+                     ) -> list[shapely.Geometry]:
+    """The polygons the planner works with: an object of more than `_JAGGED_VERTICES`
+    vertices is replaced by its Douglas–Peucker simplification (tolerance_m, topology kept)
+    grown by tolerance_m with mitred joins — a polygon of few vertices that CONTAINS the object
+    (every point of the outline lies within tolerance_m of the simplified one), so every
+    clearance the planner certifies against it holds for the object. The RobotX dock as
+    perceived: 952 vertices → 396 at 0.01 m. Other objects, and tolerance_m = 0, unchanged."""
+    out = list(polys)
+    if tolerance_m <= 0 or not out:
+        return out
+    arr = np.asarray(out, dtype=object)
+    many = np.flatnonzero(shapely.get_num_coordinates(arr) > _JAGGED_VERTICES + 1)
+    if len(many):
+        simple = shapely.simplify(arr[many], tolerance_m, preserve_topology=True)
+        cover = shapely.buffer(simple, tolerance_m * (1.0 + 1e-6), join_style="mitre",
+                               mitre_limit=5.0)
+        for i, c in zip(many.tolist(), cover, strict=True):
+            out[i] = c
+    return out
+
+
 def channel_width_m(params: PlannerParams) -> float:
     """Free channels narrower than this between two b's join their groups:
     `options.channel_width_m` (1 m ours, 0 = the paper's overlapping buffers only), capped at r
@@ -173,8 +220,8 @@ class Group:
     def k(self) -> shapely.Geometry:
         """Union of the K buffers (Voronoi sites)."""
         obs = self._obs
-        return self._get("k", lambda: shapely.union_all(shapely.buffer(
-            obs.polys[self.objects], obs.dk, quad_segs=obs.params.buffer_quad_segs)))
+        return self._get("k", lambda: shapely.union_all(grow(
+            obs.polys[self.objects], obs.dk, obs.params.buffer_quad_segs)))
 
     @cached_property
     def k_relieved(self) -> shapely.Geometry:
@@ -471,8 +518,7 @@ class Obstacles:
         miss = np.flatnonzero(shapely.is_missing(have))
         if len(miss):
             todo = np.unique(idx[miss])
-            self._b_each[todo] = shapely.buffer(self.polys[todo], self.db,
-                                                quad_segs=self.params.buffer_quad_segs)
+            self._b_each[todo] = grow(self.polys[todo], self.db, self.params.buffer_quad_segs)
             have = self._b_each[idx]
         return have
 

@@ -193,6 +193,18 @@ def dubins_capsules(a: NDArray[np.float64], word: NDArray[np.int8], seg: NDArray
 
 
 @dataclass
+class _Pending:
+    """Snapshots of one add_groups(defer_links=True) step for add_pending."""
+
+    new_v: dict[str, NDArray]
+    old_v: dict[str, NDArray]
+    old_ports: dict[str, NDArray]
+    new_port_start: int
+    all_v: dict[str, NDArray]
+    all_ports: dict[str, NDArray]
+
+
+@dataclass
 class EdgeBatch:
     src: NDArray[np.int64]
     dst: NDArray[np.int64]
@@ -251,6 +263,9 @@ class Roadmap:
         self._direct_done = False
         self.cancelled = lambda: False
         self._relief_src: list[NDArray[np.int64]] = []   # n_s / n_g ↔ V′ nodes inside SG
+        # edges between the nodes of a step's groups and the rest of R (bitangents, cases 3
+        # and 4) deferred by add_groups(defer_links=True) until add_pending()
+        self.pending: list[_Pending] = []
         self._relief_dst: list[NDArray[np.int64]] = []
 
     # -- nodes ------------------------------------------------------------------------------
@@ -360,6 +375,9 @@ class Roadmap:
                 if not len(src):
                     return
         todo = np.flatnonzero(~known)
+        if cache is not None:
+            cache.hits += len(known) - len(todo)      # candidates the bound kept
+            cache.misses += len(todo)
         if len(todo):
             ok[todo] = self._check_dubins(a[todo], word[todo], seg[todo], t0,
                                           None if cache is None else [keys[i] for i in todo],
@@ -374,7 +392,7 @@ class Roadmap:
                                                  NDArray[np.bool_]]:
         """Dubins length / word / segments for every pair (from the cache where it has the
         pair) and, where the cached validity holds for this query's SG, that validity
-        (`known`)."""
+        (`known`). DubinsEdgeCache.hits / misses count the pairs then checked or reused."""
         n = len(keys)
         found = [cache.entries.get(k) for k in keys]
         hi = np.array([i for i, f in enumerate(found) if f is not None], dtype=np.int64)
@@ -388,8 +406,6 @@ class Roadmap:
             rows[mi, 0], w, rows[mi, 2:5] = dubins.shortest_lengths(a[mi], b[mi],
                                                                     turn_radius_m=self.r)
             rows[mi, 1] = w
-        cache.hits += int(known.sum())
-        cache.misses += int(n - known.sum())
         ok = rows[:, 5] > 0.5
         ok[~known] = False
         return rows[:, 0].copy(), rows[:, 1].astype(np.int8), rows[:, 2:5].copy(), known, ok
@@ -415,7 +431,7 @@ class Roadmap:
                 sel = np.repeat(ok, counts)
                 sub_off = np.concatenate([[0], np.cumsum(counts[idx])])
                 ok[idx] = self.checker.free_polylines(pts[sel], sub_off)
-        self._tick("collision", t0)
+        t0 = self._tick("collision", t0)
         cache = self.edge_cache
         room = 0 if cache is None else cache.max_entries - len(cache.entries)
         if keys is not None and cache is not None and room > 0 and len(a):
@@ -499,13 +515,17 @@ class Roadmap:
         return len(nodes)
 
     def add_groups(self, gids: list[int], cancelled: Cancel = _never, *,
-                   vprime: bool | set[int] = True) -> bool:
+                   vprime: bool | set[int] = True, defer_links: bool = False) -> bool:
         """Add groups (their nodes and every edge to what is in R already). Returns False if
         `cancelled()` fired between stages (the roadmap is then partially extended but every
         edge in it is still valid).
 
         `vprime`: build the V′ of every added group (True), of none (False) or of the groups in
-        the set; a group's V′ can be added later with `add_vprime` (same edges in the end)."""
+        the set; a group's V′ can be added later with `add_vprime` (same edges in the end).
+        `defer_links` (fast first path, issue 13 part 3): add now only the nodes, ∂b (case 1),
+        V′, the relief edges and e_s / e_g; the bitangents and the port Dubins curves (cases
+        2–4: most of the candidates) wait for `add_pending`, which adds exactly the edges this
+        call would have added (less those the bound c set in between prunes)."""
         self.cancelled = cancelled
         t0 = self.clock()
         old_v = self.verts.arrays()
@@ -553,13 +573,17 @@ class Roadmap:
                      "ring_len"):
             getattr(self.verts, name).append(nv[name])
         all_v = self.verts.arrays()
-        # case 2: bitangents new × old and new × new
-        self._bitangents(nv, old_v, same=False)
-        if cancelled():
-            return False
-        self._bitangents(nv, nv, same=True)
-        if cancelled():
-            return False
+        if defer_links:
+            self.pending.append(_Pending(nv, old_v, old_ports, new_port_start, all_v,
+                                         self._port_arrays()))
+        else:
+            # case 2: bitangents new × old and new × new
+            self._bitangents(nv, old_v, same=False)
+            if cancelled():
+                return False
+            self._bitangents(nv, nv, same=True)
+            if cancelled():
+                return False
         # e_s / e_g to tangent boundary nodes of the new groups
         t0 = self.clock()
         self._sync()
@@ -599,9 +623,35 @@ class Roadmap:
             src_l += [np.zeros(len(near_s), np.int64), near_g]
             dst_l += [near_s, np.ones(len(near_g), np.int64)]
         if not self._relief_and_port_edges(src_l, dst_l, old_ports, new_port_start, all_v, nv,
-                                           t0, cancelled):
+                                           t0, cancelled, links=not defer_links):
             return False
         self.added_groups.extend(gids)
+        return True
+
+    def add_pending(self, cancelled: Cancel = _never) -> bool:
+        """The edges `add_groups(defer_links=True)` deferred: bitangents of the step's
+        vertices with the vertices in R at that step and among themselves, and the port pairs
+        of cases 3 and 4 as `_port_edges` forms them from the same snapshots. Returns False if
+        `cancelled()` fired (what was added is valid; the rest is dropped)."""
+        self.cancelled = cancelled
+        while self.pending:
+            pd = self.pending.pop(0)
+            self._bitangents(pd.new_v, pd.old_v, same=False)
+            if cancelled():
+                return False
+            self._bitangents(pd.new_v, pd.new_v, same=True)
+            if cancelled():
+                return False
+            t0 = self.clock()
+            new_ports = {k: a[pd.new_port_start:]
+                         for k, a in pd.all_ports.items()}
+            src_l, dst_l = self._link_pairs(pd.old_ports, new_ports, pd.all_ports, pd.all_v,
+                                            pd.new_v)
+            self._tick("edges", t0)
+            if cancelled():
+                return False
+            if src_l:
+                self._dubins(np.concatenate(src_l), np.concatenate(dst_l))
         return True
 
     def add_vprime(self, gids: list[int], cancelled: Cancel = _never) -> bool:
@@ -637,13 +687,14 @@ class Roadmap:
                                dst_l: list[NDArray[np.int64]], old_ports: dict[str, NDArray],
                                new_port_start: int, all_v: dict[str, NDArray],
                                new_v: dict[str, NDArray], t0: float,
-                               cancelled: Cancel) -> bool:
+                               cancelled: Cancel, *, links: bool = True) -> bool:
         """Last stage of a step: the pending relief edges and the ports' Dubins pairs join the
-        candidate pairs (src_l, dst_l), which are then checked and added."""
+        candidate pairs (src_l, dst_l), which are then checked and added (`links` False: the
+        port pairs of cases 3 and 4 are left to `add_pending`)."""
         src_l += self._relief_src
         dst_l += self._relief_dst
         self._relief_src, self._relief_dst = [], []
-        s, d = self._port_edges(old_ports, new_port_start, all_v, new_v)
+        s, d = self._port_edges(old_ports, new_port_start, all_v, new_v, links=links)
         src_l += s
         dst_l += d
         self._tick("edges", t0)
@@ -655,7 +706,8 @@ class Roadmap:
         return True
 
     def _port_edges(self, old_ports: dict[str, NDArray], new_port_start: int,
-                    all_v: dict[str, NDArray], new_v: dict[str, NDArray]
+                    all_v: dict[str, NDArray], new_v: dict[str, NDArray], *,
+                    links: bool = True
                     ) -> tuple[list[NDArray[np.int64]], list[NDArray[np.int64]]]:
         """Dubins candidate pairs of the ports registered since `new_port_start`: e_s / e_g,
         case 4 (new ports × all vertices, old ports × new vertices) and case 3 (new ports ×
@@ -673,6 +725,19 @@ class Roadmap:
         for gn in self.goal_nodes:
             src_l.append(p_out)
             dst_l.append(np.full(len(p_out), gn, np.int64))
+        if links:
+            s, d = self._link_pairs(old_ports, new_ports, all_ports, all_v, new_v)
+            src_l += s
+            dst_l += d
+        return src_l, dst_l
+
+    def _link_pairs(self, old_ports: dict[str, NDArray], new_ports: dict[str, NDArray],
+                    all_ports: dict[str, NDArray], all_v: dict[str, NDArray],
+                    new_v: dict[str, NDArray]
+                    ) -> tuple[list[NDArray[np.int64]], list[NDArray[np.int64]]]:
+        """Dubins candidate pairs of cases 4 and 3 for the ports `new_ports` of a step."""
+        src_l: list[NDArray[np.int64]] = []
+        dst_l: list[NDArray[np.int64]] = []
         # case 4: new ports × all vertices, old ports × new vertices
         for ports, verts in ((new_ports, all_v), (old_ports, new_v)):
             s, d = self._port_vertex_pairs(ports, verts)

@@ -88,6 +88,18 @@ class PlannerOptions:
                        shortest: an "optimal" result is then never longer than one returned
                        earlier under a budget (the bound c used for pruning stays the roadmap
                        cost, so the roadmap itself is unchanged).
+    defer_links        default True | paper False (Alg. 3 adds a group with all its edges).
+                       Ours, before the first path: a group step adds its nodes, ∂b, V′, the
+                       relief and the e_s / e_g edges, searches, and only then (the next step)
+                       the bitangents and port curves of cases 2–4, pruned by the bound of the
+                       path found meanwhile: a fast first path, and the same optimum.
+    outline_tolerance_m default 0.01 | paper 0.0 (the paper's objects are given polygons).
+                       An object of more than 64 vertices (a perceived outline) is planned
+                       around the Douglas–Peucker simplification at this tolerance grown by
+                       it (geometry.working_outlines: contains the object, far fewer ring
+                       nodes and Voronoi sites); 0 plans around the outline as given. Kept
+                       small: the perceived docking slot leaves the goal 3 cm outside K, and
+                       0.02 m already closes it (no_path).
     """
 
     sg_diameter_r: float = 4.0
@@ -103,6 +115,8 @@ class PlannerOptions:
     edge_pruning: bool = True
     terminal_edges: str = "tangent"
     rank_by_smoothed: bool = True
+    defer_links: bool = True
+    outline_tolerance_m: float = 0.01
 
     def __post_init__(self) -> None:
         if not (isinstance(self.sg_diameter_r, (int, float)) and math.isfinite(self.sg_diameter_r)
@@ -119,6 +133,10 @@ class PlannerOptions:
                 and math.isfinite(self.channel_width_m) and self.channel_width_m >= 0):
             raise ValueError("PlannerOptions.channel_width_m must be >= 0, "
                              f"got {self.channel_width_m!r}")
+        if not (isinstance(self.outline_tolerance_m, (int, float))
+                and math.isfinite(self.outline_tolerance_m) and self.outline_tolerance_m >= 0):
+            raise ValueError("PlannerOptions.outline_tolerance_m must be >= 0, "
+                             f"got {self.outline_tolerance_m!r}")
         if not (isinstance(self.groups_per_step, int) and self.groups_per_step >= 1):
             raise ValueError("PlannerOptions.groups_per_step must be an integer >= 1, "
                              f"got {self.groups_per_step!r}")
@@ -138,7 +156,7 @@ class PlannerOptions:
                    object_order="segment", deferred_vprime=False, manoeuvre_nodes=False,
                    channel_width_m=0.0, concavity_vprime=False, groups_per_step=1,
                    directed_vprime=False, edge_pruning=False, terminal_edges="all",
-                   rank_by_smoothed=False)
+                   rank_by_smoothed=False, defer_links=False, outline_tolerance_m=0.0)
 
     @classmethod
     def for_variant(cls, name: str) -> PlannerOptions:

@@ -42,7 +42,13 @@ def test_field_legs_warm_equal_cold(mode: str) -> None:
         _same(got, cold)
         assert check_plan(scen, got.to_json()).ok
     cache = warm.edge_cache
-    assert cache.hits > 0.2 * (cache.hits + cache.misses), (cache.hits, cache.misses)
+    if mode == "batch":
+        # batch checks every candidate: most links of the field are the same in every leg.
+        # (Anytime prunes most of them by the bound of an early path, PlannerOptions.
+        # defer_links: what is left is mostly per query, so few are reused there.)
+        assert cache.hits > 0.3 * (cache.hits + cache.misses), (cache.hits, cache.misses)
+    else:
+        assert cache.hits > 0
 
 
 def test_replanning_the_dock_from_other_starts_equals_cold() -> None:

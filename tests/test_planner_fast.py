@@ -1,0 +1,94 @@
+"""Issue 13 parts 2 and 3: a 1000-vertex obstacle (the planner does not rely on perception
+simplifying for it) and the fast first path (PlannerOptions.defer_links). Timings are in
+scripts/bench_robotx.py, not here; these tests check what the speed-ups must keep."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+import shapely
+
+from eval.check import check_plan
+from eval.formats import Scenario, load_scenario
+from planner import PlannerOptions, PlannerParams, plan
+from planner.geometry import _JAGGED_VERTICES, buffer_distance, grow
+from planner.termination import MaxIterations
+from planner.types import PlanStatus, Pose2D
+
+LEGS = Path(__file__).parent / "data" / "field_legs"
+
+
+def _jagged(n: int = 1000, seed: int = 3) -> shapely.Polygon:
+    """An elongated outline of n vertices with ±0.8 m radial noise (a perceived hull)."""
+    rng = np.random.default_rng(seed)
+    th = np.linspace(0.0, 2.0 * math.pi, n, endpoint=False)
+    rad = 12.0 + rng.uniform(-0.8, 0.8, n)
+    return shapely.Polygon(np.c_[rad * np.cos(th), 0.6 * rad * np.sin(th)])
+
+
+@pytest.mark.parametrize("d_m", [1.5, 5.0])
+def test_two_step_growth_contains_the_true_offset(d_m: float) -> None:
+    poly = _jagged()
+    q = PlannerParams().buffer_quad_segs
+    grown = grow(np.array([poly], dtype=object), buffer_distance(d_m, q), q)[0]
+    assert shapely.get_num_coordinates(poly) > _JAGGED_VERTICES + 1    # the two-step path
+    true = poly.buffer(d_m, quad_segs=64)                               # ~ the exact offset
+    assert grown.contains(true)
+    # and not much more than the one-step buffer of the same distance
+    one = poly.buffer(buffer_distance(d_m, q), quad_segs=q)
+    assert grown.symmetric_difference(one).area < 0.01 * one.area
+
+
+@pytest.mark.parametrize("start, goal", [
+    (Pose2D(-25.0, 0.0, 0.0), Pose2D(25.0, 0.0, 0.0)),
+    (Pose2D(-25.0, -3.0, 0.5), Pose2D(0.0, -12.0, 0.0)),
+])
+def test_a_1000_vertex_obstacle_plans_a_checked_path(start: Pose2D, goal: Pose2D) -> None:
+    poly = _jagged()
+    sc = Scenario(bounds=(-60.0, -60.0, 60.0, 60.0), obstacles=(poly,), start=start,
+                  goal=goal, params=PlannerParams())
+    for mode in ("anytime", "batch"):
+        res = plan([poly], start, goal, params=sc.params, bounds=sc.bounds, mode=mode)
+        assert res.status is PlanStatus.OPTIMAL, (mode, res.status)
+        rep = check_plan(sc, res.to_json())
+        assert rep.ok, rep.violations
+
+
+def _field(i: int, **opts: object):  # type: ignore[no-untyped-def]
+    sc = load_scenario(LEGS / f"field_leg{i}.json")
+    params = dataclasses.replace(sc.params,
+                                 options=dataclasses.replace(PlannerOptions(), **opts))
+    return sc, params
+
+
+@pytest.mark.parametrize("leg", [1, 2, 4, 9])
+def test_deferred_links_keep_the_optimum_and_prune_edges(leg: int) -> None:
+    sc, on = _field(leg, defer_links=True)
+    _, off = _field(leg, defer_links=False)
+    a = plan(list(sc.obstacles), sc.start, sc.goal, params=on, bounds=sc.bounds)
+    b = plan(list(sc.obstacles), sc.start, sc.goal, params=off, bounds=sc.bounds)
+    assert a.status is b.status is PlanStatus.OPTIMAL
+    assert a.roadmap_cost == pytest.approx(b.roadmap_cost, rel=1e-9)
+    assert a.stats["iterations"] == b.stats["iterations"]
+    assert a.stats["edges"] <= b.stats["edges"]
+    assert check_plan(sc, a.to_json()).ok
+
+
+def test_first_paths_found_before_the_links_pass_the_checker() -> None:
+    """Legs 2, 3 and 5 find their first path through V′ and the relief edges alone (1, 4 and 9
+    have one before the field's group is added): with deferred links the step's links are
+    then pruned by its bound, and the path is valid."""
+    for leg in (2, 3, 5):
+        sc, on = _field(leg, defer_links=True)
+        _, off = _field(leg, defer_links=False)
+        a = plan(list(sc.obstacles), sc.start, sc.goal, params=on, bounds=sc.bounds,
+                 termination=MaxIterations(1))
+        b = plan(list(sc.obstacles), sc.start, sc.goal, params=off, bounds=sc.bounds,
+                 termination=MaxIterations(1))
+        assert a.found and check_plan(sc, a.to_json()).ok
+        assert a.stats["edges"] < b.stats["edges"], leg
+        assert a.cost is not None and b.cost is not None
