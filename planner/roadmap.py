@@ -356,62 +356,58 @@ class Roadmap:
         a = self.poses(src)
         b = self.poses(dst)
         t0 = self.clock()
-        cache = self.edge_cache
-        if cache is None:
-            length, word, seg = dubins.shortest_lengths(a, b, turn_radius_m=self.r)
-            known = np.zeros(len(src), dtype=bool)
-            ok = np.zeros(len(src), dtype=bool)
-        else:
-            keys = cache.keys(a, b)
-            length, word, seg, known, ok = self._cached(cache, keys, a, b)
+        length, word, seg = dubins.shortest_lengths(a, b, turn_radius_m=self.r)
         if math.isfinite(self.bound):
             keep = self._through_cost(a[:, :2], b[:, :2], length) < self.bound
             if not keep.all():
-                src, dst, a, length, word, seg, known, ok = (
-                    src[keep], dst[keep], a[keep], length[keep], word[keep], seg[keep],
-                    known[keep], ok[keep])
-                if cache is not None:
-                    keys = [k for k, kp in zip(keys, keep, strict=True) if kp]
+                src, dst, a, b, length, word, seg = (src[keep], dst[keep], a[keep], b[keep],
+                                                     length[keep], word[keep], seg[keep])
                 if not len(src):
                     return
+        cache = self.edge_cache
+        keys: list[bytes | None] | None = None
+        known = np.zeros(len(src), dtype=bool)
+        ok = np.zeros(len(src), dtype=bool)
+        if cache is not None:
+            keys, known, ok = self._cached(cache, src, dst, a, b)
         todo = np.flatnonzero(~known)
         if cache is not None:
-            cache.hits += len(known) - len(todo)      # candidates the bound kept
+            cache.hits += len(known) - len(todo)
             cache.misses += len(todo)
         if len(todo):
             ok[todo] = self._check_dubins(a[todo], word[todo], seg[todo], t0,
-                                          None if cache is None else [keys[i] for i in todo],
+                                          None if keys is None else [keys[i] for i in todo],
                                           length[todo])
         else:
             self._tick("edges", t0)
         self._push(src[ok], dst[ok], length[ok], KIND_DUBINS, word[ok], seg[ok])
 
-    def _cached(self, cache: DubinsEdgeCache, keys: list[bytes], a: NDArray[np.float64],
-                b: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.int8],
-                                                 NDArray[np.float64], NDArray[np.bool_],
-                                                 NDArray[np.bool_]]:
-        """Dubins length / word / segments for every pair (from the cache where it has the
-        pair) and, where the cached validity holds for this query's SG, that validity
-        (`known`). DubinsEdgeCache.hits / misses count the pairs then checked or reused."""
-        n = len(keys)
-        found = [cache.entries.get(k) for k in keys]
-        hi = np.array([i for i, f in enumerate(found) if f is not None], dtype=np.int64)
-        rows = np.empty((n, DubinsEdgeCache.ROW))
+    def _cached(self, cache: DubinsEdgeCache, src: NDArray[np.int64], dst: NDArray[np.int64],
+                a: NDArray[np.float64], b: NDArray[np.float64]
+                ) -> tuple[list[bytes | None], NDArray[np.bool_], NDArray[np.bool_]]:
+        """Cache keys of the pairs (None: a curve from n_s / into n_g or their manoeuvre
+        nodes — this query's only, neither looked up nor stored) and, where the cache holds a
+        validity that stands for this query's SG, that validity (`known`, `ok`)."""
+        n = len(src)
+        mapl = ~(np.isin(src, self.start_nodes) | np.isin(dst, self.goal_nodes))
+        keys: list[bytes | None] = [None] * n
+        idx = np.flatnonzero(mapl)
+        for i, k in zip(idx.tolist(), cache.keys(a[idx], b[idx]), strict=True):
+            keys[i] = k
         known = np.zeros(n, dtype=bool)
-        if len(hi):
-            rows[hi] = np.stack([f for f in found if f is not None])
-            known[hi] = cache.usable(rows[hi, 6:].reshape(-1, 3, 5), *self._sg_discs)
-        mi = np.flatnonzero(~np.isin(np.arange(n), hi))
-        if len(mi):
-            rows[mi, 0], w, rows[mi, 2:5] = dubins.shortest_lengths(a[mi], b[mi],
-                                                                    turn_radius_m=self.r)
-            rows[mi, 1] = w
-        ok = rows[:, 5] > 0.5
-        ok[~known] = False
-        return rows[:, 0].copy(), rows[:, 1].astype(np.int8), rows[:, 2:5].copy(), known, ok
+        ok = np.zeros(n, dtype=bool)
+        hit = [(i, cache.entries.get(k)) for i, k in enumerate(keys) if k is not None]
+        hit = [(i, r) for i, r in hit if r is not None]
+        if hit:
+            hi = np.array([i for i, _ in hit], dtype=np.int64)
+            rows = np.stack([r for _, r in hit if r is not None])
+            known[hi] = cache.usable(rows[:, 6:].reshape(-1, 3, 5), *self._sg_discs)
+            ok[hi] = rows[:, 5] > 0.5
+            ok[~known] = False
+        return keys, known, ok
 
     def _check_dubins(self, a: NDArray[np.float64], word: NDArray[np.int8],
-                      seg: NDArray[np.float64], t0: float, keys: list[bytes] | None,
+                      seg: NDArray[np.float64], t0: float, keys: list[bytes | None] | None,
                       length: NDArray[np.float64]) -> NDArray[np.bool_]:
         """Validity (bounds, B′) of the Dubins curves from poses a; stores the results that do
         not depend on this query's SG in the edge cache (when `keys` is given)."""
@@ -434,17 +430,24 @@ class Roadmap:
         t0 = self._tick("collision", t0)
         cache = self.edge_cache
         room = 0 if cache is None else cache.max_entries - len(cache.entries)
-        if keys is not None and cache is not None and room > 0 and len(a):
-            caps = dubins_capsules(a, word, seg, self.r)
-            store = np.flatnonzero(cache.usable(caps, *self._sg_discs))[:room]
+        sel = (np.array([k is not None for k in keys], dtype=bool) if keys is not None
+               else np.zeros(0, dtype=bool))
+        if keys is not None and cache is not None and room > 0 and sel.any():
+            cand = np.flatnonzero(sel)
+            caps = dubins_capsules(a[cand], word[cand], seg[cand], self.r)
+            use = cache.usable(caps, *self._sg_discs)
+            caps = caps[use][:room]
+            store = cand[use][:room]
             rows = np.empty((len(store), DubinsEdgeCache.ROW))
             rows[:, 0] = length[store]
             rows[:, 1] = word[store]
             rows[:, 2:5] = seg[store]
             rows[:, 5] = ok[store]
-            rows[:, 6:] = caps[store].reshape(len(store), 15)
+            rows[:, 6:] = caps.reshape(len(store), 15)
             for j, i in enumerate(store.tolist()):
-                cache.entries[keys[i]] = rows[j]
+                key = keys[i]
+                if key is not None:
+                    cache.entries[key] = rows[j]
             self._tick("collision", t0)
         return ok
 
