@@ -36,7 +36,6 @@ DIR/manifest.json summarise the run.
 from __future__ import annotations
 
 import contextlib
-import math
 import re
 import sys
 import time
@@ -46,9 +45,10 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import shapely
 
+from eval.check import check_plan
 from eval.errors import InputError
+from eval.formats import Scenario, write_plan
 from eval.manifest import (
     build_manifest,
     check_run_dir,
@@ -57,15 +57,25 @@ from eval.manifest import (
     write_json_atomic,
 )
 from eval.metrics import MetricsFile, plan_metrics, throughput
+from eval.planning import (
+    PlanFn,
+    RequestPlan,
+    ReusingPlanner,
+    budget_seconds,
+    concatenate_legs,
+    plan_bounds,
+    plan_request,
+    planner_params,
+    request_chain,
+)
 from eval.progress import progress_bar
 from eval.recording import Recording, RecordingOptions
-from planner.termination import Deadline, MaxIterations, Never, TerminationCondition
-from planner.types import PlannerParams, PlanResult, PlanStatus, Pose2D, TerminationReason
+from planner.termination import MaxIterations, Never, TerminationCondition
+from planner.types import PlannerParams, PlanStatus, Pose2D
 
 if TYPE_CHECKING:
     from eval.job import Job
 
-PlanFn = Callable[..., PlanResult]
 _SAFE_NAME = re.compile(r"[A-Za-z0-9_\-][A-Za-z0-9_.\-]*")
 
 
@@ -127,67 +137,8 @@ class Components:
         return perceive_scans
 
 
-class ReusingPlanner:
-    """The real planner as a PlanFn that keeps one planner.api.VVPlanner per obstacle set, so
-    the legs of a waypoint request (same map) share its buffers and groups, as the planner's
-    design intends; a different obstacle list, params or bounds builds a new one."""
-
-    def __init__(self) -> None:
-        self._obstacles: list[Any] | None = None
-        self._key: tuple[Any, ...] | None = None
-        self._vv: Any = None
-
-    def __call__(
-        self,
-        obstacles: Sequence[Any],
-        start: Pose2D,
-        goal: Pose2D,
-        *,
-        params: PlannerParams,
-        mode: str = "anytime",
-        termination: TerminationCondition | None = None,
-        bounds: tuple[float, float, float, float] | None = None,
-        on_iteration: Callable[..., None] | None = None,
-        on_snapshot: Callable[..., None] | None = None,
-    ) -> PlanResult:
-        from planner.api import VVPlanner
-
-        obstacles = list(obstacles)
-        same = (
-            self._obstacles is not None
-            and len(self._obstacles) == len(obstacles)
-            and all(a is b for a, b in zip(self._obstacles, obstacles, strict=True))
-            and self._key == (params, bounds)
-        )
-        if not same:
-            self._vv = VVPlanner(obstacles, params, bounds=bounds)
-            self._obstacles = obstacles
-            self._key = (params, bounds)
-        return self._vv.plan(
-            start,
-            goal,
-            mode=mode,
-            termination=termination,
-            on_iteration=on_iteration,
-            on_snapshot=on_snapshot,
-        )
 
 
-@dataclass(frozen=True)
-class RequestPlan:
-    """The outcome of one request: the plan-format dict written to plans/<name>.json, the
-    resolved start/goal and the per-leg planner results (one leg unless waypoints)."""
-
-    name: str
-    plan: dict[str, Any]
-    start: Pose2D
-    goal: Pose2D
-    chain: tuple[Pose2D, ...]
-    legs: tuple[PlanResult, ...]
-
-    @property
-    def found(self) -> bool:
-        return bool(self.plan["poses"])
 
 
 @dataclass(frozen=True)
@@ -224,210 +175,22 @@ class LogOutcome:
 
 
 # ------------------------------------------------------------------------------ helpers
-def planner_params(
-    params: Mapping[str, Any], *, source: str, variant: str = "default"
-) -> PlannerParams:
-    """PlannerParams from a task file's params (d_min, d_safe, turn_radius; defaults §5.1) with
-    the option set of `variant`."""
-    kw: dict[str, float] = {}
-    for key, attr in (
-        ("d_min", "d_min_m"),
-        ("d_safe", "d_safe_m"),
-        ("turn_radius", "turn_radius_m"),
-    ):
-        if params.get(key) is not None:
-            kw[attr] = float(params[key])
-    try:
-        return PlannerParams.for_variant(variant, **kw)
-    except ValueError as exc:
-        raise InputError(str(exc), path=source, field="params") from exc
 
 
-def budget_seconds(config_budget_ms: float | None, params: Mapping[str, Any]) -> float | None:
-    """Budget in seconds (None = run to completion): the flag wins over the task file."""
-    ms = config_budget_ms if config_budget_ms is not None else params.get("budget_ms")
-    if ms is None:
-        return None
-    ms = float(ms)
-    if not ms >= 0:
-        raise InputError(f"planning budget must be >= 0 ms, got {ms}", field="budget_ms")
-    if ms == 0 or math.isinf(ms):
-        return None
-    return ms / 1e3
 
 
-def plan_bounds(
-    poses: Sequence[Pose2D], obstacles: Sequence[Any], *, margin_m: float
-) -> tuple[float, float, float, float]:
-    """Axis-aligned operating area: bbox of the poses and obstacles, grown by margin_m."""
-    xy = np.array([[p.x, p.y] for p in poses], dtype=np.float64).reshape(-1, 2)
-    lo, hi = xy.min(axis=0), xy.max(axis=0)
-    if len(obstacles):
-        b = shapely.bounds(np.asarray(list(obstacles), dtype=object))
-        b = b[np.isfinite(b).all(axis=1)]
-        if len(b):
-            lo = np.minimum(lo, b[:, :2].min(axis=0))
-            hi = np.maximum(hi, b[:, 2:].max(axis=0))
-    return (
-        float(lo[0] - margin_m),
-        float(lo[1] - margin_m),
-        float(hi[0] + margin_m),
-        float(hi[1] + margin_m),
-    )
 
 
-def _same_pose(a: Pose2D, b: Pose2D, tol: float = 1e-6) -> bool:
-    dh = (a.heading_rad - b.heading_rad + math.pi) % (2 * math.pi) - math.pi
-    return abs(a.x - b.x) <= tol and abs(a.y - b.y) <= tol and abs(dh) <= tol
 
 
-def request_chain(request: Any, start: Pose2D) -> tuple[Pose2D, ...]:
-    """The poses a request visits: (start, goal), or for waypoints [start,] w0, w1, ... (start is
-    prepended only when it differs from w0)."""
-    if request.waypoints:
-        wps = tuple(Pose2D.from_seq(w) for w in request.waypoints)
-        return wps if _same_pose(start, wps[0]) else (start, *wps)
-    if request.goal is None:
-        raise InputError(
-            f"request {request.name!r} has neither goal nor waypoints", field="requests"
-        )
-    return (start, Pose2D.from_seq(request.goal))
 
 
-def _termination(budget_s: float | None) -> TerminationCondition | None:
-    return None if budget_s is None else Deadline(budget_s)
 
 
-_STATUS_RANK = {
-    PlanStatus.OPTIMAL: 0,
-    PlanStatus.INTERRUPTED: 1,
-    PlanStatus.NO_PATH: 2,
-    PlanStatus.SMOOTHING_FAILED: 2,
-    PlanStatus.INVALID_START: 3,
-    PlanStatus.INVALID_GOAL: 3,
-}
 
 
-def concatenate_legs(legs: Sequence[PlanResult], chain: Sequence[Pose2D]) -> dict[str, Any]:
-    """One plan-format dict from consecutive legs (leg k goes chain[k] -> chain[k+1]).
-
-    poses: leg poses joined, dropping each later leg's first pose (= the previous leg's last
-    pose, the shared waypoint); cost and times are sums (first_path_s = the sum of the legs'
-    times to a first path); status: optimal if all legs are optimal, interrupted if all found a
-    path, otherwise the first leg without a path gives the status (no_path, invalid_*, or
-    interrupted = the budget ran out before a first path) with no poses and cost null. Iterations are
-    numbered on across legs, t_s offset by the earlier legs' total time, and carry "leg"."""
-    if len(legs) != len(chain) - 1 or not legs:
-        raise ValueError("concatenate_legs: need len(chain) - 1 >= 1 legs")
-    found = all(r.found for r in legs)
-    if found:
-        parts = [np.asarray(legs[0].poses, dtype=np.float64).reshape(-1, 3)]
-        for r in legs[1:]:
-            p = np.asarray(r.poses, dtype=np.float64).reshape(-1, 3)
-            prev = parts[-1][-1]
-            if len(p) and np.allclose(p[0, :2], prev[:2], atol=1e-6):
-                p = p[1:]
-            parts.append(p)
-        poses = np.concatenate(parts)
-        cost: float | None = float(sum(float(r.cost or 0.0) for r in legs))
-        status = (
-            PlanStatus.INTERRUPTED
-            if any(r.status == PlanStatus.INTERRUPTED for r in legs)
-            else PlanStatus.OPTIMAL
-        )
-        fps = [r.first_path_s for r in legs]
-        first_path_s = float(sum(fps)) if all(v is not None for v in fps) else None
-    else:
-        poses = np.zeros((0, 3))
-        cost = None
-        status = next(r.status for r in legs if not r.found)
-        first_path_s = None
-    termination = max((r.termination for r in legs), key=lambda t: t != TerminationReason.COMPLETED)
-    stats: dict[str, int] = {}
-    for r in legs:
-        for k, v in r.stats.items():
-            stats[k] = stats.get(k, 0) + int(v)
-    iterations: list[dict[str, Any]] = []
-    t_off = 0.0
-    it_off = 0
-    leg_info: list[dict[str, Any]] = []
-    i0 = 0
-    for k, r in enumerate(legs):
-        for ev in r.iterations:
-            iterations.append(
-                {
-                    "iteration": it_off + ev.iteration,
-                    "t_s": t_off + ev.t_s,
-                    "cost": ev.cost,
-                    "objects_added": ev.objects_added,
-                    "nodes": ev.nodes,
-                    "edges": ev.edges,
-                    "leg": k,
-                }
-            )
-        a = 0 if k == 0 else i0 - 1  # the shared waypoint pose belongs to both legs
-        leg_info.append(
-            {
-                "leg": k,
-                "from": list(chain[k].as_tuple()),
-                "to": list(chain[k + 1].as_tuple()),
-                "status": r.status.value,
-                "termination": r.termination.value,
-                "cost": None if r.cost is None else float(r.cost),
-                "timing": {"first_path_s": r.first_path_s, "total_s": r.total_s},
-                "stats": {kk: int(v) for kk, v in r.stats.items()},
-                "pose_range": [a, a + len(r.poses)] if found else None,
-            }
-        )
-        i0 = a + len(r.poses)
-        t_off += r.total_s
-        it_off += len(r.iterations)
-    return {
-        "status": status.value,
-        "cost": cost,
-        "poses": [[float(a), float(b), float(c)] for a, b, c in poses],
-        "timing": {"first_path_s": first_path_s, "total_s": float(sum(r.total_s for r in legs))},
-        "stats": stats,
-        "iterations": iterations,
-        "termination": termination.value,
-        "legs": leg_info,
-    }
 
 
-def plan_request(
-    request: Any,
-    *,
-    obstacles: Sequence[Any],
-    start: Pose2D,
-    params: PlannerParams,
-    budget_s: float | None,
-    bounds: tuple[float, float, float, float] | None,
-    planner: PlanFn,
-) -> RequestPlan:
-    """Plan one request (see module docstring). Timed runs have no callbacks."""
-    chain = request_chain(request, start)
-    legs: list[PlanResult] = []
-    for a, b in zip(chain[:-1], chain[1:], strict=True):
-        legs.append(
-            planner(
-                list(obstacles),
-                a,
-                b,
-                params=params,
-                mode="anytime",
-                termination=_termination(budget_s),
-                bounds=bounds,
-            )
-        )
-    if request.waypoints:
-        plan = concatenate_legs(legs, chain)
-    else:
-        r = legs[0]
-        plan = r.to_json()
-        plan["termination"] = r.termination.value
-    return RequestPlan(
-        name=request.name, plan=plan, start=chain[0], goal=chain[-1], chain=chain, legs=tuple(legs)
-    )
 
 
 def record_progression(
@@ -494,8 +257,6 @@ def _request_json(request: Any) -> dict[str, Any]:
 
 
 def _write_plan(path: Path, plan: dict[str, Any]) -> None:
-    from eval.formats import write_plan
-
     write_plan(path, plan)
 
 
@@ -633,18 +394,66 @@ def _perception_pass(
 
 
 # ------------------------------------------------------------------------------ one log
-def replay_log(
-    log_path: str | Path, config: ReplayConfig, *, components: Components = Components()
-) -> LogOutcome:
-    """Replay one log into config.out_dir (see module docstring). Raises InputError / LogError
-    on bad input (after finalising the manifest) and KeyboardInterrupt on Ctrl-C."""
-    from eval.check import check_plan
-    from eval.formats import Scenario
-    from eval.job import open_job, resolve_tasks_path
+# Stages of one log: inputs (task file, truth, parameters, checked before any work) -> the run
+# folder and its manifest -> the job (log through eval.job) -> one perception pass -> the
+# requests, one by one -> the manifest's final status (also on a crash or Ctrl-C).
+
+
+@dataclass(frozen=True)
+class _LogInputs:
+    """What one log is replayed from, read and checked before any work starts."""
+
+    log_path: Path
+    tasks_path: Path
+    spec: Any  # eval.tasks.TaskSpec
+    truth: Any | None  # eval.truth.Truth
+    truth_path: Path | None
+    params: PlannerParams  # the task file's; a request's own "params" override them
+    budget_s: float | None
+
+    @property
+    def truth_polys(self) -> list[Any] | None:
+        return None if self.truth is None else [o.polygon for o in self.truth.obstacles]
+
+    def request_params(
+        self, req: Any, config: ReplayConfig
+    ) -> tuple[PlannerParams, float | None]:
+        """A request's own "params" override the task file's for planning (e.g. a docking
+        d_min). The truth check keeps the task-level requirement."""
+        if not req.params:
+            return self.params, self.budget_s
+        merged = {**self.spec.params, **req.params}
+        return (
+            planner_params(merged, source=str(self.tasks_path), variant=config.variant),
+            budget_seconds(config.budget_ms, merged),
+        )
+
+
+@dataclass
+class _LogState:
+    """What a log's run has finished so far; the finally block of replay_log reports it."""
+
+    plans_done: dict[str, dict[str, Any]] = field(default_factory=dict)
+    metrics: MetricsFile | None = None
+
+
+@dataclass(frozen=True)
+class _PlanContext:
+    """What every request of one log is planned and checked with."""
+
+    config: ReplayConfig
+    planner: PlanFn
+    truth_polys: list[Any] | None
+    truth_clear: float
+    log_name: str
+    spec: Any
+
+
+def _read_inputs(log_path: Path, config: ReplayConfig) -> _LogInputs:
+    """Stage 1: the task file (given or beside the log), its requests, truth and parameters."""
+    from eval.job import resolve_tasks_path
     from eval.tasks import load_tasks
 
-    log_path = Path(log_path)
-    out = Path(config.out_dir)
     if not log_path.exists():
         raise InputError("log file not found", path=str(log_path))
     tasks_path = resolve_tasks_path(log_path, config.tasks_path, required=True)
@@ -667,141 +476,43 @@ def replay_log(
                 path=str(tasks_path),
                 field=f"requests[{i}].name",
             )
-    # a run folder holds one run: only files an earlier vvplan run wrote are replaced
-    outputs = planned_outputs(spec, config)
+    return _LogInputs(log_path, Path(tasks_path), spec, truth, truth_path, params, budget_s)
+
+
+def _open_run_folder(inputs: _LogInputs, config: ReplayConfig, out: Path) -> dict[str, Any]:
+    """Stage 2: the run folder (one run; only files an earlier vvplan run wrote are replaced)
+    and its manifest, written before the work starts."""
+    outputs = planned_outputs(inputs.spec, config)
     prepare_run_dir(out, outputs, force=config.force)
     (out / "plans").mkdir(parents=True, exist_ok=True)
     manifest = build_manifest(
         command=config.command or sys.argv,
-        params=_manifest_params(params, budget_s, config, spec),
-        inputs=[p for p in (log_path, Path(tasks_path), truth_path) if p is not None],
+        params=_manifest_params(inputs.params, inputs.budget_s, config, inputs.spec),
+        inputs=[p for p in (inputs.log_path, inputs.tasks_path, inputs.truth_path)
+                if p is not None],
         outputs=outputs,
     )
     write_json_atomic(out / "manifest.json", manifest)
-    planner = components.planner()
-    truth_polys = None if truth is None else [o.polygon for o in truth.obstacles]
-    truth_clear = params.d_min_m - config.truth_margin_m
-    plans_done: dict[str, dict[str, Any]] = {}
-    log_info: dict[str, Any] = {}
+    return manifest
+
+
+def replay_log(
+    log_path: str | Path, config: ReplayConfig, *, components: Components = Components()
+) -> LogOutcome:
+    """Replay one log into config.out_dir (see module docstring). Raises InputError / LogError
+    on bad input (after finalising the manifest) and KeyboardInterrupt on Ctrl-C."""
+    from eval.job import open_job
+
+    out = Path(config.out_dir)
+    inputs = _read_inputs(Path(log_path), config)
+    manifest = _open_run_folder(inputs, config, out)
+    state = _LogState()
     status = "failed"
     error: BaseException | None = None
-    metrics: MetricsFile | None = None
     try:
-        with open_job(log_path, tasks_path=tasks_path, spec=spec,
+        with open_job(inputs.log_path, tasks_path=inputs.tasks_path, spec=inputs.spec,
                       budget_ms=config.budget_ms) as job:
-            reader = job.reader
-            start_ns, end_ns = job.start_ns, job.end_ns
-            duration_s = (end_ns - start_ns) * 1e-9
-            req_ns = _request_times(spec, start_ns, end_ns, tasks_path=tasks_path)
-            track = job.track
-            log_info = {
-                "log": str(log_path),
-                "tasks": str(tasks_path),
-                "truth": None if truth_path is None else str(truth_path),
-                "status": "running",
-                "duration_s": duration_s,
-                "start_ns": start_ns,
-                "end_ns": end_ns,
-                "warnings": [*getattr(reader, "warnings", []), *job.warnings],
-                **job.describe(),
-            }
-            metrics = MetricsFile(out / "metrics.json", log=log_info)
-            names = [r.name for r in spec.requests]
-            ticks = _replan_ticks(spec, req_ns, end_ns, track=track, config=config,
-                                  tasks_path=tasks_path)
-            replans: list[Any] = []
-            with _maybe_recording(config, out, f"vvplan:{log_path.stem}", names) as rec:
-                if rec is not None:
-                    _record_static(rec, track, truth, start_ns, end_ns)
-                snap_ns = _snapshot_times(
-                    req_ns, start_ns, end_ns, config.map_period_s if rec else None
-                )
-                snap_ns = sorted({*snap_ns, *(t for ts in ticks.values() for t in ts)})
-                pas = _perception_pass(
-                    job,
-                    track=track,
-                    recording=rec,
-                    snapshot_ns=snap_ns,
-                    perceiver=components.perceiver(),
-                    progress=config.progress,
-                    desc=f"{log_path.stem}: scans",
-                )
-                maps = pas.maps
-                metrics.update_log(
-                    warnings=[*getattr(reader, "warnings", []), *job.warnings],
-                    scans=pas.stats.get("scans"),
-                    replay_wall_s=pas.wall_s,
-                    perception_s=pas.perception_s,
-                    recording_s=pas.recording_s,
-                    replay_x_realtime=throughput(duration_s=duration_s, wall_s=pas.wall_s),
-                    perception_x_realtime=throughput(
-                        duration_s=duration_s, wall_s=pas.perception_s
-                    ),
-                    perception=pas.stats,
-                    final_objects=pas.final_objects,
-                )
-                plan_bar = progress_bar(
-                    total=len(spec.requests),
-                    desc=f"{log_path.stem}: plans",
-                    unit="plan",
-                    enabled=config.progress,
-                )
-                with plan_bar:
-                    for req, t_ns in zip(spec.requests, req_ns, strict=True):
-                        # never a plan on an empty map for want of poses (two clocks, ...)
-                        job.check_scans_before(
-                            t_ns, what=f"request {req.name!r} at t_s = {req.t_s} s"
-                        )
-                        omap = maps[t_ns]
-                        obstacles = omap.polygons()
-                        # A request's own "params" override the task file's for planning (e.g.
-                        # a docking d_min). The truth check keeps the task-level requirement.
-                        req_params, req_budget_s = params, budget_s
-                        if req.params:
-                            merged = {**spec.params, **req.params}
-                            req_params = planner_params(
-                                merged, source=str(tasks_path), variant=config.variant
-                            )
-                            req_budget_s = budget_seconds(config.budget_ms, merged)
-                        rp, record = _plan_one(
-                            req,
-                            t_ns,
-                            obstacles=obstacles,
-                            omap=omap,
-                            track=track,
-                            params=req_params,
-                            budget_s=req_budget_s,
-                            config=config,
-                            planner=planner,
-                            check_plan=check_plan,
-                            scenario_cls=Scenario,
-                            truth_polys=truth_polys,
-                            truth_clear=truth_clear,
-                            log_name=log_path.name,
-                            spec=spec,
-                        )
-                        _write_plan(out / "plans" / f"{req.name}.json", rp.plan)
-                        metrics.add_plan(req.name, record)
-                        plans_done[req.name] = record
-                        if rec is not None:
-                            bounds = tuple(rp.plan["bounds"]) if rp.plan.get("bounds") else None
-                            record_progression(
-                                rec,
-                                rp,
-                                obstacles=obstacles,
-                                params=req_params,
-                                bounds=bounds,
-                                planner=planner,
-                                stamp_ns=t_ns,
-                            )
-                        if req.name in ticks:  # replanning along the log (eval/replan.py)
-                            _replan(
-                                req, ticks[req.name], start_ns=start_ns, maps=maps, track=track,
-                                params=req_params, budget_s=req_budget_s, config=config,
-                                planner=planner, truth_polys=truth_polys,
-                                previous=(obstacles, tuple(rp.plan["bounds"])), truth_clear=truth_clear, rec=rec,
-                                spec=spec, out=out, metrics=metrics, done=replans)
-                        plan_bar.update(1)
+            _replay_job(job, inputs, config, components, out, state)
         status = "ok"
     except KeyboardInterrupt as exc:
         status = "interrupted"
@@ -812,26 +523,143 @@ def replay_log(
         error = exc
         raise
     finally:
-        err_text = (
-            None
-            if error is None or isinstance(error, KeyboardInterrupt)
-            else f"{type(error).__name__}: {error}"
-        )
-        if metrics is not None:
-            with contextlib.suppress(Exception):
-                metrics.update_log(status=status, error=err_text)
-        with contextlib.suppress(Exception):
-            write_json_atomic(
-                out / "manifest.json",
-                finish_manifest(manifest, status=status, error=err_text, plans=sorted(plans_done)),
-            )
+        _finish_log(out, manifest, state, status, error)
     return LogOutcome(
-        log=str(log_path),
+        log=str(inputs.log_path),
         out_dir=str(out),
         status=status,
-        plans=plans_done,
-        log_metrics=dict(metrics.doc["log"]) if metrics is not None else {},
+        plans=state.plans_done,
+        log_metrics=dict(state.metrics.doc["log"]) if state.metrics is not None else {},
     )
+
+
+def _finish_log(out: Path, manifest: dict[str, Any], state: _LogState, status: str,
+                error: BaseException | None) -> None:
+    """Last stage, also after a crash or Ctrl-C: the final status into metrics and manifest."""
+    err_text = (
+        None
+        if error is None or isinstance(error, KeyboardInterrupt)
+        else f"{type(error).__name__}: {error}"
+    )
+    if state.metrics is not None:
+        with contextlib.suppress(Exception):
+            state.metrics.update_log(status=status, error=err_text)
+    with contextlib.suppress(Exception):
+        write_json_atomic(
+            out / "manifest.json",
+            finish_manifest(manifest, status=status, error=err_text,
+                            plans=sorted(state.plans_done)),
+        )
+
+
+def _replay_job(job: Job, inputs: _LogInputs, config: ReplayConfig, components: Components,
+                out: Path, state: _LogState) -> None:
+    """Stages 3-5 on an open job: the log's metrics, one perception pass, then the requests."""
+    spec, log_path = inputs.spec, inputs.log_path
+    start_ns, end_ns = job.start_ns, job.end_ns
+    duration_s = (end_ns - start_ns) * 1e-9
+    req_ns = _request_times(spec, start_ns, end_ns, tasks_path=inputs.tasks_path)
+    log_info = {
+        "log": str(log_path),
+        "tasks": str(inputs.tasks_path),
+        "truth": None if inputs.truth_path is None else str(inputs.truth_path),
+        "status": "running",
+        "duration_s": duration_s,
+        "start_ns": start_ns,
+        "end_ns": end_ns,
+        "warnings": [*getattr(job.reader, "warnings", []), *job.warnings],
+        **job.describe(),
+    }
+    metrics = state.metrics = MetricsFile(out / "metrics.json", log=log_info)
+    ticks = _replan_ticks(spec, req_ns, end_ns, track=job.track, config=config,
+                          tasks_path=inputs.tasks_path)
+    names = [r.name for r in spec.requests]
+    with _maybe_recording(config, out, f"vvplan:{log_path.stem}", names) as rec:
+        if rec is not None:
+            _record_static(rec, job.track, inputs.truth, start_ns, end_ns)
+        snap_ns = _snapshot_times(req_ns, start_ns, end_ns, config.map_period_s if rec else None)
+        snap_ns = sorted({*snap_ns, *(t for ts in ticks.values() for t in ts)})
+        pas = _perception_pass(
+            job,
+            track=job.track,
+            recording=rec,
+            snapshot_ns=snap_ns,
+            perceiver=components.perceiver(),
+            progress=config.progress,
+            desc=f"{log_path.stem}: scans",
+        )
+        metrics.update_log(
+            warnings=[*getattr(job.reader, "warnings", []), *job.warnings],
+            scans=pas.stats.get("scans"),
+            replay_wall_s=pas.wall_s,
+            perception_s=pas.perception_s,
+            recording_s=pas.recording_s,
+            replay_x_realtime=throughput(duration_s=duration_s, wall_s=pas.wall_s),
+            perception_x_realtime=throughput(duration_s=duration_s, wall_s=pas.perception_s),
+            perception=pas.stats,
+            final_objects=pas.final_objects,
+        )
+        ctx = _PlanContext(
+            config=config,
+            planner=components.planner(),
+            truth_polys=inputs.truth_polys,
+            truth_clear=inputs.params.d_min_m - config.truth_margin_m,
+            log_name=log_path.name,
+            spec=spec,
+        )
+        _plan_requests(job, inputs, ctx, req_ns=req_ns, maps=pas.maps, ticks=ticks, rec=rec,
+                       out=out, state=state)
+
+
+def _plan_requests(job: Job, inputs: _LogInputs, ctx: _PlanContext, *, req_ns: Sequence[int],
+                   maps: Mapping[int, Any], ticks: Mapping[str, Sequence[int]],
+                   rec: Recording | None, out: Path, state: _LogState) -> None:
+    """Stage 5: every request in task-file order on the map of its time; each plan is written
+    (and metrics.json updated) as soon as it is finished; replanning when it is on."""
+    assert state.metrics is not None
+    config, spec = ctx.config, inputs.spec
+    plan_bar = progress_bar(total=len(spec.requests), desc=f"{inputs.log_path.stem}: plans",
+                            unit="plan", enabled=config.progress)
+    replans: list[Any] = []
+    with plan_bar:
+        for req, t_ns in zip(spec.requests, req_ns, strict=True):
+            # never a plan on an empty map for want of poses (two clocks, ...)
+            job.check_scans_before(t_ns, what=f"request {req.name!r} at t_s = {req.t_s} s")
+            omap = maps[t_ns]
+            obstacles = omap.polygons()
+            req_params, req_budget_s = inputs.request_params(req, config)
+            rp, record = _plan_one(req, t_ns, obstacles=obstacles, omap=omap, track=job.track,
+                                   params=req_params, budget_s=req_budget_s, ctx=ctx)
+            _write_plan(out / "plans" / f"{req.name}.json", rp.plan)
+            state.metrics.add_plan(req.name, record)
+            state.plans_done[req.name] = record
+            if rec is not None:
+                bounds = tuple(rp.plan["bounds"]) if rp.plan.get("bounds") else None
+                record_progression(rec, rp, obstacles=obstacles, params=req_params,
+                                   bounds=bounds, planner=ctx.planner, stamp_ns=t_ns)
+            if req.name in ticks:  # replanning along the log (eval/replan.py)
+                _replan(
+                    req, ticks[req.name], start_ns=job.start_ns, maps=maps, track=job.track,
+                    params=req_params, budget_s=req_budget_s, config=config,
+                    planner=ctx.planner, truth_polys=ctx.truth_polys,
+                    previous=(obstacles, tuple(rp.plan["bounds"])), truth_clear=ctx.truth_clear,
+                    rec=rec, spec=spec, out=out, metrics=state.metrics, done=replans)
+            plan_bar.update(1)
+
+
+def _request_start(req: Any, t_ns: int, track: Any, spec: Any) -> Pose2D:
+    """The request's start, or the vessel pose at its time."""
+    if req.start is not None:
+        return Pose2D.from_seq(req.start)
+    pose = track.pose_at(t_ns)
+    if pose is None:
+        raise InputError(
+            f"request {req.name!r}: no vessel pose at t_s = {req.t_s} s (GPS dropout?); "
+            "give an explicit 'start' or another t_s",
+            path=str(spec.source) if spec.source else None,
+            field="requests",
+        )
+    return Pose2D(float(pose.x), float(pose.y), float(pose.yaw_rad))
 
 
 def _plan_one(
@@ -843,43 +671,19 @@ def _plan_one(
     track: Any,
     params: PlannerParams,
     budget_s: float | None,
-    config: ReplayConfig,
-    planner: PlanFn,
-    check_plan: Callable[..., Any],
-    scenario_cls: Any,
-    truth_polys: list[Any] | None,
-    truth_clear: float,
-    log_name: str,
-    spec: Any,
+    ctx: _PlanContext,
 ) -> tuple[RequestPlan, dict[str, Any]]:
-    if req.start is not None:
-        start = Pose2D.from_seq(req.start)
-    else:
-        pose = track.pose_at(t_ns)
-        if pose is None:
-            raise InputError(
-                f"request {req.name!r}: no vessel pose at t_s = {req.t_s} s (GPS dropout?); "
-                "give an explicit 'start' or another t_s",
-                path=str(spec.source) if spec.source else None,
-                field="requests",
-            )
-        start = Pose2D(float(pose.x), float(pose.y), float(pose.yaw_rad))
-    chain = request_chain(req, start)
-    bounds = plan_bounds(chain, obstacles, margin_m=config.bounds_margin_m)
-    rp = plan_request(
-        req,
-        obstacles=obstacles,
-        start=start,
-        params=params,
-        budget_s=budget_s,
-        bounds=bounds,
-        planner=planner,
-    )
+    """Plan one request, annotate the plan file, check it (perceived map; truth when given)."""
+    start = _request_start(req, t_ns, track, ctx.spec)
+    bounds = plan_bounds(request_chain(req, start), obstacles,
+                         margin_m=ctx.config.bounds_margin_m)
+    rp = plan_request(req, obstacles=obstacles, start=start, params=params, budget_s=budget_s,
+                      bounds=bounds, planner=ctx.planner)
     plan = rp.plan
     plan.update(
         {
             "request": _request_json(req),
-            "log": log_name,
+            "log": ctx.log_name,
             "map_stamp_ns": int(getattr(omap, "stamp_ns", t_ns)),
             "start": list(rp.start.as_tuple()),
             "goal": list(rp.goal.as_tuple()),
@@ -896,26 +700,20 @@ def _plan_one(
             "obstacle_ids": [int(o.id) for o in getattr(omap, "obstacles", ())],
         }
     )
-    scenario = scenario_cls(
-        bounds=bounds,
-        obstacles=tuple(obstacles),
-        start=rp.start,
-        goal=rp.goal,
-        params=params,
-        extra={},
-        source=f"{log_name}:{req.name}",
-    )
+    scenario = Scenario(bounds=bounds, obstacles=tuple(obstacles), start=rp.start, goal=rp.goal,
+                        params=params, extra={}, source=f"{ctx.log_name}:{req.name}")
     check = check_plan(scenario, plan)
     truth_check = None
-    if truth_polys is not None:
-        truth_check = check_plan(scenario, plan, min_clearance_m=truth_clear, obstacles=truth_polys)
+    if ctx.truth_polys is not None:
+        truth_check = check_plan(scenario, plan, min_clearance_m=ctx.truth_clear,
+                                 obstacles=ctx.truth_polys)
     record = plan_metrics(
         plan,
         perceived=obstacles,
-        truth=truth_polys,
+        truth=ctx.truth_polys,
         check=check,
         truth_check=truth_check,
-        truth_clearance_m=truth_clear if truth_polys is not None else None,
+        truth_clearance_m=ctx.truth_clear if ctx.truth_polys is not None else None,
         extra={
             "legs": len(rp.legs),
             "t_s": req.t_s,
@@ -977,10 +775,8 @@ def _replan(
 
 
 def _load_truth_beside(log_path: Path) -> tuple[Any | None, Path | None]:
-    try:
-        from eval.truth import load_truth, truth_file_for
-    except ImportError:  # the truth module is optional for replay
-        return None, None
+    from eval.truth import load_truth, truth_file_for
+
     p = truth_file_for(log_path)
     if p is None or not Path(p).exists():
         return None, None
@@ -1070,8 +866,8 @@ def planned_outputs(spec: Any, config: ReplayConfig) -> list[str]:
 def _planned_for(log_path: str | Path, config: ReplayConfig) -> list[str]:
     """planned_outputs of a log, or the fixed files only when its task file cannot be read
     (replay_log then reports that error for the log)."""
+    from eval.tasks import load_tasks, task_file_for
     from replay.errors import LogError
-    from replay.tasks import load_tasks, task_file_for
 
     try:
         tasks_path = config.tasks_path or task_file_for(Path(log_path))
@@ -1124,17 +920,8 @@ def replay_logs(
     if executor not in ("local", "ray"):
         raise InputError(f"--executor must be local or ray, got {executor!r}")
     outs = log_out_dirs(log_paths, Path(config.out_dir))
-    # Output folders are checked (and earlier vvplan outputs removed) before any work starts;
-    # the per-log runs then only replace what this check allowed.
     top = Path(config.out_dir)
-    planned = [_planned_for(p, config) for p in log_paths]
-    if len(outs) == 1:
-        prepare_run_dir(top, planned[0], force=config.force)
-    else:
-        nested = [f"{o.name}/{f}" for o, files in zip(outs, planned, strict=True) for f in files]
-        for o in outs:  # a per-log folder that is a file, or the baseline, is refused too
-            check_run_dir(o, [], force=True)
-        prepare_run_dir(top, [*TOP_OUTPUTS, *nested], force=config.force)
+    _prepare_out_dirs(log_paths, config, outs)
     configs = [replace(config, out_dir=o, force=True) for o in outs]
     if len(outs) == 1 and executor == "local":
         return [replay_log(log_paths[0], configs[0], components=components)]
@@ -1162,16 +949,8 @@ def replay_logs(
     )
     try:
         with bar:
-            if executor == "ray":
-                _run_ray(log_paths, inner, workers, address, components, results, bar)
-            elif workers == 1:
-                for i, (p, c) in enumerate(zip(log_paths, inner, strict=True)):
-                    results[i] = _run_one(str(p), c, components)
-                    bar.update(1)
-                    if results[i].status == "interrupted":
-                        break  # Ctrl-C stops the run; the logs not started are not started
-            else:
-                _run_processes(log_paths, inner, workers, components, results, bar)
+            _execute(log_paths, inner, workers=workers, executor=executor, address=address,
+                     components=components, results=results, bar=bar)
         if any(o.status == "interrupted" for o in results.values()):
             raise KeyboardInterrupt  # a worker saw Ctrl-C: the run is interrupted, not ok
         status = "ok"
@@ -1179,115 +958,77 @@ def replay_logs(
         status = "interrupted"
         raise
     finally:
-        ordered = [results[i] for i in sorted(results)]
-        write_json_atomic(
-            top / "metrics.json",
-            {
-                "logs": {
-                    Path(o.out_dir).name: {
-                        "log": o.log,
-                        "status": o.status,
-                        "error": o.error,
-                        **o.log_metrics,
-                        "plans": o.plans,
-                    }
-                    for o in ordered
-                },
-            },
-        )
-        write_json_atomic(
-            top / "manifest.json",
-            finish_manifest(
-                manifest,
-                status=status,
-                logs=[
-                    {"log": o.log, "out_dir": o.out_dir, "status": o.status, "error": o.error}
-                    for o in ordered
-                ],
-            ),
-        )
+        _write_run_summary(top, manifest, status, [results[i] for i in sorted(results)])
     return [results[i] for i in range(len(outs))]
 
 
-def _run_processes(
-    log_paths: Sequence[str | Path],
-    configs: Sequence[ReplayConfig],
-    workers: int,
-    components: Components,
-    results: dict[int, LogOutcome],
-    bar: Any,
-) -> None:
-    import multiprocessing as mp
-    from concurrent.futures import ProcessPoolExecutor, as_completed
+def _prepare_out_dirs(log_paths: Sequence[str | Path], config: ReplayConfig,
+                      outs: Sequence[Path]) -> None:
+    """Output folders are checked (and earlier vvplan outputs removed) before any work starts;
+    the per-log runs then only replace what this check allowed."""
+    top = Path(config.out_dir)
+    planned = [_planned_for(p, config) for p in log_paths]
+    if len(outs) == 1:
+        prepare_run_dir(top, planned[0], force=config.force)
+        return
+    nested = [f"{o.name}/{f}" for o, files in zip(outs, planned, strict=True) for f in files]
+    for o in outs:  # a per-log folder that is a file, or the baseline, is refused too
+        check_run_dir(o, [], force=True)
+    prepare_run_dir(top, [*TOP_OUTPUTS, *nested], force=config.force)
 
-    ctx = mp.get_context("spawn")  # fork is unsafe with rerun / ray / BLAS threads
-    pool = ProcessPoolExecutor(max_workers=min(workers, len(configs)), mp_context=ctx)
+
+def _write_run_summary(top: Path, manifest: dict[str, Any], status: str,
+                       ordered: Sequence[LogOutcome]) -> None:
+    """DIR/metrics.json (every log's metrics and plans) and the finished DIR/manifest.json."""
+    logs = {
+        Path(o.out_dir).name: {"log": o.log, "status": o.status, "error": o.error,
+                               **o.log_metrics, "plans": o.plans}
+        for o in ordered
+    }
+    write_json_atomic(top / "metrics.json", {"logs": logs})
+    write_json_atomic(
+        top / "manifest.json",
+        finish_manifest(
+            manifest,
+            status=status,
+            logs=[{"log": o.log, "out_dir": o.out_dir, "status": o.status, "error": o.error}
+                  for o in ordered],
+        ),
+    )
+
+
+def _run_one_item(item: tuple[str, ReplayConfig, Components]) -> LogOutcome:
+    return _run_one(*item)
+
+
+def _execute(log_paths: Sequence[str | Path], configs: Sequence[ReplayConfig], *, workers: int,
+             executor: str, address: str | None, components: Components,
+             results: dict[int, LogOutcome], bar: Any) -> None:
+    """Every log through the one executor (eval.executor); outcomes into `results` by index.
+    Workers see Ctrl-C and finalise their run folders (10 s grace); the logs not started are
+    not started."""
+    from eval.executor import Executor, LocalExecutor, RayExecutor
+
+    ex: Executor = (
+        RayExecutor(address, num_cpus=None if address else workers)
+        if executor == "ray"
+        else LocalExecutor(workers, worker_sigint=True, grace_s=10.0)
+    )
+    items = [(str(p), c, components) for p, c in zip(log_paths, configs, strict=True)]
     try:
-        futs = {
-            pool.submit(_run_one, str(p), c, components): i
-            for i, (p, c) in enumerate(zip(log_paths, configs, strict=True))
-        }
-        for fut in as_completed(futs):
-            results[futs[fut]] = fut.result()
+        for r in ex.map(_run_one_item, items):
+            results[r.index] = r.value if r.value is not None else LogOutcome(
+                log=str(log_paths[r.index]),
+                out_dir=str(configs[r.index].out_dir),
+                status="failed",
+                error=r.error,
+                error_kind="crash",
+            )
             bar.update(1)
-    except KeyboardInterrupt:
-        pool.shutdown(wait=True, cancel_futures=True)
-        raise
+            if results[r.index].status == "interrupted":
+                break  # Ctrl-C stops the run
     finally:
-        pool.shutdown(wait=True)
-
-
-def _run_ray(
-    log_paths: Sequence[str | Path],
-    configs: Sequence[ReplayConfig],
-    workers: int,
-    address: str | None,
-    components: Components,
-    results: dict[int, LogOutcome],
-    bar: Any,
-) -> None:
-    try:
-        import ray
-    except ImportError as exc:
-        raise InputError(
-            "--executor ray needs the 'ray' package (pip install 'vvplan[ray]')"
-        ) from exc
-    started = False
-    if not ray.is_initialized():
-        if address:
-            ray.init(address=address, log_to_driver=False)
-        else:
-            ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False)
-        started = True
-    try:
-        remote = ray.remote(num_cpus=1)(_run_one)
-        refs = {
-            remote.remote(str(p), c, components): i
-            for i, (p, c) in enumerate(zip(log_paths, configs, strict=True))
-        }
-        pending = list(refs)
-        while pending:
-            done, pending = ray.wait(pending, num_returns=1)
-            for ref in done:
-                i = refs[ref]
-                try:
-                    results[i] = ray.get(ref)
-                except ray.exceptions.RayError as exc:  # worker died / could not run the task
-                    results[i] = LogOutcome(
-                        log=str(log_paths[i]),
-                        out_dir=str(configs[i].out_dir),
-                        status="failed",
-                        error=f"ray: {exc}",
-                        error_kind="crash",
-                    )
-                bar.update(1)
-    except KeyboardInterrupt:
-        for ref in refs:
-            ray.cancel(ref, force=True)
-        raise
-    finally:
-        if started:
-            ray.shutdown()
+        ex.close()
 
 
 def exit_code(outcomes: Sequence[LogOutcome]) -> int:

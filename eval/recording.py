@@ -93,6 +93,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from replay.rotation import rpy_to_quat
+
 BAG_TIME = "bag_time"
 PLANNER_ITERATION = "planner_iteration"
 
@@ -217,23 +219,6 @@ def entity_name(name: str) -> str:
     return re.sub(r"[^A-Za-z0-9_\-]", "_", name) or "_"
 
 
-def _quaternions_xyzw(
-    roll: NDArray[np.float64], pitch: NDArray[np.float64], yaw: NDArray[np.float64]
-) -> NDArray[np.float64]:
-    """(N, 4) x, y, z, w of intrinsic Z-Y-X (yaw, pitch, roll) rotations, vectorised."""
-    cr, sr = np.cos(roll / 2), np.sin(roll / 2)
-    cp, sp = np.cos(pitch / 2), np.sin(pitch / 2)
-    cy, sy = np.cos(yaw / 2), np.sin(yaw / 2)
-    return np.column_stack(
-        [
-            sr * cp * cy - cr * sp * sy,
-            cr * sp * cy + sr * cp * sy,
-            cr * cp * sy - sr * sp * cy,
-            cr * cp * cy + sr * sp * sy,
-        ]
-    )
-
-
 class Extent:
     """Axis-aligned bounds (metres, ENU) of what a 2-D view shows; grown as data are logged."""
 
@@ -297,7 +282,6 @@ def build_blueprint(layout: BlueprintLayout) -> Any:
     vessel (lidar of the last few seconds) and plot tabs; time panel on bag_time, following."""
     import rerun.blueprint as rrb
 
-    reqs = layout.requests
     planner_views = [
         rrb.Spatial2DView(
             name=f"planner: {r.name}",
@@ -305,10 +289,34 @@ def build_blueprint(layout: BlueprintLayout) -> Any:
             contents=[f"/plans/{entity_name(r.name)}/**"],
             visual_bounds=_north_up_bounds(r.bounds),
         )
-        for r in reqs
+        for r in layout.requests
     ]
+    return rrb.Blueprint(
+        rrb.Horizontal(
+            rrb.Tabs(
+                rrb.Spatial2DView(
+                    name="map",
+                    origin="/",
+                    contents=["/map/**"],
+                    visual_bounds=_north_up_bounds(layout.map_bounds),
+                ),
+                *planner_views,
+            ),
+            rrb.Vertical(_view_3d(layout), rrb.Tabs(*_plot_views(layout)), row_shares=[1, 1]),
+            column_shares=[3, 2],
+        ),
+        rrb.TimePanel(timeline=BAG_TIME, play_state="following", state="collapsed"),
+        collapse_panels=True,
+    )
+
+
+def _plot_views(layout: BlueprintLayout) -> list[Any]:
+    """Per request: best cost against planning time (per leg for waypoint requests, with bar
+    charts of cost and time per leg); per replanned request its three figures; perception."""
+    import rerun.blueprint as rrb
+
     plots: list[Any] = []
-    for r in reqs:
+    for r in layout.requests:
         e = entity_name(r.name)
         if r.legs > 1:
             plots.append(
@@ -342,6 +350,12 @@ def build_blueprint(layout: BlueprintLayout) -> Any:
                 )
             )
     plots.append(rrb.TimeSeriesView(name="perceived objects", origin="/metrics/perception"))
+    return plots
+
+
+def _view_3d(layout: BlueprintLayout) -> Any:
+    """3-D view of /world following the vessel, showing the lidar of the last few seconds."""
+    import rerun.blueprint as rrb
 
     eye = None
     if layout.vessel_pose is not None:
@@ -369,23 +383,7 @@ def build_blueprint(layout: BlueprintLayout) -> Any:
             end=rrb.TimeRangeBoundary.cursor_relative(),
         ),
     )
-    return rrb.Blueprint(
-        rrb.Horizontal(
-            rrb.Tabs(
-                rrb.Spatial2DView(
-                    name="map",
-                    origin="/",
-                    contents=["/map/**"],
-                    visual_bounds=_north_up_bounds(layout.map_bounds),
-                ),
-                *planner_views,
-            ),
-            rrb.Vertical(view3d, rrb.Tabs(*plots), row_shares=[1, 1]),
-            column_shares=[3, 2],
-        ),
-        rrb.TimePanel(timeline=BAG_TIME, play_state="following", state="collapsed"),
-        collapse_panels=True,
-    )
+    return view3d
 
 
 def _arrows(poses: Sequence[Sequence[float]]) -> tuple[list[list[float]], list[list[float]]]:
@@ -514,7 +512,7 @@ class Recording:
             return np.zeros(n) if v is None else np.asarray(v, dtype=np.float64).reshape(n)
 
         xs, ys, zs, yaw = col(x), col(y), col(z), col(yaw_rad)
-        quat = _quaternions_xyzw(col(roll_rad), col(pitch_rad), yaw)
+        quat = rpy_to_quat(col(roll_rad), col(pitch_rad), yaw)
         index = [rr.TimeColumn(BAG_TIME, timestamp=t.astype("datetime64[ns]"))]
         self.rec.send_columns(
             "/world/vessel",
@@ -529,7 +527,7 @@ class Recording:
             indexes=index,
             columns=rr.Transform3D.columns(
                 translation=np.column_stack([xs, ys, zero]),
-                quaternion=_quaternions_xyzw(zero, zero, yaw),
+                quaternion=rpy_to_quat(zero, zero, yaw),
             ),
         )
         self._vessel_pose = (float(xs[-1]), float(ys[-1]), float(yaw[-1]))
@@ -542,7 +540,7 @@ class Recording:
         rr = self._rr
         x, y, h = (float(v) for v in pose)
         self._iteration(iteration)
-        q = _quaternions_xyzw(np.zeros(1), np.zeros(1), np.array([h]))[0]
+        q = rpy_to_quat(np.zeros(1), np.zeros(1), np.array([h]))[0]
         for root in ("/world/vessel", "/map/vessel"):
             self.rec.log(root, rr.Transform3D(translation=[x, y, 0.0], quaternion=q))
 

@@ -4,11 +4,13 @@ type, count and mean rate (Hz = (count - 1) / (last - first))."""
 from __future__ import annotations
 
 import datetime as _dt
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
-from replay.reader import LogReader, TopicInfo, open_log
+from replay.base import LogReader, TopicInfo
+from replay.factory import open_log
 
 
 @dataclass(frozen=True)
@@ -65,7 +67,7 @@ def _size(path: Path) -> int:
     return path.stat().st_size if path.exists() else 0
 
 
-def log_info(log: str | Path | LogReader, *, check: bool = False) -> LogInfo:
+def log_info(log: str | Path | Sequence[str | Path] | LogReader, *, check: bool = False) -> LogInfo:
     """Summarise a log. `check=True` also reads every message (decompressing and CRC-checking
     each chunk) so that damage shows up in `warnings`. Message counts that disagree with a ROS2
     bag's metadata.yaml are in `count_mismatches` (and `warnings`)."""
@@ -86,18 +88,17 @@ def log_info(log: str | Path | LogReader, *, check: bool = False) -> LogInfo:
             ):
                 rate = (t.count - 1) / ((t.last_ns - t.first_ns) / 1e9)
             topics.append(TopicSummary(t.name, t.msgtype, t.count, rate, t.first_ns, t.last_ns))
-        paths = getattr(reader, "paths", [reader.path])
         return LogInfo(
             path=str(reader.path),
             format=reader.format_name,
-            size_bytes=sum(_size(Path(p)) for p in paths),
+            size_bytes=sum(_size(p) for p in reader.paths),
             start_ns=reader.start_ns,
             end_ns=reader.end_ns,
             duration_s=reader.duration_ns / 1e9,
             message_count=sum(t.count for t in topics),
             topics=tuple(topics),
             warnings=tuple(reader.warnings),
-            count_mismatches=tuple(getattr(reader, "count_mismatches", ())),
+            count_mismatches=tuple(reader.count_mismatches),
             roles=log_roles(reader, infos),
         )
     finally:
