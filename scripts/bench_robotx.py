@@ -10,7 +10,9 @@ map). Figures, medians over --runs repetitions:
 - field_warm_total_s  the 9 legs on ONE planner.api.VVPlanner (the waypoint request as the
                       demo plans it), sum; field_warm_leg_s: its per-leg median after leg 1;
 - first_path_median_s the 10 RobotX plans (perceived dock + 9 legs) planned cold one by one:
-                      median of their time to first path.
+                      median of their time to first path;
+- jagged_total_s      a 1000-vertex outline (±0.8 m radial noise, 24 m × 14 m), two queries
+                      planned cold to optimal (sum) — tests/test_planner_fast.py's scene.
 
 Prints one JSON line (git SHA, load average, params) per invocation.
 
@@ -21,6 +23,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import statistics
 import subprocess
@@ -32,12 +35,27 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
+import numpy as np  # noqa: E402
+import shapely  # noqa: E402
+
 from eval.formats import load_scenario  # noqa: E402
 from planner.api import VVPlanner  # noqa: E402
+from planner.types import PlannerParams, Pose2D  # noqa: E402
 
 DOCK = REPO / "data" / "scenarios" / "robotx2018_dock.json"
 DOCK_PERCEIVED = REPO / "data" / "baseline" / "robotx2018_dock" / "plans" / "dock.json"
 LEGS = [REPO / "tests" / "data" / "field_legs" / f"field_leg{i}.json" for i in range(1, 10)]
+
+
+JAGGED_QUERIES = [(Pose2D(-25.0, 0.0, 0.0), Pose2D(25.0, 0.0, 0.0)),
+                  (Pose2D(-25.0, -3.0, 0.5), Pose2D(0.0, -12.0, 0.0))]
+
+
+def _jagged(n: int = 1000, seed: int = 3) -> shapely.Polygon:
+    rng = np.random.default_rng(seed)
+    th = np.linspace(0.0, 2.0 * math.pi, n, endpoint=False)
+    rad = 12.0 + rng.uniform(-0.8, 0.8, n)
+    return shapely.Polygon(np.c_[rad * np.cos(th), 0.6 * rad * np.sin(th)])
 
 
 def _load(path: Path):  # type: ignore[no-untyped-def]
@@ -61,7 +79,7 @@ def main() -> None:
     legs = [_load(p) for p in LEGS]
     rows: dict[str, list[float]] = {k: [] for k in (
         "dock_total_s", "field_cold_total_s", "field_warm_total_s", "field_warm_leg_s",
-        "first_path_median_s")}
+        "first_path_median_s", "jagged_total_s")}
     costs: dict[str, list[float | None]] = {}
     for _ in range(args.runs):
         t, res = _cold(dock)
@@ -85,6 +103,12 @@ def main() -> None:
             _, r = _cold(sc)
             firsts.append(r.first_path_s if r.first_path_s is not None else float("inf"))
         rows["first_path_median_s"].append(statistics.median(firsts))
+        t0 = time.perf_counter()
+        for s, g in JAGGED_QUERIES:
+            r = VVPlanner([_jagged()], PlannerParams(), bounds=(-60, -60, 60, 60)).plan(s, g)
+            costs.setdefault("jagged", []).append(r.cost)
+        rows["jagged_total_s"].append(time.perf_counter() - t0)
+        costs["jagged"] = costs["jagged"][-len(JAGGED_QUERIES):]
     sha = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=REPO, capture_output=True,
                          text=True).stdout.strip()
     out = {"git": sha, "runs": args.runs, "loadavg": os.getloadavg(),
