@@ -232,3 +232,31 @@ def plot_figures(summary: dict[str, Any], out_dir: str | Path) -> list[Path]:
     plt.close(fig)
     paths.append(p)
     return paths
+
+
+def format_peer_table(rows: list[dict[str, Any]], peer_rows: list[dict[str, Any]]) -> str:
+    """vvplan next to the peer (OMPL BIT*) on the same scenarios: solved, time to the first
+    valid path (median / max, ms), final cost (median over the scenarios both solved), share of
+    the path length inside d_safe (median), overshoot past the budget (max, ms; vvplan: of its
+    interrupted runs), peak RSS (MB)."""
+    def med(v: list[float]) -> str:
+        return f"{float(np.median(v)):.1f}" if v else "-"
+
+    def mx(v: list[float]) -> str:
+        return f"{max(v):.1f}" if v else "-"
+
+    both = [(a, b) for a, b in zip(rows, peer_rows, strict=False)
+            if a.get("found") and b.get("found")]
+    out = [f"{'planner':<14} {'solved':>9} {'first ms med':>12} {'max':>8} "
+           f"{'cost m med':>10} {'in d_safe':>9} {'overshoot ms':>12} {'RSS MB':>7}"]
+    for name, rs, side in (("vvplan", rows, 0), ("ompl BIT*", peer_rows, 1)):
+        valid = [r for r in rs if r.get("found") and r.get("check_ok", True)]
+        first = [1000.0 * r["first_path_s"] for r in valid if r.get("first_path_s") is not None]
+        cost = [float(pair[side]["cost"]) for pair in both]
+        share = [float(r["d_safe_share"]) for r in valid if r.get("d_safe_share") is not None]
+        over = [float(r["overshoot_ms"]) for r in rs if r.get("overshoot_ms") is not None]
+        rss = [float(r.get("peak_rss_mb") or r.get("worker_peak_rss_mb") or 0.0) for r in rs]
+        out.append(f"{name:<14} {len(valid):>4}/{len(rs):<4} {med(first):>12} {mx(first):>8} "
+                   f"{med(cost):>10} {med(share):>9} {mx(over):>12} {mx(rss):>7}")
+    return "\n".join(out)
+

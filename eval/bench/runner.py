@@ -206,6 +206,10 @@ def run_job(job: BenchJob) -> dict[str, Any]:
         capped=bool(capped_limit and status == "interrupted"),
         profile={k: float(v) for k, v in res.profile.items()},
     )
+    from eval.bench.ablation import inside_share
+
+    row["d_safe_share"] = (inside_share(res.poses, scenario.obstacles, scenario.params.d_safe_m)
+                           if found else None)
     if job.check:
         from eval.check import check_plan
 

@@ -107,6 +107,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help=f"--ablate: scenes per hard family (default {ABLATE_FAMILY_SEEDS})")
     p.add_argument("--no-robotx", action="store_true",
                    help="--ablate: leave out the RobotX scenes")
+    p.add_argument("--peer", choices=("ompl",), default=None,
+                   help="also plan every scenario with OMPL's BIT* (Dubins space) for the "
+                        "budget (--budget-ms, default 300 ms): peer_ompl.jsonl and a side-by-"
+                        "side table (eval/bench/peer_ompl.py)")
 
 
 def _params(args: argparse.Namespace):  # -> PlannerParams
@@ -158,6 +162,14 @@ def _validate(args: argparse.Namespace) -> None:
     args.budget_ms = budget_ms(args.budget_ms)  # 0 = no budget, as in every command
     if args.cap_s is not None and not args.cap_s > 0:
         raise InputError(f"must be > 0 s, got {args.cap_s}", field="--cap-s")
+    if args.peer and args.ablate:
+        raise InputError("--peer does not apply to --ablate", field="--peer")
+    if args.peer == "ompl":
+        from eval.bench.peer_ompl import available
+
+        if not available():
+            raise InputError("OMPL's Python bindings are not installed (pip install ompl, "
+                             "the dev extra)", field="--peer")
     if args.address and args.executor != "ray":
         raise InputError("--address needs --executor ray", field="--address")
     if args.family_seeds is not None and args.family_seeds < 0:
@@ -199,12 +211,14 @@ def run(args: argparse.Namespace) -> int:
     if args.ablate:
         return _run_ablation(args)
     jobs = _jobs(args)
-    prepare_run_dir(args.out, OUTPUTS, force=args.force)  # before any work
+    outputs = OUTPUTS + (("peer_ompl.jsonl",) if args.peer else ())
+    prepare_run_dir(args.out, outputs, force=args.force)  # before any work
     env = environment_info()
     manifest = build_manifest(command=sys.argv, params={"budget_ms": args.budget_ms,
-                                                        "variant": args.variant},
+                                                        "variant": args.variant,
+                                                        "peer": args.peer},
                               inputs=[Path(p) for p in args.scenario_file or ()],
-                              outputs=OUTPUTS)
+                              outputs=outputs)
     write_json_atomic(args.out / "manifest.json", manifest)
     executor = (RayExecutor(args.address, num_cpus=None if args.address else args.workers)
                 if args.executor == "ray" else LocalExecutor(args.workers))
@@ -250,6 +264,12 @@ def run(args: argparse.Namespace) -> int:
         interrupted = True
     finally:
         bar.close()
+    peer_rows: list[dict[str, Any]] = []
+    if args.peer and not interrupted:
+        try:
+            peer_rows = _run_peer(args, jobs, rows)
+        except KeyboardInterrupt:
+            interrupted = True
     write_json_atomic(args.out / "manifest.json", finish_manifest(
         manifest, status="interrupted" if interrupted else "ok"))
     summary = summarize(rows)
@@ -257,6 +277,10 @@ def run(args: argparse.Namespace) -> int:
                    complete=not interrupted, rows=len(rows), jobs=len(jobs))
     (args.out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
     print(format_table(summary))
+    if peer_rows:
+        from eval.bench.report import format_peer_table
+
+        print(format_peer_table(rows, peer_rows))
     figs = [] if args.no_plots or not rows else plot_figures(summary, args.out)
     print(f"wrote {results_path} ({len(rows)}/{len(jobs)} rows), {args.out / 'summary.json'}"
           + "".join(f", {p}" for p in figs))
@@ -268,6 +292,27 @@ def run(args: argparse.Namespace) -> int:
         print(f"scenario count={r['count']} index={r['index']} "
               f"seed={r.get('scenario_seed')}: {what}", file=sys.stderr)
     return 1 if bad else 0
+
+
+def _run_peer(args: argparse.Namespace, jobs: list[Any], rows: list[dict[str, Any]]
+              ) -> list[dict[str, Any]]:
+    """The same scenarios with OMPL BIT* (after vvplan's rows, in this process, one by one)."""
+    from eval.bench.peer_ompl import plan_ompl
+    from eval.bench.runner import _job_scenario
+
+    budget_s = (args.budget_ms if args.budget_ms is not None else 300.0) / 1000.0
+    out: list[dict[str, Any]] = []
+    with (args.out / "peer_ompl.jsonl").open("w", encoding="utf-8") as fh:
+        for job, row in zip(jobs, rows, strict=False):
+            scenario, scen_seed = _job_scenario(job)
+            peer = plan_ompl(scenario, budget_s=budget_s, seed=args.seed)
+            peer.update(count=job.count, index=job.index, scenario_seed=scen_seed,
+                        scenario_file=job.scenario_path, budget_ms=1000.0 * budget_s,
+                        vvplan_status=row.get("status"))
+            fh.write(json.dumps(peer) + "\n")
+            fh.flush()
+            out.append(peer)
+    return out
 
 
 def _run_ablation(args: argparse.Namespace) -> int:
