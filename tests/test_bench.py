@@ -304,6 +304,16 @@ def test_bench_cli_scenario_file(tmp_path: Path) -> None:
     assert rows[1]["scenario_file"] == files[3]
 
 
+def test_bench_cli_robotx(tmp_path: Path) -> None:
+    """--robotx: the 10 RobotX plans (perceived dock, 9 field legs), each solved and certified."""
+    out = tmp_path / "o"
+    assert main(["bench", "--robotx", "--check", "--out", str(out), "--no-plots"]) == 0
+    rows = [json.loads(x) for x in (out / "results.jsonl").read_text().splitlines()]
+    assert len(rows) == 10
+    assert [Path(r["scenario_file"]).name for r in rows][:2] == ["dock.json", "field_leg1.json"]
+    assert all(r["found"] and r["check_ok"] and r["status"] == "optimal" for r in rows), rows
+
+
 @pytest.mark.parametrize(
     "argv",
     [["--counts", "a,b"], ["--scenarios", "0"], ["--workers", "0"], ["--budget-ms", "-1"],

@@ -107,6 +107,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help=f"--ablate: scenes per hard family (default {ABLATE_FAMILY_SEEDS})")
     p.add_argument("--no-robotx", action="store_true",
                    help="--ablate: leave out the RobotX scenes")
+    p.add_argument("--robotx", action="store_true",
+                   help="plan the 10 RobotX 2018 plans (the perceived dock and the 9 field legs "
+                        "as perceived) instead of random draws (with --scenario-file: as well)")
     p.add_argument("--peer", choices=("ompl",), default=None,
                    help="also plan every scenario with OMPL's BIT* (Dubins space) for the "
                         "budget (--budget-ms, default 300 ms): peer_ompl.jsonl and a side-by-"
@@ -134,12 +137,22 @@ def _jobs(args: argparse.Namespace):  # -> list[BenchJob]
     from eval.bench.runner import BenchJob, make_jobs
 
     params = _params(args)
-    if args.scenario_file:
+    files = list(args.scenario_file or [])
+    if args.robotx:
+        from eval.bench.ablation import DOCK_PERCEIVED, FIELD_LEGS
+
+        files += [DOCK_PERCEIVED] + [FIELD_LEGS / f"field_leg{i}.json" for i in range(1, 10)]
+    if files:
+        import warnings
+
         from eval.formats import load_scenario
 
         jobs = []
-        for i, path in enumerate(args.scenario_file):
-            scen = load_scenario(path)  # validates early: bad file -> InputError, exit 2
+        for i, path in enumerate(files):
+            with warnings.catch_warnings():   # the perceived dock is repaired on every load
+                if args.robotx:
+                    warnings.simplefilter("ignore", UserWarning)
+                scen = load_scenario(path)  # validates early: bad file -> InputError, exit 2
             jobs.append(BenchJob(count=len(scen.obstacles), index=i, seed=args.seed,
                                  mode=args.mode, budget_ms=args.budget_ms,
                                  params=replace(scen.params, options=params.options),
@@ -179,6 +192,7 @@ def _validate(args: argparse.Namespace) -> None:
                           ("--budget-ms", args.budget_ms is not None),
                           ("--mode batch", args.mode != "anytime"),
                           ("--scenario-file", bool(args.scenario_file)),
+                          ("--robotx", args.robotx),
                           ("--variant", args.variant != "default")):
             if bad:
                 raise InputError(f"{flag} does not apply to --ablate (it plans every variant "
@@ -235,6 +249,7 @@ def run(args: argparse.Namespace) -> int:
         "executor": args.executor,
         "address": args.address,
         "scenario_files": [str(p) for p in args.scenario_file] if args.scenario_file else None,
+        "robotx": args.robotx,
         "check": args.check,
         "argv": sys.argv,
     }
