@@ -74,7 +74,13 @@ import numpy as np
 import shapely
 
 from planner.escape import can_escape, manoeuvres, near_groups, turning_circles_blocked
-from planner.geometry import CollisionChecker, Obstacles, working_outlines
+from planner.geometry import (
+    BuildCancelled,
+    CollisionChecker,
+    Obstacles,
+    _never,
+    working_outlines,
+)
 from planner.roadmap import DubinsEdgeCache, Roadmap
 from planner.search import shortest_path
 from planner.smoothing import Smoother, SmoothResult
@@ -224,6 +230,18 @@ class _Query:
         else:
             self.obs = Obstacles(pl._outlines, p, self.start, self.goal, base=pl._base)
         self.profile["buffer"] = self.clock() - t
+        if self.mode == "anytime":
+            self.obs.cancelled = self.cond     # large groups poll it while they are built
+        try:
+            return self._run_query()
+        except BuildCancelled:
+            return self._interrupted()
+        finally:
+            self.obs.cancelled = _never
+
+    def _run_query(self) -> PlanResult:
+        p = self.p
+        pl = self.pl
         obs = self.obs
         if obs.clearance(self.start.x, self.start.y) <= p.d_min_m or not self._inside(self.start):
             return self._result(PlanStatus.INVALID_START, TerminationReason.COMPLETED)

@@ -49,7 +49,7 @@ import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from functools import cached_property
-from typing import TypeVar
+from typing import TypeVar, cast
 
 import numpy as np
 import shapely
@@ -77,6 +77,18 @@ def buffer_distance(d_m: float, quad_segs: int, margin_m: float = _MARGIN_M) -> 
 # does; objects with few vertices (16-gon balls, hand-made scenes) are buffered in one step.
 _JAGGED_VERTICES = 64
 _FIRST_GROW_M = 0.3
+# Groups of more objects than this unite their buffers chunk by chunk, polling the termination
+# condition in between (issue 13 part 4: a 1500-object group of a 2000-object map takes ~0.25 s
+# per union, which a 300 ms budget cannot wait for).
+_UNION_CHUNK = 128
+
+
+class BuildCancelled(Exception):
+    """The termination condition fired while a group's geometry was being built."""
+
+
+def _never() -> bool:
+    return False
 
 
 def grow(polys: NDArray[np.object_], d_m: float, quad_segs: int) -> NDArray[np.object_]:
@@ -206,21 +218,37 @@ class Group:
     def _get(self, key: str, make: Callable[[], _T]) -> _T:
         if key not in self._static:
             self._static[key] = make()
-        return self._static[key]  # type: ignore[return-value]
+        return cast(_T, self._static[key])
+
+    def _union(self, key: str, parts: NDArray[np.object_]) -> shapely.Geometry:
+        """union_all(parts); for a group of many objects in chunks of `_UNION_CHUNK`, polling
+        `Obstacles.cancelled` between them (raises BuildCancelled; the chunks done are kept
+        in `static`, so the next query on the map goes on from there)."""
+        if len(parts) <= _UNION_CHUNK:
+            return shapely.union_all(parts) if len(parts) > 1 else parts[0]
+        done = cast(list[shapely.Geometry], self._static.setdefault(key + "_chunks", []))
+        for c0 in range(len(done) * _UNION_CHUNK, len(parts), _UNION_CHUNK):
+            if self._obs.cancelled():
+                raise BuildCancelled
+            done.append(shapely.union_all(parts[c0:c0 + _UNION_CHUNK]))
+        if self._obs.cancelled():
+            raise BuildCancelled
+        out = shapely.union_all(np.asarray(done, dtype=object))
+        del self._static[key + "_chunks"]
+        return out
 
     @property
     def b(self) -> shapely.Geometry:
         """Union of the objects' d_safe buffers."""
         def make() -> shapely.Geometry:
-            b_each = self._obs.b_of(self.objects)
-            return shapely.union_all(b_each) if len(b_each) > 1 else b_each[0]
+            return self._union("b", self._obs.b_of(self.objects))
         return self._get("b", make)
 
     @property
     def k(self) -> shapely.Geometry:
         """Union of the K buffers (Voronoi sites)."""
         obs = self._obs
-        return self._get("k", lambda: shapely.union_all(grow(
+        return self._get("k", lambda: self._union("k", grow(
             obs.polys[self.objects], obs.dk, obs.params.buffer_quad_segs)))
 
     @cached_property
@@ -464,6 +492,8 @@ class Obstacles:
         (buffers, groups, AABBs, trees, group geometry that does not depend on SG) are reused
         (several queries on one map)."""
         self.params = params
+        # polled while large groups are built (Group._union); the query sets it
+        self.cancelled: Callable[[], bool] = _never
         q = params.buffer_quad_segs
         self.dk = buffer_distance(params.d_min_m, q)
         self.db = buffer_distance(params.d_safe_m, q)

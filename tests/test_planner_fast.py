@@ -92,3 +92,36 @@ def test_first_paths_found_before_the_links_pass_the_checker() -> None:
         assert a.found and check_plan(sc, a.to_json()).ok
         assert a.stats["edges"] < b.stats["edges"], leg
         assert a.cost is not None and b.cost is not None
+
+
+def _grid() -> list[shapely.Polygon]:
+    """150 small squares 3 m apart: their d_safe buffers make ONE group (> _UNION_CHUNK)."""
+    return [shapely.box(x, y, x + 0.6, y + 0.6)
+            for x in np.arange(0.0, 30.0, 3.0) for y in np.arange(0.0, 45.0, 3.0)]
+
+
+def test_a_large_group_is_built_in_chunks_that_poll_the_deadline() -> None:
+    """Issue 13 part 4: the union of a big group's buffers polls the termination condition;
+    an interrupted build keeps its chunks, and the next query on the map finishes it and plans
+    exactly what a cold planner plans."""
+    from planner import VVPlanner
+    from planner.geometry import _UNION_CHUNK
+    from planner.termination import Deadline
+
+    polys = _grid()
+    assert len(polys) > _UNION_CHUNK
+    box = (-60.0, -60.0, 90.0, 110.0)
+    s, g = Pose2D(-30.0, 20.0, 0.0), Pose2D(60.0, 20.0, 0.0)
+    warm = VVPlanner(polys, bounds=box)
+    cut = warm.plan(s, g, termination=Deadline(0.0005))
+    assert cut.status is PlanStatus.INTERRUPTED
+    static = warm._base._group_static[0] if warm._base is not None else {}
+    # the direct curve crosses the grid, so its check builds the group: cancelled in there
+    assert "b" not in static and "b_chunks" in static   # the union was not finished ...
+    full = warm.plan(s, g)                         # ... and is finished by the next query
+    cold = VVPlanner(polys, bounds=box).plan(s, g)
+    assert full.status is cold.status is PlanStatus.OPTIMAL
+    assert full.cost == cold.cost and np.array_equal(full.poses, cold.poses)
+    assert "b" in static and "b_chunks" not in static
+    one = shapely.union_all(warm._base.b_of(np.arange(len(polys))))
+    assert static["b"].symmetric_difference(one).area < 1e-6 * one.area
