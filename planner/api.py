@@ -28,6 +28,10 @@ that is due is built in that one step. After the first path an iteration adds up
 options.groups_per_step (6) groups, the next unpruned ones in queue order (one A* and one
 smoothing per step, not per group; the groups that pruning would have dropped mid-step only add
 work, never change the optimum).
+Deferred links (options.defer_links, fast first path): before the first path a group step
+adds its nodes, ∂b, V′, relief and e_s / e_g edges, runs A* (and smoothing) on that, and only
+then adds the step's bitangents and port curves (cases 2–4, most of the candidates) and
+searches again — in the same iteration, pruned by the bound of a path found in between.
 Early no-path stop: the paper stops once the objects within 2r of n_s / n_g are in R and n_s
 (or n_g) still has no edge. Taken literally that is not sound (a farther node can still be
 reachable), so by default (options.termination = "escape_proof") we stop only on a PROOF,
@@ -46,7 +50,14 @@ Because every edge depends only on its two nodes and the true B′, the anytime 
 batch roadmap restricted to the added groups, and pruning only removes groups that cannot
 improve the bound — so, run to completion, anytime returns the batch path (same cost).
 IterationEvent.cost is the ROADMAP cost (A*) of the best path so far (monotone); PlanResult.cost
-is the length of the emitted smoothed path. The termination condition is checked between stages
+is the length of the emitted smoothed path. Honest ranking (options.rank_by_smoothed): the path
+emitted is the SHORTEST smoothed, checked path among the roadmap paths smoothed so far, so a
+result under a budget is never shorter than the one at completion (docking scene: the roadmap
+path of 75.43 m smooths to 69.75 m, the roadmap optimum of 70.58 m to 70.00 m; the paper's
+ranking returned 70.00 m as "optimal" after 69.75 m under MaxIterations(2)). Batch smooths only
+the roadmap optimum, so at completion anytime's roadmap cost equals batch's and its path is at
+most as long. When R has paths but every one tried fails smoothing, the status is
+smoothing_failed, not no_path. The termination condition is checked between stages
 as well as between iterations. If smoothing cannot keep clearance, the offending roadmap edge is
 banned and A* re-run (next-best path), up to `_MAX_FALLBACKS` times.
 """
@@ -63,10 +74,16 @@ import numpy as np
 import shapely
 
 from planner.escape import can_escape, manoeuvres, near_groups, turning_circles_blocked
-from planner.geometry import CollisionChecker, Obstacles
-from planner.roadmap import Roadmap
+from planner.geometry import (
+    BuildCancelled,
+    CollisionChecker,
+    Obstacles,
+    _never,
+    working_outlines,
+)
+from planner.roadmap import DubinsEdgeCache, Roadmap
 from planner.search import shortest_path
-from planner.smoothing import Smoother
+from planner.smoothing import Smoother, SmoothResult
 from planner.termination import Never, TerminationCondition
 from planner.types import (
     IterationEvent,
@@ -109,15 +126,21 @@ class VVPlanner:
         for i, o in enumerate(polys):
             if not isinstance(o, shapely.Geometry) or o.geom_type not in ("Polygon", "MultiPolygon"):
                 raise TypeError(f"obstacles[{i}] must be a shapely Polygon, got {type(o).__name__}")
+        box: tuple[float, float, float, float] | None = None
         if bounds is not None:
             b = tuple(float(v) for v in bounds)
             if len(b) != 4 or not (b[0] < b[2] and b[1] < b[3]):
                 raise ValueError(f"bounds must be (xmin, ymin, xmax, ymax) with min < max, got {bounds}")
-            bounds = b  # type: ignore[assignment]
+            box = (b[0], b[1], b[2], b[3])
         self.obstacles = polys
+        # what the planner plans around (PlannerOptions.outline_tolerance_m: jagged outlines
+        # replaced by simplified polygons that contain them)
+        self._outlines = working_outlines(polys, params.options.outline_tolerance_m)
         self.params = params
-        self.bounds = bounds
+        self.bounds = box
         self._base: Obstacles | None = None
+        # Dubins edges checked on this map, reused by later queries (planner/roadmap.py)
+        self.edge_cache = DubinsEdgeCache()
 
     def plan(self, start: Pose2D, goal: Pose2D, *, mode: Literal["anytime", "batch"] = "anytime",
              termination: TerminationCondition | None = None,
@@ -147,7 +170,9 @@ def plan(obstacles: Sequence[shapely.Geometry], start: Pose2D, goal: Pose2D, *,
 
 class _Query:
     def __init__(self, planner: VVPlanner, start: Pose2D, goal: Pose2D, mode: str,
-                 cond: TerminationCondition, on_iteration, on_snapshot) -> None:  # type: ignore[no-untyped-def]
+                 cond: TerminationCondition,
+                 on_iteration: Callable[[IterationEvent], None] | None,
+                 on_snapshot: Callable[[RoadmapSnapshot], None] | None) -> None:
         self.pl = planner
         self.p = planner.params
         self.start = start
@@ -161,12 +186,13 @@ class _Query:
         self.events: list[IterationEvent] = []
         self.best_cost = math.inf          # roadmap cost of the emitted path
         self.best_edges = np.empty(0, np.int64)
-        self.emitted = None                # SmoothResult
+        self.emitted: SmoothResult | None = None
         self.first_path_s: float | None = None
         self.iteration = 0
         self.objects_added = 0
         self.manoeuvre_nodes = 0
         self._escape_done: set[int] = set()
+        self.smoothing_failures = 0        # roadmap paths that did not survive smoothing
 
     def _elapsed(self) -> float:
         return self.clock() - self.t0
@@ -178,14 +204,19 @@ class _Query:
                  "edges": 0 if rm is None else rm.n_edges,
                  "iterations": self.iteration,
                  "manoeuvre_nodes": self.manoeuvre_nodes}
-        found = self.emitted is not None
+        em = self.emitted
+        found = em is not None
         if status in (PlanStatus.OPTIMAL, PlanStatus.NO_PATH):
             status = PlanStatus.OPTIMAL if found else PlanStatus.NO_PATH
-        poses = self.emitted.poses if found else np.empty((0, 3))
-        return PlanResult(status=status, cost=self.emitted.cost if found else None,
+        if status == PlanStatus.NO_PATH and self.smoothing_failures:
+            status = PlanStatus.SMOOTHING_FAILED   # R had paths; none survived smoothing
+        stats["smoothing_failures"] = self.smoothing_failures
+        poses = em.poses if em is not None else np.empty((0, 3))
+        return PlanResult(status=status, cost=em.cost if em is not None else None,
                           poses=poses, first_path_s=self.first_path_s,
                           total_s=self._elapsed(), termination=reason, stats=stats,
-                          iterations=tuple(self.events), profile=dict(self.profile))
+                          iterations=tuple(self.events), profile=dict(self.profile),
+                          roadmap_cost=self.best_cost if math.isfinite(self.best_cost) else None)
 
     def run(self) -> PlanResult:
         self.t0 = self.clock()
@@ -194,11 +225,23 @@ class _Query:
         pl = self.pl
         t = self.clock()
         if pl._base is None:
-            pl._base = Obstacles(pl.obstacles, p, self.start, self.goal)
+            pl._base = Obstacles(pl._outlines, p, self.start, self.goal)
             self.obs = pl._base
         else:
-            self.obs = Obstacles(pl.obstacles, p, self.start, self.goal, base=pl._base)
+            self.obs = Obstacles(pl._outlines, p, self.start, self.goal, base=pl._base)
         self.profile["buffer"] = self.clock() - t
+        if self.mode == "anytime":
+            self.obs.cancelled = self.cond     # large groups poll it while they are built
+        try:
+            return self._run_query()
+        except BuildCancelled:
+            return self._interrupted()
+        finally:
+            self.obs.cancelled = _never
+
+    def _run_query(self) -> PlanResult:
+        p = self.p
+        pl = self.pl
         obs = self.obs
         if obs.clearance(self.start.x, self.start.y) <= p.d_min_m or not self._inside(self.start):
             return self._result(PlanStatus.INVALID_START, TerminationReason.COMPLETED)
@@ -208,7 +251,7 @@ class _Query:
         self.checker = CollisionChecker(obs, refine_all=self.mode == "batch", bounds=pl.bounds)
         self.profile["buffer"] += self.clock() - t
         self.rm = Roadmap(obs, self.checker, p, self.start, self.goal, profile=self.profile,
-                          clock=self.clock)
+                          clock=self.clock, edge_cache=pl.edge_cache)
         self.smoother = Smoother(obs.polys, p, self.checker.in_bounds)
         t = self.clock()
         for key, pose in ((0, self.start), (1, self.goal)):
@@ -261,11 +304,17 @@ class _Query:
                 self.best_cost = res.cost
                 if self.mode == "anytime" and self.p.options.edge_pruning:
                     rm.bound = res.cost * (1 + 1e-9) + 1e-9
-                self.best_edges = res.edge_ids
-                self.emitted = sm
+                em = self.emitted
+                if (em is None or not self.p.options.rank_by_smoothed
+                        or sm.cost is None or em.cost is None or sm.cost < em.cost):
+                    # PlannerOptions.rank_by_smoothed: a cheaper roadmap path whose smoothed
+                    # path is longer does not replace the one emitted (it still bounds c)
+                    self.best_edges = res.edge_ids
+                    self.emitted = sm
                 if self.first_path_s is None:
                     self.first_path_s = self._elapsed()
                 return
+            self.smoothing_failures += 1
             rm.banned.add(int(res.edge_ids[sm.fail_edge]))
 
     def _smoothing_cancel(self) -> Callable[[], bool] | None:
@@ -474,7 +523,8 @@ class _Query:
                     now.add(g)                             # a start / goal inside b needs it
                 else:
                     later.append((key, g))
-            ok = self.rm.add_groups(gs, cancelled=self.cond, vprime=now)
+            ok = self.rm.add_groups(gs, cancelled=self.cond, vprime=now,
+                                    defer_links=opts.defer_links and self.emitted is None)
             self.objects_added += sum(len(obs.members[g]) for g in gs)
             if not ok:
                 return self._interrupted()
@@ -482,6 +532,12 @@ class _Query:
                 heapq.heappush(vq, (key, g))
                 vq_lb[g] = float(lb[obs.members[g]].min())
             self._search_and_smooth()                      # A*, bound c, smoothing
+            if self.rm.pending:
+                # PlannerOptions.defer_links: the step's bitangents and port curves, pruned by
+                # the bound of a path found without them (same step, same iteration)
+                if self.cond() or not self.rm.add_pending(cancelled=self.cond):
+                    return self._interrupted()
+                self._search_and_smooth()
             if (self._paper_stop(in_r) if opts.termination == "paper"
                     else self._proven_no_path(gs) or self._trapped(in_r)):
                 self._emit()

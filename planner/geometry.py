@@ -49,7 +49,7 @@ import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from functools import cached_property
-from typing import TypeVar
+from typing import TypeVar, cast
 
 import numpy as np
 import shapely
@@ -68,12 +68,91 @@ def buffer_distance(d_m: float, quad_segs: int, margin_m: float = _MARGIN_M) -> 
     return d_m / math.cos(math.pi / (4 * quad_segs)) + margin_m
 
 
+# Objects with more vertices than this (perceived outlines: the RobotX dock has 990) are grown
+# in two steps, buffer(buffer(o, s), d − s) with s = _FIRST_GROW_M: GEOS's offset of a jagged
+# outline by the full d nodes every pair of overlapping offset pieces (a 1000-vertex outline:
+# 0.87 s for d_safe), the small first step fills the jags finer than s (0.03 s), after which
+# the rest is cheap (0.09 s). Each step contains the true offset by its distance (inscribed
+# joins, `buffer_distance`), so the result contains the true d-offset as a one-step buffer
+# does; objects with few vertices (16-gon balls, hand-made scenes) are buffered in one step.
+_JAGGED_VERTICES = 64
+_FIRST_GROW_M = 0.3
+# Groups of more objects than this unite their buffers chunk by chunk, polling the termination
+# condition in between (issue 13 part 4: a 1500-object group of a 2000-object map takes ~0.25 s
+# per union, which a 300 ms budget cannot wait for).
+_UNION_CHUNK = 128
+
+
+class BuildCancelled(Exception):
+    """The termination condition fired while a group's geometry was being built."""
+
+
+def _never() -> bool:
+    return False
+
+
+def grow(polys: NDArray[np.object_], d_m: float, quad_segs: int) -> NDArray[np.object_]:
+    """buffer(polys, d_m), in two steps for objects with many vertices (see above)."""
+    polys = np.asarray(polys, dtype=object)
+    out = np.empty(len(polys), dtype=object)
+    many = shapely.get_num_coordinates(polys) > _JAGGED_VERTICES + 1
+    two = many & (d_m > 2.0 * _FIRST_GROW_M)
+    if (~two).any():
+        out[~two] = shapely.buffer(polys[~two], d_m, quad_segs=quad_segs)
+    if two.any():
+        first = shapely.buffer(polys[two], _FIRST_GROW_M, quad_segs=quad_segs)
+        out[two] = shapely.buffer(first, d_m - _FIRST_GROW_M, quad_segs=quad_segs)
+    return out
+
+
+def working_outlines(polys: Sequence[shapely.Geometry], tolerance_m: float
+                     ) -> list[shapely.Geometry]:
+    """The polygons the planner works with: an object of more than `_JAGGED_VERTICES`
+    vertices is replaced by its Douglas–Peucker simplification (tolerance_m, topology kept)
+    grown by tolerance_m with mitred joins — a polygon of few vertices that CONTAINS the object
+    (every point of the outline lies within tolerance_m of the simplified one), so every
+    clearance the planner certifies against it holds for the object. The RobotX dock as
+    perceived: 952 vertices → 396 at 0.01 m. Other objects, and tolerance_m = 0, unchanged."""
+    out = list(polys)
+    if tolerance_m <= 0 or not out:
+        return out
+    arr = np.asarray(out, dtype=object)
+    many = np.flatnonzero(shapely.get_num_coordinates(arr) > _JAGGED_VERTICES + 1)
+    if len(many):
+        simple = shapely.simplify(arr[many], tolerance_m, preserve_topology=True)
+        cover = shapely.buffer(simple, tolerance_m * (1.0 + 1e-6), join_style="mitre",
+                               mitre_limit=5.0)
+        for i, c in zip(many.tolist(), cover, strict=True):
+            out[i] = c
+    return out
+
+
 def channel_width_m(params: PlannerParams) -> float:
     """Free channels narrower than this between two b's join their groups:
     `options.channel_width_m` (1 m ours, 0 = the paper's overlapping buffers only), capped at r
     (measured: joining up to r = 2.5 m made V′ ~30 % slower at 500 random objects for no gain on
     the RobotX field, whose slivers are 0.3–0.45 m wide at their narrowest)."""
     return min(params.options.channel_width_m, params.turn_radius_m)
+
+
+def relief_discs(params: PlannerParams, start: Pose2D, goal: Pose2D
+                 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Centres (k, 2) and radii (k,) of the discs whose polygons make up `relief_region`."""
+    r_sg = params.d_sg_m / 2.0
+    r = params.turn_radius_m
+    r_turn = r / math.cos(math.pi / (4 * _SG_QUAD_SEGS)) + _TOUCH_EPS_M
+    centres: list[tuple[float, float]] = []
+    radii: list[float] = []
+    for p in (start, goal):
+        if r_sg > 0:
+            centres.append((p.x, p.y))
+            radii.append(r_sg)
+        if r > 0 and params.options.sg_turning_discs:
+            nx, ny = -math.sin(p.heading_rad), math.cos(p.heading_rad)
+            for side in (1.0, -1.0):
+                centres.append((p.x + side * r * nx, p.y + side * r * ny))
+                radii.append(r_turn)
+    return np.array(centres, dtype=np.float64).reshape(-1, 2), np.array(radii, dtype=np.float64)
 
 
 def relief_region(params: PlannerParams, start: Pose2D, goal: Pose2D) -> shapely.Geometry:
@@ -92,24 +171,10 @@ def relief_region(params: PlannerParams, start: Pose2D, goal: Pose2D) -> shapely
     forbids although it never comes near K. The turning discs are CIRCUMSCRIBED polygons
     (radius r / cos(π/64) + 1 mm) so that an arc on the turning circle lies inside them. K is
     never relieved: B′ = (B − SG) ∪ K keeps the d_min guarantee."""
-    r_sg = params.d_sg_m / 2.0
-    r = params.turn_radius_m
-    r_turn = r / math.cos(math.pi / (4 * _SG_QUAD_SEGS)) + _TOUCH_EPS_M
-    centres: list[tuple[float, float]] = []
-    radii: list[float] = []
-    for p in (start, goal):
-        if r_sg > 0:
-            centres.append((p.x, p.y))
-            radii.append(r_sg)
-        if r > 0 and params.options.sg_turning_discs:
-            nx, ny = -math.sin(p.heading_rad), math.cos(p.heading_rad)
-            for side in (1.0, -1.0):
-                centres.append((p.x + side * r * nx, p.y + side * r * ny))
-                radii.append(r_turn)
-    if not centres:
+    centres, radii = relief_discs(params, start, goal)
+    if not len(centres):
         return shapely.Polygon()
-    parts = shapely.buffer(shapely.points(np.array(centres)), np.array(radii),
-                           quad_segs=_SG_QUAD_SEGS)
+    parts = shapely.buffer(shapely.points(centres), radii, quad_segs=_SG_QUAD_SEGS)
     return shapely.union_all(parts)
 
 
@@ -153,22 +218,38 @@ class Group:
     def _get(self, key: str, make: Callable[[], _T]) -> _T:
         if key not in self._static:
             self._static[key] = make()
-        return self._static[key]  # type: ignore[return-value]
+        return cast(_T, self._static[key])
+
+    def _union(self, key: str, parts: NDArray[np.object_]) -> shapely.Geometry:
+        """union_all(parts); for a group of many objects in chunks of `_UNION_CHUNK`, polling
+        `Obstacles.cancelled` between them (raises BuildCancelled; the chunks done are kept
+        in `static`, so the next query on the map goes on from there)."""
+        if len(parts) <= _UNION_CHUNK:
+            return shapely.union_all(parts) if len(parts) > 1 else parts[0]
+        done = cast(list[shapely.Geometry], self._static.setdefault(key + "_chunks", []))
+        for c0 in range(len(done) * _UNION_CHUNK, len(parts), _UNION_CHUNK):
+            if self._obs.cancelled():
+                raise BuildCancelled
+            done.append(shapely.union_all(parts[c0:c0 + _UNION_CHUNK]))
+        if self._obs.cancelled():
+            raise BuildCancelled
+        out = shapely.union_all(np.asarray(done, dtype=object))
+        del self._static[key + "_chunks"]
+        return out
 
     @property
     def b(self) -> shapely.Geometry:
         """Union of the objects' d_safe buffers."""
         def make() -> shapely.Geometry:
-            b_each = self._obs.b_of(self.objects)
-            return shapely.union_all(b_each) if len(b_each) > 1 else b_each[0]
+            return self._union("b", self._obs.b_of(self.objects))
         return self._get("b", make)
 
     @property
     def k(self) -> shapely.Geometry:
         """Union of the K buffers (Voronoi sites)."""
         obs = self._obs
-        return self._get("k", lambda: shapely.union_all(shapely.buffer(
-            obs.polys[self.objects], obs.dk, quad_segs=obs.params.buffer_quad_segs)))
+        return self._get("k", lambda: self._union("k", grow(
+            obs.polys[self.objects], obs.dk, obs.params.buffer_quad_segs)))
 
     @cached_property
     def k_relieved(self) -> shapely.Geometry:
@@ -411,6 +492,8 @@ class Obstacles:
         (buffers, groups, AABBs, trees, group geometry that does not depend on SG) are reused
         (several queries on one map)."""
         self.params = params
+        # polled while large groups are built (Group._union); the query sets it
+        self.cancelled: Callable[[], bool] = _never
         q = params.buffer_quad_segs
         self.dk = buffer_distance(params.d_min_m, q)
         self.db = buffer_distance(params.d_safe_m, q)
@@ -465,8 +548,7 @@ class Obstacles:
         miss = np.flatnonzero(shapely.is_missing(have))
         if len(miss):
             todo = np.unique(idx[miss])
-            self._b_each[todo] = shapely.buffer(self.polys[todo], self.db,
-                                                quad_segs=self.params.buffer_quad_segs)
+            self._b_each[todo] = grow(self.polys[todo], self.db, self.params.buffer_quad_segs)
             have = self._b_each[idx]
         return have
 

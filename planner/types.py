@@ -82,6 +82,24 @@ class PlannerOptions:
     terminal_edges     default "tangent" | paper "all" (Alg. 2 l.7–8, Alg. 3 l.11–12: e_s =
                        Dubins(n_s, n_B)). "all": every boundary node; "tangent": boundary nodes
                        on a supporting line from n_s / to n_g, plus every one within d_SG.
+    rank_by_smoothed   default True | paper False (§3.3 smooths the A* path; the result is the
+                       path of the least ROADMAP cost). Ours keeps, among the roadmap paths the
+                       anytime loop has smoothed, the one whose smoothed, checked path is
+                       shortest: an "optimal" result is then never longer than one returned
+                       earlier under a budget (the bound c used for pruning stays the roadmap
+                       cost, so the roadmap itself is unchanged).
+    defer_links        default True | paper False (Alg. 3 adds a group with all its edges).
+                       Ours, before the first path: a group step adds its nodes, ∂b, V′, the
+                       relief and the e_s / e_g edges, searches, and only then (the next step)
+                       the bitangents and port curves of cases 2–4, pruned by the bound of the
+                       path found meanwhile: a fast first path, and the same optimum.
+    outline_tolerance_m default 0.01 | paper 0.0 (the paper's objects are given polygons).
+                       An object of more than 64 vertices (a perceived outline) is planned
+                       around the Douglas–Peucker simplification at this tolerance grown by
+                       it (geometry.working_outlines: contains the object, far fewer ring
+                       nodes and Voronoi sites); 0 plans around the outline as given. Kept
+                       small: the perceived docking slot leaves the goal 3 cm outside K, and
+                       0.02 m already closes it (no_path).
     """
 
     sg_diameter_r: float = 4.0
@@ -96,6 +114,9 @@ class PlannerOptions:
     directed_vprime: bool = True
     edge_pruning: bool = True
     terminal_edges: str = "tangent"
+    rank_by_smoothed: bool = True
+    defer_links: bool = True
+    outline_tolerance_m: float = 0.01
 
     def __post_init__(self) -> None:
         if not (isinstance(self.sg_diameter_r, (int, float)) and math.isfinite(self.sg_diameter_r)
@@ -112,6 +133,10 @@ class PlannerOptions:
                 and math.isfinite(self.channel_width_m) and self.channel_width_m >= 0):
             raise ValueError("PlannerOptions.channel_width_m must be >= 0, "
                              f"got {self.channel_width_m!r}")
+        if not (isinstance(self.outline_tolerance_m, (int, float))
+                and math.isfinite(self.outline_tolerance_m) and self.outline_tolerance_m >= 0):
+            raise ValueError("PlannerOptions.outline_tolerance_m must be >= 0, "
+                             f"got {self.outline_tolerance_m!r}")
         if not (isinstance(self.groups_per_step, int) and self.groups_per_step >= 1):
             raise ValueError("PlannerOptions.groups_per_step must be an integer >= 1, "
                              f"got {self.groups_per_step!r}")
@@ -130,7 +155,8 @@ class PlannerOptions:
         return cls(sg_diameter_r=3.0, sg_turning_discs=False, termination="paper",
                    object_order="segment", deferred_vprime=False, manoeuvre_nodes=False,
                    channel_width_m=0.0, concavity_vprime=False, groups_per_step=1,
-                   directed_vprime=False, edge_pruning=False, terminal_edges="all")
+                   directed_vprime=False, edge_pruning=False, terminal_edges="all",
+                   rank_by_smoothed=False, defer_links=False, outline_tolerance_m=0.0)
 
     @classmethod
     def for_variant(cls, name: str) -> PlannerOptions:
@@ -222,6 +248,9 @@ class PlanStatus(str, enum.Enum):
     OPTIMAL = "optimal"            # roadmap complete (anytime queue emptied), best path returned
     INTERRUPTED = "interrupted"    # a termination condition fired; best path so far returned
     NO_PATH = "no_path"            # no path exists in the roadmap
+    # roadmap paths exist, but none of those tried survived smoothing (curvature <= 1/r with
+    # clearance > d_min): not proof that no path exists, so not reported as no_path
+    SMOOTHING_FAILED = "smoothing_failed"
     INVALID_START = "invalid_start"  # start inside K (closer than d_min to an obstacle)
     INVALID_GOAL = "invalid_goal"    # goal inside K
 
@@ -248,7 +277,12 @@ class IterationEvent:
 
 @dataclass(frozen=True, slots=True)
 class PlanResult:
-    """A planning result. `poses` samples the final smoothed path (N, 3): x, y, heading_rad."""
+    """A planning result. `poses` samples the final smoothed path (N, 3): x, y, heading_rad.
+
+    cost: length of that smoothed path (m). roadmap_cost: A* cost in the roadmap R of the best
+    roadmap path found (the bound c; None: none). With PlannerOptions.rank_by_smoothed the
+    emitted path may come from an earlier, dearer roadmap path whose smoothed path is shorter.
+    """
 
     status: PlanStatus
     cost: float | None
@@ -259,6 +293,7 @@ class PlanResult:
     stats: dict[str, int] = field(default_factory=dict)
     iterations: tuple[IterationEvent, ...] = ()
     profile: dict[str, float] = field(default_factory=dict)
+    roadmap_cost: float | None = None
 
     @property
     def found(self) -> bool:

@@ -224,7 +224,8 @@ def test_rows_identical_on_local_ray() -> None:
 def test_row_figures_are_consistent() -> None:
     rows = list(run_all(LocalExecutor(1), make_jobs([0, 50], 4, seed=1, check=True)))
     for r in rows:
-        assert r["status"] in {"optimal", "no_path", "invalid_start", "invalid_goal"}, r
+        assert r["status"] in {"optimal", "no_path", "smoothing_failed", "invalid_start",
+                               "invalid_goal"}, r
         assert r["total_s"] <= r["wall_s"] + 1e-9
         if r["found"]:
             assert r["cost"] > 0 and r["check_ok"], r
@@ -301,6 +302,16 @@ def test_bench_cli_scenario_file(tmp_path: Path) -> None:
     rows = [json.loads(x) for x in (out / "results.jsonl").read_text().splitlines()]
     assert [r["count"] for r in rows] == [0, 15]
     assert rows[1]["scenario_file"] == files[3]
+
+
+def test_bench_cli_robotx(tmp_path: Path) -> None:
+    """--robotx: the 10 RobotX plans (perceived dock, 9 field legs), each solved and certified."""
+    out = tmp_path / "o"
+    assert main(["bench", "--robotx", "--check", "--out", str(out), "--no-plots"]) == 0
+    rows = [json.loads(x) for x in (out / "results.jsonl").read_text().splitlines()]
+    assert len(rows) == 10
+    assert [Path(r["scenario_file"]).name for r in rows][:2] == ["dock.json", "field_leg1.json"]
+    assert all(r["found"] and r["check_ok"] and r["status"] == "optimal" for r in rows), rows
 
 
 @pytest.mark.parametrize(

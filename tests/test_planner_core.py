@@ -75,7 +75,8 @@ def test_field_cost_bounds_and_anytime_equals_batch() -> None:
     a = _certified(FIELD, start, goal, mode="anytime")
     b = _certified(FIELD, start, goal, mode="batch")
     assert a.status is PlanStatus.OPTIMAL and b.status is PlanStatus.OPTIMAL
-    assert a.cost == pytest.approx(b.cost, rel=1e-6)
+    assert a.roadmap_cost == pytest.approx(b.roadmap_cost, rel=1e-6)
+    assert a.cost <= b.cost * (1 + 1e-6)      # honest ranking: never longer than batch
     dubins = shortest_path(start, goal, turn_radius_m=P.turn_radius_m).length_m
     assert a.cost >= dubins - 1e-9
     assert a.cost >= start.distance_to(goal)
