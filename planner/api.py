@@ -552,4 +552,4 @@ class _Query:
         if len(members) != 1:
             return True
         o = self.obs.polys[members[0]]
-        return o.area < 0.999 * o.convex_hull.area
+        return bool(o.area < 0.999 * o.convex_hull.area)

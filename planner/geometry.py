@@ -49,7 +49,7 @@ import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from functools import cached_property
-from typing import TypeVar, cast
+from typing import Any, TypeVar, cast
 
 import numpy as np
 import shapely
@@ -188,7 +188,8 @@ def lines_from_points(points_xy: NDArray[np.float64], offsets: NDArray[np.int64]
     """Polylines from concatenated points: path i = points[offsets[i]:offsets[i+1]] (≥ 2 pts)."""
     counts = np.diff(offsets)
     idx = np.repeat(np.arange(len(counts)), counts)
-    return shapely.linestrings(points_xy, indices=idx)
+    lines: NDArray[np.object_] = shapely.linestrings(points_xy, indices=idx)
+    return lines
 
 
 @dataclass
@@ -512,7 +513,7 @@ class Obstacles:
             self.polys = np.asarray(list(obstacles), dtype=object)
             self.n = len(self.polys)
             self.tree = shapely.STRtree(self.polys) if self.n else None
-            self.vprime_cache: dict = {}     # group id -> V′ pieces clipped to b (voronoi.py)
+            self.vprime_cache: dict[int, Any] = {}  # group id -> V′ pieces clipped to b (voronoi.py)
             self._group_static: dict[int, dict[str, object]] = {}    # see Group
             self._static(q)
         self._query_parts(params, start, goal)

@@ -51,4 +51,5 @@ def opposite_sites(m: NDArray[np.float64], seg1: NDArray[np.float64], end1: NDAr
     n2 = np.sqrt(x2 * x2 + y2 * y2)
     ok = (n1 > 1e-9) & (n2 > 1e-9)
     cos = (x1 * x2 + y1 * y2) / np.where(ok, n1 * n2, 1.0)
-    return ok & (cos <= np.cos(np.radians(min_angle_deg)))
+    out: NDArray[np.bool_] = ok & (cos <= np.cos(np.radians(min_angle_deg)))
+    return out

@@ -43,6 +43,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import shapely
@@ -111,7 +112,7 @@ class _Vertices:
     local: list[NDArray[np.int64]] = field(default_factory=list)
     ring_len: list[NDArray[np.int64]] = field(default_factory=list)
 
-    def arrays(self) -> dict[str, NDArray]:
+    def arrays(self) -> dict[str, NDArray[Any]]:
         if not self.xy:
             z2 = np.empty((0, 2))
             zi = np.empty(0, dtype=np.int64)
@@ -196,12 +197,12 @@ def dubins_capsules(a: NDArray[np.float64], word: NDArray[np.int8], seg: NDArray
 class _Pending:
     """Snapshots of one add_groups(defer_links=True) step for add_pending."""
 
-    new_v: dict[str, NDArray]
-    old_v: dict[str, NDArray]
-    old_ports: dict[str, NDArray]
+    new_v: dict[str, NDArray[Any]]
+    old_v: dict[str, NDArray[Any]]
+    old_ports: dict[str, NDArray[Any]]
     new_port_start: int
-    all_v: dict[str, NDArray]
-    all_ports: dict[str, NDArray]
+    all_v: dict[str, NDArray[Any]]
+    all_ports: dict[str, NDArray[Any]]
 
 
 @dataclass
@@ -261,7 +262,7 @@ class Roadmap:
         self.bound = math.inf
         self.local_m = params.d_sg_m   # e_s / e_g also to every boundary node this close
         self._direct_done = False
-        self.cancelled = lambda: False
+        self.cancelled: Cancel = _never
         self._relief_src: list[NDArray[np.int64]] = []   # n_s / n_g ↔ V′ nodes inside SG
         # edges between the nodes of a step's groups and the rest of R (bitangents, cases 3
         # and 4) deferred by add_groups(defer_links=True) until add_pending()
@@ -687,9 +688,9 @@ class Roadmap:
         return True
 
     def _relief_and_port_edges(self, src_l: list[NDArray[np.int64]],
-                               dst_l: list[NDArray[np.int64]], old_ports: dict[str, NDArray],
-                               new_port_start: int, all_v: dict[str, NDArray],
-                               new_v: dict[str, NDArray], t0: float,
+                               dst_l: list[NDArray[np.int64]], old_ports: dict[str, NDArray[Any]],
+                               new_port_start: int, all_v: dict[str, NDArray[Any]],
+                               new_v: dict[str, NDArray[Any]], t0: float,
                                cancelled: Cancel, *, links: bool = True) -> bool:
         """Last stage of a step: the pending relief edges and the ports' Dubins pairs join the
         candidate pairs (src_l, dst_l), which are then checked and added (`links` False: the
@@ -708,8 +709,8 @@ class Roadmap:
         self._dubins(src, dst)
         return True
 
-    def _port_edges(self, old_ports: dict[str, NDArray], new_port_start: int,
-                    all_v: dict[str, NDArray], new_v: dict[str, NDArray], *,
+    def _port_edges(self, old_ports: dict[str, NDArray[Any]], new_port_start: int,
+                    all_v: dict[str, NDArray[Any]], new_v: dict[str, NDArray[Any]], *,
                     links: bool = True
                     ) -> tuple[list[NDArray[np.int64]], list[NDArray[np.int64]]]:
         """Dubins candidate pairs of the ports registered since `new_port_start`: e_s / e_g,
@@ -734,9 +735,9 @@ class Roadmap:
             dst_l += d
         return src_l, dst_l
 
-    def _link_pairs(self, old_ports: dict[str, NDArray], new_ports: dict[str, NDArray],
-                    all_ports: dict[str, NDArray], all_v: dict[str, NDArray],
-                    new_v: dict[str, NDArray]
+    def _link_pairs(self, old_ports: dict[str, NDArray[Any]], new_ports: dict[str, NDArray[Any]],
+                    all_ports: dict[str, NDArray[Any]], all_v: dict[str, NDArray[Any]],
+                    new_v: dict[str, NDArray[Any]]
                     ) -> tuple[list[NDArray[np.int64]], list[NDArray[np.int64]]]:
         """Dubins candidate pairs of cases 4 and 3 for the ports `new_ports` of a step."""
         src_l: list[NDArray[np.int64]] = []
@@ -753,7 +754,7 @@ class Roadmap:
             dst_l.append(pd)
         return src_l, dst_l
 
-    def _useful(self, v: dict[str, NDArray]) -> dict[str, NDArray]:
+    def _useful(self, v: dict[str, NDArray[Any]]) -> dict[str, NDArray[Any]]:
         """Vertices through which a path could still beat the bound: |n_s v| + |v n_g| < c."""
         if not math.isfinite(self.bound) or not len(v["xy"]):
             return v
@@ -765,7 +766,7 @@ class Roadmap:
             return v
         return {k: a[keep] for k, a in v.items()}
 
-    def _bitangents(self, u: dict[str, NDArray], w: dict[str, NDArray], *, same: bool) -> None:
+    def _bitangents(self, u: dict[str, NDArray[Any]], w: dict[str, NDArray[Any]], *, same: bool) -> None:
         u = self._useful(u)
         w = u if same else self._useful(w)
         if not len(u["xy"]) or not len(w["xy"]):
@@ -823,13 +824,13 @@ class Roadmap:
         self._push(src[ok, 0], dst[ok, 0], cost[ok], KIND_STRAIGHT)
         self._push(src[ok, 1], dst[ok, 1], cost[ok], KIND_STRAIGHT)
 
-    def _port_arrays(self, start: int = 0) -> dict[str, NDArray]:
+    def _port_arrays(self, start: int = 0) -> dict[str, NDArray[Any]]:
         node = np.array(self.port_node[start:], dtype=np.int64)
         return dict(node=node, key=np.array(self.port_point_key[start:], dtype=np.int64),
                     can_in=np.array(self.port_can_in[start:], dtype=bool),
                     can_out=np.array(self.port_can_out[start:], dtype=bool))
 
-    def _port_vertex_pairs(self, ports: dict[str, NDArray], verts: dict[str, NDArray]
+    def _port_vertex_pairs(self, ports: dict[str, NDArray[Any]], verts: dict[str, NDArray[Any]]
                            ) -> tuple[list[NDArray[np.int64]], list[NDArray[np.int64]]]:
         verts = self._useful(verts)
         if not len(ports["node"]) or not len(verts["xy"]):
@@ -853,7 +854,7 @@ class Roadmap:
         return src, dst
 
     @staticmethod
-    def _port_port_pairs(pa: dict[str, NDArray], pb: dict[str, NDArray]
+    def _port_port_pairs(pa: dict[str, NDArray[Any]], pb: dict[str, NDArray[Any]]
                          ) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
         if not len(pa["node"]) or not len(pb["node"]):
             return np.empty(0, np.int64), np.empty(0, np.int64)
@@ -994,4 +995,5 @@ class Roadmap:
 
 
 def shapely_points(xy: NDArray[np.float64]) -> NDArray[np.object_]:
-    return shapely.points(xy)
+    pts: NDArray[np.object_] = shapely.points(xy)
+    return pts

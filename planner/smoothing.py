@@ -169,15 +169,16 @@ class _Fan:
 
 
 class Smoother:
-    def __init__(self, polys: NDArray[np.object_], params: PlannerParams, in_bounds) -> None:  # type: ignore[no-untyped-def]
+    def __init__(self, polys: NDArray[np.object_], params: PlannerParams,
+                 in_bounds: Callable[[NDArray[np.float64]], NDArray[np.bool_]]) -> None:
         self.polys = polys
         self.tree = shapely.STRtree(polys) if len(polys) else None
         self.p = params
         self.r = params.turn_radius_m
         self.step = collision_step_m(self.r)
         self.in_bounds = in_bounds
-        self._loc_key = None
-        self._loc = np.empty(0)
+        self._loc_key: NDArray[np.float64] | None = None
+        self._loc: NDArray[np.float64] = np.empty(0)
 
     # -- clearance ------------------------------------------------------------------------
     def _clear_points(self, xy: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -318,12 +319,13 @@ class Smoother:
         dup[0] = False
         return cand[~dup], edge_of[~dup], s[~dup]
 
-    def _evaluate(self, fan: _Fan, cand, s, clear, pos: NDArray[np.int64], tol: float  # type: ignore[no-untyped-def]
+    def _evaluate(self, fan: _Fan, cand: NDArray[np.float64], s: NDArray[np.float64],
+                  clear: NDArray[np.float64], pos: NDArray[np.int64], tol: float
                   ) -> NDArray[np.bool_]:
         """Validity of the connections fan.i → fan.js[pos] at tolerance tier tol."""
         if math.isinf(tol):            # the ∞ tier: up to 2πr longer than the roadmap arc
             slack = 2 * math.pi * self.r
-            ok = fan.length[pos] <= fan.arc[pos] * (1 + 1e-6) + 1e-6 + slack
+            ok: NDArray[np.bool_] = fan.length[pos] <= fan.arc[pos] * (1 + 1e-6) + 1e-6 + slack
         else:
             ok = fan.short[pos]
         if not ok.any():
@@ -349,7 +351,7 @@ class Smoother:
         ok[ok] = good
         return ok
 
-    def _local_fails(self, fan: _Fan, s, clear, pos: NDArray[np.int64], tol: float  # type: ignore[no-untyped-def]
+    def _local_fails(self, fan: _Fan, s: NDArray[np.float64], clear: NDArray[np.float64], pos: NDArray[np.int64], tol: float
                      ) -> NDArray[np.int64]:
         """Pointwise clearance tier: every sample of a connection i → j (every
         `_LOCAL_STEP_M`) must keep min(d_safe, the roadmap's clearance within ±`_LOCAL_WIN_M`
@@ -371,7 +373,7 @@ class Smoother:
         near = self.tree.query(shapely.points(pts[:, :2]), predicate="dwithin", distance=req)
         return np.unique(owner[near[0]])
 
-    def _clear_local(self, s, clear):  # type: ignore[no-untyped-def]
+    def _clear_local(self, s: NDArray[np.float64], clear: NDArray[np.float64]) -> NDArray[np.float64]:
         """min of the roadmap clearance within ±_LOCAL_WIN_M of arc length (cached per path)."""
         if self._loc_key is not clear:
             lo = np.searchsorted(s, s - _LOCAL_WIN_M, side="left")
@@ -395,7 +397,8 @@ class Smoother:
             self._loc_key = clear
         return self._loc
 
-    def _best_from(self, fan: _Fan, cand, s, clear, tol: float):  # type: ignore[no-untyped-def]
+    def _best_from(self, fan: _Fan, cand: NDArray[np.float64], s: NDArray[np.float64], clear: NDArray[np.float64], tol: float
+                   ) -> tuple[int, float, int, NDArray[np.float64]] | None:
         """The farthest valid coarse target, then the farthest valid refinement target in the
         gap after it (if any): (j, length, word, segments) or None."""
         nc = fan.n_coarse
