@@ -240,7 +240,7 @@ def test_motion_model() -> None:
 # --- cross-check against OMPL --------------------------------------------------------------------
 
 def _ompl_distances(starts: np.ndarray, goals: np.ndarray, r: float) -> np.ndarray:
-    ob = pytest.importorskip("ompl.base")
+    import ompl.base as ob  # the dev extra installs OMPL: a missing one is an error, not a skip
     space = ob.DubinsStateSpace(r)     # isSymmetric=False: the true forward Dubins distance
     a, b = space.allocState(), space.allocState()
     out = np.empty(len(starts))

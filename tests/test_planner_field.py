@@ -20,8 +20,8 @@ from planner.types import PlannerParams, PlanStatus, Pose2D
 LEGS = Path(__file__).parent / "data" / "field_legs"
 # Leg 5 ends 0.4 m beside a V′ edge with a heading 38° off it: the only Dubins approaches start
 # their S-turn ~5 m before the goal. A relief of d_SG = 3r = 7.5 m forbade them; the default
-# d_SG = max(4r, d_safe) = 10 m admits them (test_leg5_needs_the_4r_relief_disc).
-KNOWN_NO_PATH: set[int] = set()
+# d_SG = max(4r, d_safe) = 10 m admits them (test_leg5_needs_the_4r_relief_disc). Every leg
+# plans.
 
 
 def _leg(i: int) -> Scenario:
@@ -47,9 +47,7 @@ def lawn_mower():
     return out
 
 
-@pytest.mark.parametrize("leg", [
-    pytest.param(i, marks=pytest.mark.xfail(strict=True, reason="see KNOWN_NO_PATH"))
-    if i in KNOWN_NO_PATH else i for i in range(1, 10)])
+@pytest.mark.parametrize("leg", range(1, 10))
 def test_field_leg_plans_and_passes_the_checker(lawn_mower, leg: int) -> None:
     scen, res = lawn_mower[leg]
     for mode in ("batch", "anytime"):
