@@ -19,7 +19,7 @@ Anytime (our reading of Alg. 3, see DESIGN.md):
 Deferred V′ (our addition, options.deferred_vprime; the final roadmap is unchanged): the V′ of
 an added group is queued rather than built at once, unless b meets the start/goal relief region
 SG (a start or goal inside b needs it). Before the first path a queued V′ is built once the
-object queue has moved `_VPRIME_DEFER_FACTOR`·d_safe beyond the group's distance to n_s–n_g;
+object queue has moved `vprime_defer_factor`·d_safe beyond the group's distance to n_s–n_g;
 after it, V′ and objects are taken in queue order, and a V′ whose group bound (min over its
 objects of the bound below) is ≥ c is dropped. Most first paths go around groups, so this skips
 pyvoronoi for groups the first path never needs (500 random objects: median time to first path
@@ -59,7 +59,7 @@ the roadmap optimum, so at completion anytime's roadmap cost equals batch's and 
 most as long. When R has paths but every one tried fails smoothing, the status is
 smoothing_failed, not no_path. The termination condition is checked between stages
 as well as between iterations. If smoothing cannot keep clearance, the offending roadmap edge is
-banned and A* re-run (next-best path), up to `_MAX_FALLBACKS` times.
+banned and A* re-run (next-best path), up to `max_smoothing_fallbacks` times (PlannerOptions).
 """
 
 from __future__ import annotations
@@ -68,10 +68,12 @@ import heapq
 import math
 import time
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
 import shapely
+from numpy.typing import NDArray
 
 from planner.escape import can_escape, manoeuvres, near_groups, turning_circles_blocked
 from planner.geometry import (
@@ -95,18 +97,83 @@ from planner.types import (
     TerminationReason,
 )
 
-_MAX_FALLBACKS = 8
 _CAND_STEP_M = 0.5
-# Deferred V′: before the first path, a group's V′ is added once the queue has reached objects
-# this many d_safe farther from the segment n_s–n_g than the group (after it: in queue order).
-_VPRIME_DEFER_FACTOR: float | None = 2.0
-# After the first path, PlannerOptions.groups_per_step (6) groups (next in queue order, not
-# pruned) are added per step: one A* and at most one smoothing per step instead of per group.
-# 500 random objects: 1 / 6 / 12 on the slowest draws (min of 2 runs): time to optimal 1.00 /
-# 1.13 / 1.22 s, 1.75 / 0.66 / 0.82 s, 0.47 / 0.36 / 0.33 s; total time 20-50 % lower with 6
-# or 12.
-# A smoothing running when the termination condition fires may finish within this (s).
-_SMOOTH_GRACE_S = 0.010
+# The tuning of the loop is in PlannerOptions (planner/types.py): vprime_defer_factor,
+# max_smoothing_fallbacks, smoothing_grace_s, groups_per_step. groups_per_step measured on 500
+# random objects, 1 / 6 / 12 on the slowest draws (min of 2 runs): time to optimal 1.00 / 1.13 /
+# 1.22 s, 1.75 / 0.66 / 0.82 s, 0.47 / 0.36 / 0.33 s; total time 20-50 % lower with 6 or 12.
+
+
+@dataclass(frozen=True)
+class _Step:
+    """What the anytime loop does next: "groups" (add these groups, with the queue keys of
+    their nearest objects), "vprime" (build these groups' deferred V′) or "done"."""
+
+    kind: Literal["groups", "vprime", "done"]
+    groups: list[int]
+    keys: list[float]
+
+
+class _Schedule:
+    """The two queues of the anytime loop. The object queue is Alg. 3's: objects by distance
+    (l.3), the nearest one whose group is not yet in R and that the bound does not prune
+    (l.5–7). The deferred-V′ queue is ours (PlannerOptions.deferred_vprime): a group's V′ keyed
+    by its group's queue distance, due before the first path once the object queue is
+    `defer_m` past it, after it in queue order, dropped when its bound reaches the best cost.
+    `next_step` pops what is due; `in_r` marks the groups added."""
+
+    def __init__(self, obs: Obstacles, dist: NDArray[np.float64], lb: NDArray[np.float64], *,
+                 defer_m: float,
+                 per_step: int) -> None:
+        self.obs, self.dist, self.lb = obs, dist, lb
+        self.queue = np.lexsort((np.arange(obs.n), dist))          # Alg. 3 l.3
+        self.in_r = np.zeros(obs.n_groups, dtype=bool)
+        self.pos = 0
+        self.vq: list[tuple[float, int]] = []    # heap of (key, group)
+        self.vq_lb: dict[int, float] = {}        # a queued V′'s group bound
+        self.defer_m, self.per_step = defer_m, per_step
+
+    def defer_vprime(self, g: int, key: float) -> None:
+        heapq.heappush(self.vq, (key, g))
+        self.vq_lb[g] = float(self.lb[self.obs.members[g]].min())
+
+    def next_step(self, best_cost: float, found: bool) -> _Step:
+        """The next step under bound `best_cost`; `found`: a first path has been emitted."""
+        obs, queue, lb, in_r, vq = self.obs, self.queue, self.lb, self.in_r, self.vq
+        while self.pos < len(queue) and (in_r[obs.group_of[queue[self.pos]]]
+                                         or lb[queue[self.pos]] >= best_cost):
+            self.pos += 1                                           # l.7 removed / pruned
+        while vq and self.vq_lb[vq[0][1]] >= best_cost:
+            heapq.heappop(vq)                                       # cannot beat the bound
+        pos = self.pos
+        key_obj = float(self.dist[queue[pos]]) if pos < len(queue) else math.inf
+        pen = self.defer_m if not found else 0.0
+        key_vp = vq[0][0] + pen if vq else math.inf
+        if pos >= len(queue) and not vq:
+            return _Step("done", [], [])
+        if key_vp <= key_obj:
+            # every V′ that is due goes in at once: one search for all of them
+            due: list[int] = []
+            while vq and vq[0][0] + pen <= key_obj:
+                _, g = heapq.heappop(vq)
+                if self.vq_lb[g] < best_cost:
+                    due.append(g)
+            return _Step("vprime", due, [])
+        gs = [int(obs.group_of[queue[pos]])]                       # l.5–6 overlaps(o_best)
+        keys = [key_obj]
+        if found and self.per_step > 1:
+            # after the first path: the next few groups in one step (one search)
+            p2 = pos + 1
+            while len(gs) < self.per_step and p2 < len(queue):
+                o = int(queue[p2])
+                g2 = int(obs.group_of[o])
+                if not in_r[g2] and g2 not in gs and lb[o] < best_cost:
+                    gs.append(g2)
+                    keys.append(float(self.dist[o]))
+                p2 += 1
+        for g in gs:
+            in_r[g] = True
+        return _Step("groups", gs, keys)
 
 
 def _check_pose(p: Pose2D, name: str) -> None:
@@ -278,7 +345,7 @@ class _Query:
         e = rm.edge_arrays()
         if not (np.any(e.src == 0) and np.any(e.dst == 1)):
             return                      # n_s has no out-edge or n_g no in-edge: no path yet
-        for _ in range(_MAX_FALLBACKS + 1):
+        for _ in range(self.p.options.max_smoothing_fallbacks + 1):
             t = self.clock()
             e = rm.edge_arrays()
             rm._sync()
@@ -319,18 +386,19 @@ class _Query:
 
     def _smoothing_cancel(self) -> Callable[[], bool] | None:
         """Poll for Smoother.smooth (anytime only): once the termination condition fires, a
-        smoothing in progress may still finish within `_SMOOTH_GRACE_S` (a path delivered a few
+        smoothing in progress may still finish within `smoothing_grace_s` (a path delivered a few
         ms late beats none), after that it is abandoned."""
         if self.mode != "anytime":
             return None
         fired: list[float] = []
+        grace_s = self.p.options.smoothing_grace_s
 
         def cancelled() -> bool:
             if not fired:
                 if self.cond():
                     fired.append(self.clock())
                 return False
-            return self.clock() - fired[0] > _SMOOTH_GRACE_S
+            return self.clock() - fired[0] > grace_s
 
         return cancelled
 
@@ -457,66 +525,35 @@ class _Query:
         else:                                              # §5.2: distance to n_s and n_g
             dist = np.minimum(obs.distances(self.start.x, self.start.y),
                               obs.distances(self.goal.x, self.goal.y))
-        queue = np.lexsort((np.arange(obs.n), dist))      # Alg. 3 l.3
         lb = obs.lower_bounds(self.start, self.goal)
-        in_r = np.zeros(obs.n_groups, dtype=bool)
-        pos = 0
-        # deferred V′ (module docstring): heap of (key, group) and the group's path bound
-        vq: list[tuple[float, int]] = []
-        vq_lb: dict[int, float] = {}
-        defer = opts.deferred_vprime and _VPRIME_DEFER_FACTOR is not None
-        defer_m = (_VPRIME_DEFER_FACTOR or 0.0) * self.p.d_safe_m
-        per_step = opts.groups_per_step
+        defer = opts.deferred_vprime
+        sched = _Schedule(obs, dist, lb, defer_m=opts.vprime_defer_factor * self.p.d_safe_m,
+                          per_step=opts.groups_per_step)
         sg = obs.sg
         # the direct curve n_s → n_g may already be a path
         self._search_and_smooth()
         while True:
             if self.cond():
                 return self._interrupted()
-            while pos < len(queue) and (in_r[obs.group_of[queue[pos]]]
-                                        or lb[queue[pos]] >= self.best_cost):
-                pos += 1                                   # l.7 removed / pruned
-            while vq and vq_lb[vq[0][1]] >= self.best_cost:
-                heapq.heappop(vq)                          # V′ that cannot beat the bound
-            key_obj = float(dist[queue[pos]]) if pos < len(queue) else math.inf
-            pen = defer_m if self.emitted is None else 0.0
-            key_vp = vq[0][0] + pen if vq else math.inf
-            if pos >= len(queue) and not vq:
+            step = sched.next_step(self.best_cost, found=self.emitted is not None)
+            if step.kind == "done":
                 if not self.events:          # everything pruned by the direct curve's bound
                     self._emit()
                     self.cond.on_iteration()
                 return self._result(PlanStatus.OPTIMAL, TerminationReason.COMPLETED)
-            if key_vp <= key_obj:
-                # every V′ that is due goes in at once: one search for all of them
-                due: list[int] = []
-                while vq and vq[0][0] + pen <= key_obj:
-                    _, g = heapq.heappop(vq)
-                    if vq_lb[g] < self.best_cost:
-                        due.append(g)
+            if step.kind == "vprime":
                 n_edges = self.rm.n_edges
-                if not self.rm.add_vprime(due, cancelled=self.cond):
+                if not self.rm.add_vprime(step.groups, cancelled=self.cond):
                     return self._interrupted()
                 if self.rm.n_edges != n_edges:     # an empty V′ cannot change the path
                     self._search_and_smooth()
                 self._emit()
                 self.cond.on_iteration()
                 continue
-            gs = [int(obs.group_of[queue[pos]])]           # l.5–6 overlaps(o_best)
-            keys = [key_obj]
-            if self.emitted is not None and per_step > 1:
-                # after the first path: the next few groups in one step (one search)
-                p2 = pos + 1
-                while len(gs) < per_step and p2 < len(queue):
-                    o = int(queue[p2])
-                    g2 = int(obs.group_of[o])
-                    if not in_r[g2] and g2 not in gs and lb[o] < self.best_cost:
-                        gs.append(g2)
-                        keys.append(float(dist[o]))
-                    p2 += 1
+            gs = step.groups                               # Alg. 3 l.8–14: add to R
             now: set[int] = set()
             later: list[tuple[float, int]] = []
-            for g, key in zip(gs, keys, strict=True):
-                in_r[g] = True
+            for g, key in zip(gs, step.keys, strict=True):
                 if not self._may_have_vprime(g):
                     continue                               # nothing to build, now or later
                 if not defer or obs.group(g).b.intersects(sg):
@@ -529,17 +566,16 @@ class _Query:
             if not ok:
                 return self._interrupted()
             for key, g in later:
-                heapq.heappush(vq, (key, g))
-                vq_lb[g] = float(lb[obs.members[g]].min())
-            self._search_and_smooth()                      # A*, bound c, smoothing
+                sched.defer_vprime(g, key)
+            self._search_and_smooth()                      # l.16–17 A*, bound c, smoothing
             if self.rm.pending:
                 # PlannerOptions.defer_links: the step's bitangents and port curves, pruned by
                 # the bound of a path found without them (same step, same iteration)
                 if self.cond() or not self.rm.add_pending(cancelled=self.cond):
                     return self._interrupted()
                 self._search_and_smooth()
-            if (self._paper_stop(in_r) if opts.termination == "paper"
-                    else self._proven_no_path(gs) or self._trapped(in_r)):
+            if (self._paper_stop(sched.in_r) if opts.termination == "paper"
+                    else self._proven_no_path(gs) or self._trapped(sched.in_r)):
                 self._emit()
                 return self._result(PlanStatus.NO_PATH, TerminationReason.NO_PATH_PROVEN)
             self._emit()

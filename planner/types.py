@@ -100,6 +100,15 @@ class PlannerOptions:
                        nodes and Voronoi sites); 0 plans around the outline as given. Kept
                        small: the perceived docking slot leaves the goal 3 cm outside K, and
                        0.02 m already closes it (no_path).
+
+    Tuning of the anytime loop (planner/api.py; the same in both variants, not departures):
+
+    vprime_defer_factor  2.0: with deferred_vprime, before the first path a group's V′ waits
+                       until the object queue is this many d_safe past the group.
+    max_smoothing_fallbacks 8: when smoothing cannot keep clearance, the offending roadmap
+                       edge is banned and A* re-run (next-best path) up to this many times.
+    smoothing_grace_s  0.010: a smoothing running when the termination condition fires may
+                       finish within this (s), so a path found just before the deadline counts.
     """
 
     sg_diameter_r: float = 4.0
@@ -117,6 +126,9 @@ class PlannerOptions:
     rank_by_smoothed: bool = True
     defer_links: bool = True
     outline_tolerance_m: float = 0.01
+    vprime_defer_factor: float = 2.0
+    max_smoothing_fallbacks: int = 8
+    smoothing_grace_s: float = 0.010
 
     def __post_init__(self) -> None:
         if not (isinstance(self.sg_diameter_r, (int, float)) and math.isfinite(self.sg_diameter_r)
@@ -137,6 +149,14 @@ class PlannerOptions:
                 and math.isfinite(self.outline_tolerance_m) and self.outline_tolerance_m >= 0):
             raise ValueError("PlannerOptions.outline_tolerance_m must be >= 0, "
                              f"got {self.outline_tolerance_m!r}")
+        for name in ("vprime_defer_factor", "smoothing_grace_s"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
+                raise ValueError(f"PlannerOptions.{name} must be >= 0, got {v!r}")
+        if not (isinstance(self.max_smoothing_fallbacks, int)
+                and self.max_smoothing_fallbacks >= 0):
+            raise ValueError("PlannerOptions.max_smoothing_fallbacks must be an integer >= 0, "
+                             f"got {self.max_smoothing_fallbacks!r}")
         if not (isinstance(self.groups_per_step, int) and self.groups_per_step >= 1):
             raise ValueError("PlannerOptions.groups_per_step must be an integer >= 1, "
                              f"got {self.groups_per_step!r}")
@@ -178,6 +198,11 @@ class PlannerOptions:
 
     def to_json(self) -> dict[str, Any]:
         return {f: getattr(self, f) for f in self.__dataclass_fields__}
+
+
+# PlannerOptions fields that tune the anytime loop: the same in both variants, not departures.
+LOOP_TUNING_FIELDS = frozenset({"vprime_defer_factor", "max_smoothing_fallbacks",
+                                "smoothing_grace_s"})
 
 
 @dataclass(frozen=True, slots=True)

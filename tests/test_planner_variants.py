@@ -18,7 +18,7 @@ from eval.check import check_plan
 from eval.formats import load_scenario
 from planner import VARIANTS, PlannerOptions, PlannerParams, plan
 from planner.geometry import Obstacles, channel_width_m, relief_region
-from planner.types import PlanStatus, Pose2D, TerminationReason
+from planner.types import LOOP_TUNING_FIELDS, PlanStatus, Pose2D, TerminationReason
 
 DATA = Path(__file__).resolve().parents[1] / "data" / "scenarios"
 LEGS = Path(__file__).parent / "data" / "field_legs"
@@ -45,6 +45,10 @@ def test_variants_resolve_by_name() -> None:
         PlannerOptions(termination="never")
     with pytest.raises(ValueError, match="groups_per_step"):
         PlannerOptions(groups_per_step=0)
+    with pytest.raises(ValueError, match="max_smoothing_fallbacks"):
+        PlannerOptions(max_smoothing_fallbacks=-1)
+    with pytest.raises(ValueError, match="smoothing_grace_s"):
+        PlannerOptions(smoothing_grace_s=math.nan)
     with pytest.raises(TypeError, match="options"):
         PlannerParams(options="paper")  # type: ignore[arg-type]
 
@@ -53,8 +57,11 @@ def test_every_departure_differs_between_the_variants() -> None:
     d, p = PlannerOptions.default(), PlannerOptions.paper()
     differ = {f.name for f in dataclasses.fields(PlannerOptions)
               if getattr(d, f.name) != getattr(p, f.name)}
-    # object order is the paper's in both (§4: distance to the segment n_s–n_g)
-    assert differ == {f.name for f in dataclasses.fields(PlannerOptions)} - {"object_order"}
+    # object order is the paper's in both (§4: distance to the segment n_s–n_g); the loop's
+    # tuning is not a departure
+    assert differ == ({f.name for f in dataclasses.fields(PlannerOptions)} - {"object_order"}
+                      - LOOP_TUNING_FIELDS)
+    assert LOOP_TUNING_FIELDS <= {f.name for f in dataclasses.fields(PlannerOptions)}
     assert d.to_json()["sg_diameter_r"] == 4.0 and p.to_json()["sg_diameter_r"] == 3.0
 
 
