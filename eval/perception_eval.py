@@ -19,8 +19,12 @@ Oversize: how far an object's detection reaches beyond its footprint (max over i
 Concavity intrusion: how far detections reach into a footprint's pockets (convex hull minus
 footprint: the dock bays), which must stay open for the docking plan; pocket widths: the
 narrowest pocket's true width and the width the detections leave free (inscribed circles).
-Simplification: vertex reduction 1 − Σ simplified / Σ raw over all detections, and the largest
-Hausdorff distance (densified to 0.05 m) between each raw outline and its simplification.
+Simplification: vertex reduction 1 − Σ simplified / Σ raw over all detections, the largest
+Hausdorff distance (densified to 0.05 m) between each raw outline and its simplification, and
+the largest outward distance (how far a simplified polygon reaches beyond its raw outline:
+perception.segment.outward_distance), which the simplification tolerance bounds.
+Phantoms: the smallest distance of a false positive to the vessel's own track (a phantom within
+d_min of the track blocks the vessel's start); vertices per true object (its matching polygons).
 """
 
 from __future__ import annotations
@@ -61,6 +65,7 @@ class ObjectResult:
     pocket_width_true_m: float | None = None
     pocket_width_free_m: float | None = None
     oversize_m: float | None = None
+    n_vertices: int | None = None
 
 
 @dataclass(frozen=True)
@@ -88,6 +93,9 @@ class PerceptionMetrics:
     missed_truth_ids: tuple[str, ...]
     objects: tuple[ObjectResult, ...] = field(default=())
     settings: dict[str, float] = field(default_factory=dict)
+    max_simplify_outward_m: float = 0.0
+    min_false_positive_track_distance_m: float | None = None
+    all_valid: bool = True
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -113,8 +121,11 @@ class PerceptionMetrics:
                 f"(not inside their polygon + {self.settings.get('contain_margin_m')} m: {', '.join(bad)})"
             )
         tol = self.simplify_tolerance_m
-        if tol is not None and self.max_simplify_hausdorff_m > tol + 1e-6:
-            out.append(f"simplified outline {self.max_simplify_hausdorff_m:.3f} m from raw > tolerance {tol} m")
+        if tol is not None and self.max_simplify_outward_m > tol + 1e-6:
+            out.append(f"simplified outline reaches {self.max_simplify_outward_m:.3f} m beyond the raw "
+                       f"one > tolerance {tol} m")
+        if not self.all_valid:
+            out.append("a perceived polygon is invalid (shapely is_valid)")
         return out
 
 
@@ -197,7 +208,9 @@ def evaluate_map(
         considered = bool(t_dist[j] <= radius_m and in_view)
         ds = sorted(by_truth.get(j, []))
         err = contained = excess = intrusion = pocket_true = pocket_free = oversize = None
+        n_vert = None
         if ds:
+            n_vert = sum(len(det_polys[d].exterior.coords) - 1 for d in ds)
             union = shapely.union_all(det_polys[ds])
             c_det = union.centroid
             c_tru = t.polygon.centroid
@@ -230,6 +243,7 @@ def evaluate_map(
                 pocket_width_true_m=pocket_true,
                 pocket_width_free_m=pocket_free,
                 oversize_m=oversize,
+                n_vertices=n_vert,
             )
         )
     n_det_cons = int(d_cons.sum())
@@ -242,7 +256,15 @@ def evaluate_map(
          for o in dets),
         default=0.0,
     )
+    from perception.segment import outward_distance
+
+    outward = max((outward_distance(o.polygon, o.raw_polygon) for o in dets), default=0.0)
+    fp_idx = np.flatnonzero(d_cons & ~det_matched)
+    fp_track = float(np.min(d_dist[fp_idx])) if fp_idx.size and track is not None else None
     return PerceptionMetrics(
+        max_simplify_outward_m=outward,
+        min_false_positive_track_distance_m=fp_track,
+        all_valid=all(bool(o.polygon.is_valid) for o in dets),
         stamp_ns=obstacle_map.stamp_ns,
         n_truth=len(truth),
         n_truth_considered=n_cons,
@@ -358,7 +380,6 @@ def evaluate_log(
     from replay.posetrack import PoseTrack
     from replay.tasks import load_tasks, task_file_for
 
-    params = PerceptionParams() if params is None else params
     tp = tasks_path or task_file_for(log_path)
     if tp is None:
         raise InputError("no task file beside the log; pass --tasks", path=str(log_path))
@@ -366,6 +387,11 @@ def evaluate_log(
     if rp is None:
         raise InputError("no truth file beside the log; pass --truth", path=str(log_path))
     tasks = load_tasks(tp)
+    if params is None:
+        try:
+            params = PerceptionParams.from_task(tasks.extra, d_min_m=tasks.params.get("d_min"))
+        except (ValueError, TypeError) as exc:
+            raise InputError(f"{exc}; fix its 'sensors' / 'perception' keys", path=str(tp)) from None
     truth = load_truth(rp)
     with open_log(log_path) as reader:
         track = PoseTrack.from_log(

@@ -905,11 +905,14 @@ def _load_truth_beside(log_path: Path) -> tuple[Any | None, Path | None]:
 def _perception_params(spec: Any) -> Any:
     from perception import PerceptionParams
 
-    extra = getattr(spec, "extra", {}) or {}
-    values = extra.get("perception")
-    if isinstance(values, dict) and hasattr(PerceptionParams, "from_dict"):
-        return PerceptionParams.from_dict(values)
-    return PerceptionParams()
+    try:
+        d_min = (getattr(spec, "params", None) or {}).get("d_min")
+        return PerceptionParams.from_task(getattr(spec, "extra", {}) or {}, d_min_m=d_min)
+    except (ValueError, TypeError) as exc:
+        from eval.errors import InputError
+
+        raise InputError(f"{exc}; fix the task file's 'sensors' / 'perception' keys",
+                         path=str(getattr(spec, "path", None) or "task file")) from None
 
 
 def _record_static(

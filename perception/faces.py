@@ -146,7 +146,13 @@ def face_fitted_polygon(seg: Segment, params: PerceptionParams) -> Polygon:
     hidden = np.einsum("ij,ij->i", view, n_s) > _HIDDEN_COS
     # 3. Face lines n·p ≤ line.
     sigma = np.hypot(params.pose_sigma_m, r_sum[pooled] / n_p * np.radians(params.heading_sigma_deg))
-    trim = expected_max_normal(n_p) * sigma
+    # Correlated pose error (a GNSS wandering over pose_correlation_s) moves all returns of a
+    # stretch together: only about 1 + span / (2 τ) of them are independent draws.
+    n_eff = n_p
+    if params.pose_correlation_s > 0:
+        span_s = max(seg.last_ns - seg.first_ns, 0) * 1e-9
+        n_eff = np.minimum(n_p, 1.0 + span_s / (2.0 * params.pose_correlation_s))
+    trim = expected_max_normal(n_eff) * sigma
     density = area_hits[pooled] / (area_cells[pooled] * c * c)  # returns per m² of the object nearby
     extension = np.minimum(params.face_hidden_gaps / np.sqrt(density), params.face_hidden_extension_m)
     line = np.where(hidden, outer_s + extension, outer_s - trim + params.edge_margin_m)

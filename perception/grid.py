@@ -14,9 +14,15 @@ Each cell keeps
   - lo_x / hi_x / lo_y / hi_y (float32): the bounding box of its returns, as offsets in metres
     from the cell's lower-left corner (in [0, cell_size_m]); used to place the outline inside
     boundary cells at the returns instead of at the cell edge (sub-cell edge placement);
+  - z_top (float32): the highest return above the waterline (m); a ray that later crosses the
+    cell's column between the water and z_top without a return is evidence against it (misses);
   - support (float32, (8, 2) per cell): for each of 8 directions at 45° steps the return that
     lies farthest in that direction (offsets from the cell corner): the convex hull of these
     is the hull of the cell's returns to within a few mm for the straight faces seen here.
+`add_misses` subtracts miss_evidence from cells that rays crossed without a return (free-space
+evidence, perception.freespace): evidence is a clamped log-odds, hits +hit_evidence, misses
+−miss_evidence, in [0, max_evidence] (free space is the default and is not stored); a cell whose
+evidence reaches 0 is cleared.
 `prune` clears decayed cells and frees empty tiles and tiles beyond keep_radius_m of the vessel,
 so memory depends on the area around the vessel, never on the log length.
 """
@@ -41,7 +47,7 @@ SUPPORT_DIRS = np.stack(
 class _Tile:
     __slots__ = (
         "evidence", "hits", "first_ns", "last_ns", "view_x", "view_y", "range_sum",
-        "lo_x", "hi_x", "lo_y", "hi_y", "support", "stamp_ns",
+        "lo_x", "hi_x", "lo_y", "hi_y", "z_top", "support", "stamp_ns", "live",
     )
 
     def __init__(self, n: int, stamp_ns: int):
@@ -56,12 +62,15 @@ class _Tile:
         self.hi_x = np.zeros((n, n), np.float32)
         self.lo_y = np.zeros((n, n), np.float32)
         self.hi_y = np.zeros((n, n), np.float32)
+        self.z_top = np.zeros((n, n), np.float32)
         self.support = np.zeros((N_SUPPORT, 2, n, n), np.float32)
         self.stamp_ns = stamp_ns
+        self.live: tuple[NDArray[np.intp], NDArray[np.intp]] | None = None
+        """Cached indices of the cells with evidence > 0 (None: changed since)."""
 
     @property
     def nbytes(self) -> int:
-        return sum(getattr(self, k).nbytes for k in self.__slots__[:-1])
+        return sum(getattr(self, k).nbytes for k in self.__slots__[:-2])
 
 
 @dataclass(frozen=True)
@@ -107,6 +116,19 @@ def split_keys(keys: NDArray[np.uint64]) -> tuple[NDArray[np.int64], NDArray[np.
     return ix, iy
 
 
+def _clear(tile: _Tile, where: object) -> None:
+    """Reset the cells `where` (a mask or an index tuple) of a tile to no evidence."""
+    tile.live = None
+    tile.evidence[where] = 0.0  # type: ignore[index]
+    tile.hits[where] = 0  # type: ignore[index]
+    tile.first_ns[where] = 0  # type: ignore[index]
+    tile.last_ns[where] = 0  # type: ignore[index]
+    tile.view_x[where] = 0.0  # type: ignore[index]
+    tile.view_y[where] = 0.0  # type: ignore[index]
+    tile.range_sum[where] = 0.0  # type: ignore[index]
+    tile.z_top[where] = 0.0  # type: ignore[index]
+
+
 class EvidenceGrid:
     """Decaying hit-evidence grid (see module docstring). Not thread-safe."""
 
@@ -142,10 +164,11 @@ class EvidenceGrid:
         *,
         view_xy: NDArray[np.float64] | None = None,
         range_m: NDArray[np.float64] | None = None,
+        height_m: NDArray[np.float64] | None = None,
     ) -> int:
         """Add one scan's world points (M, 2) and optionally their unit horizontal view
-        directions (M, 2) and horizontal sensor→return distances (M,). Returns the number of
-        distinct cells hit."""
+        directions (M, 2), horizontal sensor→return distances (M,) and heights above the
+        waterline (M,). Returns the number of distinct cells hit."""
         if xy.shape[0] == 0:
             return 0
         ixy = np.floor(xy / self.cell_m).astype(np.int64)
@@ -157,6 +180,10 @@ class EvidenceGrid:
             vy = np.bincount(inv, weights=view_xy[:, 1], minlength=keys.shape[0]).astype(np.float32)
         if range_m is not None:
             rs = np.bincount(inv, weights=range_m, minlength=keys.shape[0]).astype(np.float32)
+        if height_m is not None:
+            zt = np.full(keys.shape[0], -np.inf)
+            np.maximum.at(zt, inv, height_m)
+            zt = zt.astype(np.float32)
         ix, iy = split_keys(keys)
         # Per-cell bounding box of this scan's returns (offsets from the cell corner).
         off = xy - ixy * self.cell_m
@@ -192,6 +219,7 @@ class EvidenceGrid:
                 tile = self.tiles[key] = _Tile(n, stamp_ns)
             self._decay(tile, stamp_ns)
             cx, cy = lx[sel], ly[sel]
+            tile.live = None
             ev = tile.evidence[cx, cy]
             fresh = tile.hits[cx, cy] == 0
             tile.evidence[cx, cy] = np.minimum(ev + gain, cap)
@@ -215,7 +243,39 @@ class EvidenceGrid:
                 tile.view_y[cx, cy] += vy[sel]
             if range_m is not None:
                 tile.range_sum[cx, cy] += rs[sel]
+            if height_m is not None:
+                tile.z_top[cx, cy] = np.where(fresh, zt[sel], np.maximum(tile.z_top[cx, cy], zt[sel]))
         return int(keys.shape[0])
+
+    def live_near(
+        self, x: float, y: float, radius_m: float
+    ) -> list[tuple[_Tile, NDArray[np.intp], NDArray[np.intp], NDArray[np.float64], NDArray[np.float64]]]:
+        """Per tile within radius_m of (x, y): (tile, lx, ly, cell-centre x, cell-centre y) of
+        its cells with evidence > 0."""
+        tile_m = self.n * self.cell_m
+        reach = radius_m + tile_m * np.sqrt(0.5)
+        out = []
+        for key, tile in self.tiles.items():
+            if np.hypot((key[0] + 0.5) * tile_m - x, (key[1] + 0.5) * tile_m - y) > reach:
+                continue
+            if tile.live is None:
+                tile.live = np.divmod(np.flatnonzero(tile.evidence), self.n)  # evidence ≥ 0
+            lx, ly = tile.live
+            if lx.size:
+                cx = (lx + key[0] * self.n + 0.5) * self.cell_m
+                cy = (ly + key[1] * self.n + 0.5) * self.cell_m
+                out.append((tile, lx, ly, cx, cy))
+        return out
+
+    def add_misses(self, tile: _Tile, lx: NDArray[np.intp], ly: NDArray[np.intp]) -> None:
+        """One scan's miss evidence on the cells (lx, ly) of `tile` (see the module docstring)."""
+        if lx.size == 0:
+            return
+        ev = tile.evidence[lx, ly] - np.float32(self.params.miss_evidence)
+        tile.evidence[lx, ly] = np.maximum(ev, 0.0)
+        gone = ev <= 0
+        if gone.any():
+            _clear(tile, (lx[gone], ly[gone]))
 
     def prune(self, stamp_ns: int, vessel_xy: tuple[float, float] | None) -> None:
         """Decay every tile to stamp_ns, clear decayed cells, free empty and distant tiles."""
@@ -234,13 +294,7 @@ class EvidenceGrid:
             if gone.all():
                 drop.append(key)
                 continue
-            tile.evidence[gone] = 0.0
-            tile.hits[gone] = 0
-            tile.first_ns[gone] = 0
-            tile.last_ns[gone] = 0
-            tile.view_x[gone] = 0.0
-            tile.view_y[gone] = 0.0
-            tile.range_sum[gone] = 0.0
+            _clear(tile, gone)
         for key in drop:
             del self.tiles[key]
 

@@ -25,6 +25,7 @@ from numpy.typing import NDArray
 from shapely.geometry import Polygon
 
 from perception.faces import face_fitted_polygon
+from perception.freespace import BeamModel
 from perception.grid import EvidenceGrid
 from perception.params import PerceptionParams
 from perception.segment import (
@@ -33,14 +34,16 @@ from perception.segment import (
     complete_occlusion,
     fitted_cells_polygon,
     persistent_cells,
+    planning_polygon,
     segment_cells,
-    simplify,
 )
 from perception.tracking import IdTracker
 from perception.types import Obstacle, ObstacleMap, ScanStats
 from replay.types import LidarScan
 
 _DEFAULT_PARAMS = PerceptionParams()
+_KELVIN_TAN = 0.354
+"""tan of the Kelvin wake's half-angle, 19.47° (deep-water ship wakes, independent of speed)."""
 
 
 def _check_transform(name: str, m: NDArray) -> NDArray[np.float64]:
@@ -68,6 +71,7 @@ class ObstacleMapper:
         for frame, m in vessel_from_sensor.items():
             self.add_sensor(frame, m)
         self.grid = EvidenceGrid(params)
+        self._beams = BeamModel(params)
         self._tracker = IdTracker(params)
         self._last_stamp_ns: int | None = None
         self._last_prune_ns: int | None = None
@@ -93,8 +97,10 @@ class ObstacleMapper:
     # -- per scan ----------------------------------------------------------------------------------
     def _filter(
         self, scan: LidarScan, world_from_vessel: NDArray, *, height_filter: bool = True
-    ) -> tuple[NDArray[np.float64], ScanStats, NDArray[np.float64]]:
-        """Filtered world points, stats, and the sensor's world position (3,)."""
+    ) -> tuple[NDArray[np.float64], ScanStats, NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+        """Filtered world points, stats, the sensor's world position (3,), the kept points'
+        heights above the waterline and every finite return ≥ min_range_m in the sensor frame
+        (what blocked a ray, for the free-space test)."""
         try:
             vfs = self._extrinsics[scan.frame_id]
         except KeyError:
@@ -107,13 +113,15 @@ class ObstacleMapper:
         n_in = int(pts.shape[0])
         if n_in == 0 or pts.ndim != 2 or pts.shape[1] < 3:
             empty = ScanStats(scan.stamp_ns, scan.topic, n_in, skipped="empty")
-            return np.zeros((0, 3)), empty, np.zeros(3)
+            return np.zeros((0, 3)), empty, np.zeros(3), np.zeros(0), np.zeros((0, 3))
         xyz = pts[:, :3].astype(np.float64)
         finite = np.isfinite(xyz).all(axis=1)
         n_nonfinite = n_in - int(finite.sum())
         xyz = xyz[finite]
         r2 = np.einsum("ij,ij->i", xyz, xyz)
-        in_range = (r2 >= p.min_range_m**2) & (r2 <= p.max_range_m**2)
+        near_ok = r2 >= p.min_range_m**2
+        blocking = xyz[near_ok]
+        in_range = near_ok & (r2 <= p.max_range_m**2)
         n_range = int(xyz.shape[0] - in_range.sum())
         xyz = xyz[in_range]
         v = xyz @ vfs[:3, :3].T + vfs[:3, 3]
@@ -123,16 +131,21 @@ class ObstacleMapper:
         wfv = world_from_vessel
         w = v @ wfv[:3, :3].T + wfv[:3, 3]
         n_height = 0
+        water_z = wfv[2, 3] + wfv[2, 2] * p.waterline_z_m
+        h = w[:, 2] - water_z
         if height_filter:
-            water_z = wfv[2, 3] + wfv[2, 2] * p.waterline_z_m
-            h = w[:, 2] - water_z
             lo = np.full(h.shape, p.min_height_m)
             if p.near_field_min_height_m != p.min_height_m:
                 d2 = (w[:, 0] - wfv[0, 3]) ** 2 + (w[:, 1] - wfv[1, 3]) ** 2
                 lo[d2 < p.near_field_m**2] = p.near_field_min_height_m
             ok = (h >= lo) & (h <= p.max_height_m)
+            if p.wake_length_m > 0:
+                behind = -v[:, 0] - p.vessel_length_m / 2
+                ok &= ~((behind >= 0) & (behind <= p.wake_length_m) & (h < p.wake_max_height_m)
+                        & (np.abs(v[:, 1]) <= p.vessel_width_m / 2 + _KELVIN_TAN * behind))
             n_height = int(w.shape[0] - ok.sum())
             w = w[ok]
+            h = h[ok]
         stats = ScanStats(
             stamp_ns=scan.stamp_ns,
             topic=scan.topic,
@@ -144,7 +157,7 @@ class ObstacleMapper:
             n_used=int(w.shape[0]),
         )
         sensor_w = wfv[:3, :3] @ vfs[:3, 3] + wfv[:3, 3]
-        return w, stats, sensor_w
+        return w, stats, sensor_w, h, blocking
 
     def world_points(
         self, scan: LidarScan, world_from_vessel: NDArray | None, *, height_filter: bool = True
@@ -153,8 +166,8 @@ class ObstacleMapper:
         height_filter=False keeps water/spray heights (used to decide what was in view)."""
         if world_from_vessel is None:
             return np.zeros((0, 3))
-        pts, _, _ = self._filter(scan, _check_transform("world_from_vessel", world_from_vessel),
-                              height_filter=height_filter)
+        pts = self._filter(scan, _check_transform("world_from_vessel", world_from_vessel),
+                           height_filter=height_filter)[0]
         return pts
 
     def add_scan(self, scan: LidarScan, world_from_vessel: NDArray | None) -> ScanStats:
@@ -169,14 +182,16 @@ class ObstacleMapper:
             n = int(np.asarray(scan.points).shape[0])
             return ScanStats(scan.stamp_ns, scan.topic, n, skipped="no_pose"), np.zeros((0, 3))
         wfv = _check_transform("world_from_vessel", world_from_vessel)
-        pts, stats, sensor_w = self._filter(scan, wfv)
+        pts, stats, sensor_w, height, blocking = self._filter(scan, wfv)
         stamp = int(scan.stamp_ns)
         self._vessel_xy = (float(wfv[0, 3]), float(wfv[1, 3]))
+        if self.params.free_space and stats.skipped is None:
+            self._cast_misses(blocking, wfv @ self._extrinsics[scan.frame_id], wfv)
         if pts.shape[0]:
             view = pts[:, :2] - sensor_w[:2]
             norm = np.hypot(view[:, 0], view[:, 1])
             view /= np.maximum(norm, 1e-9)[:, None]
-            self.grid.add_points(pts[:, :2], stamp, view_xy=view, range_m=norm)
+            self.grid.add_points(pts[:, :2], stamp, view_xy=view, range_m=norm, height_m=height)
         if self._last_stamp_ns is None or stamp > self._last_stamp_ns:
             self._last_stamp_ns = stamp
         if self._last_prune_ns is None:
@@ -189,11 +204,50 @@ class ObstacleMapper:
             self.peak_grid_bytes = self.grid.nbytes
         return stats, pts
 
+    def _cast_misses(
+        self, blocking: NDArray[np.float64], world_from_sensor: NDArray[np.float64],
+        world_from_vessel: NDArray[np.float64],
+    ) -> None:
+        """Free-space evidence of one scan (perception.freespace) on the live cells near it."""
+        p = self.params
+        t = world_from_sensor[:3, 3]
+        chunks = self.grid.live_near(float(t[0]), float(t[1]), p.miss_range_m)
+        if not chunks:
+            return
+        dx = np.concatenate([c[3] for c in chunks]) - t[0]
+        dy = np.concatenate([c[4] for c in chunks]) - t[1]
+        # Cells in range and in the field of view (heading of the sensor's x axis, horizontal).
+        rot = world_from_sensor[:3, :3]
+        keep = dx * dx + dy * dy <= p.miss_range_m**2
+        if p.lidar_hfov_deg < 360:
+            heading = np.arctan2(rot[1, 0], rot[0, 0])
+            off = np.abs(np.angle(np.exp(1j * (np.arctan2(dy, dx) - heading))))
+            keep &= off <= np.radians(p.lidar_hfov_deg) / 2 + 0.1
+        idx = np.flatnonzero(keep)
+        if idx.size == 0:
+            return
+        ztop = np.concatenate([c[0].z_top[c[1], c[2]] for c in chunks])[idx].astype(np.float64)
+        water_z = world_from_vessel[2, 3] + world_from_vessel[2, 2] * p.waterline_z_m
+        bottom = np.column_stack([dx[idx], dy[idx], np.full(idx.shape, water_z - t[2])]) @ rot
+        top = bottom + np.outer(np.maximum(ztop, 0.05), rot[2])  # + z_top · (world z in sensor frame)
+        table = self._beams.range_image(blocking)
+        missed = np.zeros(keep.shape[0], bool)
+        missed[idx] = self._beams.missed(table, bottom, top, p.miss_margin_m + 2.0 * p.pose_sigma_m)
+        start = 0
+        for tile, lx, ly, _, _ in chunks:
+            sel = missed[start : start + lx.size]
+            start += lx.size
+            if sel.any():
+                self.grid.add_misses(tile, lx[sel], ly[sel])
+
+    def _is_large(self, seg: Segment) -> bool:
+        c = self.params.cell_size_m
+        size = max(int(np.ptp(seg.cells_ix)), int(np.ptp(seg.cells_iy))) * c + c
+        return size > self.params.small_object_max_m
+
     def _outline(self, seg: Segment) -> Polygon:
         p = self.params
-        c = p.cell_size_m
-        size = max(int(np.ptp(seg.cells_ix)), int(np.ptp(seg.cells_iy))) * c + c
-        if p.face_fit and size > p.small_object_max_m:
+        if p.face_fit and self._is_large(seg):
             return face_fitted_polygon(seg, p)
         if p.edge_fit:
             return fitted_cells_polygon(
@@ -213,12 +267,14 @@ class ObstacleMapper:
         p = self.params
         cells = persistent_cells(self.grid.live(t), p)
         segments = segment_cells(cells, p)
+        confirm_ns = int(p.confirm_s * 1e9)
+        segments = [s for s in segments if t - s.first_ns >= confirm_ns]
         raws = [complete_occlusion(self._outline(s), s, p) for s in segments]
         ids, firsts = self._tracker.assign(raws, [s.first_ns for s in segments], t)
         obstacles = [
             Obstacle(
                 id=i,
-                polygon=simplify(raw, p.simplify_tolerance_m, outward=p.simplify_outward),
+                polygon=planning_polygon(raw, p, large=self._is_large(s)),
                 raw_polygon=raw,
                 n_hits=s.n_hits,
                 first_seen_ns=f,

@@ -41,6 +41,14 @@ class PerceptionParams:
     self_margin_m: float = 0.6
     """Margin around the hull box inside which every return is a self-return (pontoons,
     thrusters, mast, antennas, crew)."""
+    wake_length_m: float = 15.0
+    """Low returns (below wake_max_height_m) in the vessel's own wake are dropped like self
+    returns: the wedge from the stern (x = −vessel_length_m / 2) back this far, widening from
+    the hull width at the Kelvin wedge's tan 19.47° = 0.354 per metre. The wake is re-hit scan
+    after scan while the vessel drives on, so free space cannot clear it in time; an object
+    passed earlier keeps its evidence (its returns there still block rays). 0: no wake mask."""
+    wake_max_height_m: float = 0.5
+    """Wake crests and foam stand below this above the waterline."""
     waterline_z_m: float = 0.0
     """z of the water surface in the vessel frame (base_link). Heights are measured from it,
     with roll and pitch removed, so the GPS altitude never enters the height band."""
@@ -75,6 +83,40 @@ class PerceptionParams:
     """Evidence halves every half_life_s seconds (decay of old evidence)."""
     prune_interval_s: float = 5.0
     """How often decayed cells are cleared and empty or distant tiles freed."""
+
+    # --- free space: ray-cast misses (perception.freespace) -----------------------------------
+    free_space: bool = True
+    """Rays that cross a cell's column (between the water and the highest return seen in the
+    cell) without a return there are evidence against it: evidence becomes a clamped log-odds,
+    +hit_evidence per scan with a return, −miss_evidence per scan whose rays crossed it, in
+    [0, max_evidence]. Transient clutter (spray, wake, birds) returns once and is then seen
+    through; a buoy or dock returns scan after scan. False: hits and decay only (the old grid)."""
+    miss_evidence: float = 0.5
+    """Evidence one scan's miss takes from a cell: 2 scans seeing through a cell cancel a hit
+    (the usual log-odds ratio of a lidar's hit and miss updates, l_hit ≈ 2 l_miss)."""
+    miss_range_m: float = 40.0
+    """Misses are cast only to cells within this horizontal distance of the sensor (clutter
+    lies within 30 m; the evaluation radius is 40 m; beyond it a 16-beam lidar's rings cross
+    a 0.5 m buoy's column rarely)."""
+    miss_azimuth_bin_deg: float = 1.0
+    """The scan's range image bins azimuth this coarsely (a bin's range is its nearest return):
+    coarser than the lidars' 0.2-0.4° steps so that an empty bin means no ray of it returned."""
+    miss_margin_m: float = 0.3
+    """A ray is a miss for a cell only if it passes the cell by this much plus 2·pose_sigma_m,
+    radially (its return lies that far beyond the cell) and sideways (the neighbouring bins
+    within that distance returned nothing nearer): an object whose returns wander with the
+    pose error is never seen through by the rays that just pass it."""
+    lidar_beams: int = 16
+    """Beams (rings) of each lidar, spread evenly over [lidar_vfov_min_deg, lidar_vfov_max_deg]
+    (a 16-beam VLP-16 / VRX lidar: ±15°). A return's ring is the beam nearest its elevation, so
+    clouds without a ring field work as well. Declared in the task file's "sensors"."""
+    lidar_vfov_min_deg: float = -15.0
+    """Lowest beam's elevation in the sensor frame (degrees)."""
+    lidar_vfov_max_deg: float = 15.0
+    """Highest beam's elevation in the sensor frame (degrees)."""
+    lidar_hfov_deg: float = 200.0
+    """Horizontal field of view centred on the sensor's x axis (degrees): our four lidars 200°,
+    a spinning lidar 360°. Outside it no ray was cast, so nothing there is seen through."""
 
     # --- segmentation and polygons ----------------------------------------------------------
     segmentation: Segmentation = "components"
@@ -155,19 +197,34 @@ class PerceptionParams:
     Measured on the dock logs (same seed with INS noise on and off): the bay walls' returns
     moved by σ 0.016-0.034 m, position and heading error in about equal parts, at most 0.05-0.13
     m into the bay; without pose noise they lay within 0.024 m of the walls."""
+    pose_correlation_s: float = 0.0
+    """Correlation time of the GNSS position error (s; 0: white per fix, our RTK logs). A
+    standalone GNSS wanders over ~10 s: the returns of a face seen for T seconds then hold only
+    ~1 + T / (2 τ) independent pose errors, and face fitting trims by the expected maximum of
+    that many (perception.faces). From the task file's sensors.gnss_correlation_s."""
     heading_sigma_deg: float = 0.03
     """Standard deviation of the INS heading (a dual-antenna GNSS/INS, 0.03°; the shipped
     logs'): a return at range r moves by r × heading error, 0.035 m at 65 m. Set both to 0 for
     exact poses: faces are then not trimmed."""
-    simplify_tolerance_m: float = 0.05
+    simplify_tolerance_m: float = 0.15
     """Douglas–Peucker tolerance: the simplified polygon lies within this Hausdorff distance of
-    the raw outline (shapely simplify, preserve_topology=True). 0.05 m: the conservative
-    simplification then adds ≤ 0.05 m outside the raw outline, half of the dock's 0.1 m budget
-    (0.1 m cost 0.05 m of goal clearance); vertex reduction falls from ~60 % to ~20 %."""
+    the raw outline (shapely simplify, preserve_topology=True), a tenth of d_min: a task file's
+    d_min sets it (d_min / 10, clipped to 0.1-0.2 m: from_task) unless "perception" names it.
+    Measured trade-off (vertices against area added): README "Polygons for planning"."""
+    max_vertices_large: int = 64
+    """Vertex budget of an object longer than small_object_max_m (the dock): over it, the
+    tolerance grows 1.25× at a time (perception.segment.planning_polygon)."""
+    max_vertices_small: int = 12
+    """Vertex budget of a small object (a buoy): its convex hull, DP simplified."""
     simplify_outward: bool = True
     """Conservative simplification: DP at half the tolerance, then grown to contain the raw
     outline (perception.segment.simplify). A planner never cuts into what was measured. False:
     plain DP at the full tolerance (more vertices removed, outline may shrink by ≤ tolerance)."""
+
+    confirm_s: float = 1.5
+    """An object is reported once its cells were first hit at least this long before the map
+    (track confirmation): clutter that bunched up in the last scans (spray near the bow, a wave
+    crest) is not yet seen through; a real object appears at long range long before it matters."""
 
     # --- ids over time ------------------------------------------------------------------------
     match_distance_m: float = 1.0
@@ -189,6 +246,9 @@ class PerceptionParams:
             "max_evidence",
             "half_life_s",
             "prune_interval_s",
+            "miss_range_m",
+            "miss_azimuth_bin_deg",
+            "lidar_hfov_deg",
         )
         for name in positive:
             if not getattr(self, name) > 0:
@@ -209,13 +269,27 @@ class PerceptionParams:
             "face_hidden_gaps",
             "face_hidden_extension_m",
             "pose_sigma_m",
+            "pose_correlation_s",
             "heading_sigma_deg",
             "match_distance_m",
             "track_memory_s",
+            "confirm_s",
+            "wake_length_m",
+            "wake_max_height_m",
+            "miss_evidence",
+            "miss_margin_m",
         )
         for name in nonneg:
             if not getattr(self, name) >= 0:
                 raise ValueError(f"PerceptionParams.{name} must be >= 0, got {getattr(self, name)!r}")
+        if self.lidar_beams < 2:
+            raise ValueError(f"PerceptionParams.lidar_beams must be >= 2, got {self.lidar_beams}")
+        if not -90 <= self.lidar_vfov_min_deg < self.lidar_vfov_max_deg <= 90:
+            raise ValueError("PerceptionParams.lidar_vfov_min_deg must be below lidar_vfov_max_deg, within ±90")
+        if self.lidar_hfov_deg > 360:
+            raise ValueError(f"PerceptionParams.lidar_hfov_deg must be <= 360, got {self.lidar_hfov_deg}")
+        if self.max_vertices_large < 4 or self.max_vertices_small < 4:
+            raise ValueError("PerceptionParams.max_vertices_large / max_vertices_small must be >= 4")
         if self.tile_cells < 4:
             raise ValueError(f"PerceptionParams.tile_cells must be >= 4, got {self.tile_cells}")
         if self.min_range_m >= self.max_range_m:
@@ -240,3 +314,52 @@ class PerceptionParams:
         if unknown:
             raise ValueError(f"unknown perception parameter(s) {unknown}; known: {sorted(known)}")
         return cls(**values)
+
+    @classmethod
+    def for_sensors(cls, sensors: dict[str, Any], **overrides: Any) -> PerceptionParams:
+        """Parameters for the sensors a task file declares (its "sensors" key; documented in
+        README "Declared sensors"): gnss_sigma_m → pose_sigma_m, heading_sigma_deg, and the
+        lidar model {"beams", "vfov_deg": [lo, hi], "hfov_deg"}. Keys left out keep their
+        defaults (our shipped logs' RTK GNSS/INS and 16-beam 200° lidars); `overrides` (a task
+        file's "perception" key) win. Unknown keys are refused."""
+        known = {"gnss_sigma_m", "gnss_correlation_s", "heading_sigma_deg", "lidar"}
+        unknown = sorted(set(sensors) - known)
+        if unknown:
+            raise ValueError(f"unknown sensors key(s) {unknown}; known: {sorted(known)}")
+        values: dict[str, Any] = {}
+        if "gnss_sigma_m" in sensors:
+            values["pose_sigma_m"] = float(sensors["gnss_sigma_m"])
+        if "gnss_correlation_s" in sensors:
+            values["pose_correlation_s"] = float(sensors["gnss_correlation_s"])
+        if "heading_sigma_deg" in sensors:
+            values["heading_sigma_deg"] = float(sensors["heading_sigma_deg"])
+        lidar = sensors.get("lidar") or {}
+        if not isinstance(lidar, dict):
+            raise ValueError("sensors.lidar must be an object {beams, vfov_deg, hfov_deg}")
+        bad = sorted(set(lidar) - {"beams", "vfov_deg", "hfov_deg", "range_sigma_m"})
+        if bad:
+            raise ValueError(f"unknown sensors.lidar key(s) {bad}; known: beams, vfov_deg, hfov_deg, range_sigma_m")
+        if "beams" in lidar:
+            values["lidar_beams"] = int(lidar["beams"])
+        if "vfov_deg" in lidar:
+            lo, hi = (float(v) for v in lidar["vfov_deg"])
+            values["lidar_vfov_min_deg"], values["lidar_vfov_max_deg"] = lo, hi
+        if "hfov_deg" in lidar:
+            values["lidar_hfov_deg"] = float(lidar["hfov_deg"])
+        values.update(overrides)
+        return cls.from_dict(values)
+
+    @classmethod
+    def from_task(cls, extra: dict[str, Any] | None, *, d_min_m: float | None = None) -> PerceptionParams:
+        """From a task file's extra keys: "sensors" (declared accuracy and lidar model) and
+        "perception" (explicit parameter values, which win); d_min_m (the task's d_min) sets
+        simplify_tolerance_m = d_min / 10 clipped to 0.1-0.2 m unless "perception" names it."""
+        extra = extra or {}
+        if d_min_m is not None and "simplify_tolerance_m" not in (extra.get("perception") or {}):
+            tol = min(max(float(d_min_m) / 10.0, 0.1), 0.2)
+            extra = {**extra, "perception": {**(extra.get("perception") or {}), "simplify_tolerance_m": tol}}
+        sensors = extra.get("sensors") or {}
+        perception = extra.get("perception") or {}
+        if not isinstance(sensors, dict) or not isinstance(perception, dict):
+            raise ValueError("task file: 'sensors' and 'perception' must be objects")
+        return cls.for_sensors(sensors, **perception)

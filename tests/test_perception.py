@@ -214,8 +214,10 @@ def test_empty_scan_dropout_and_unknown_frame() -> None:
 
 def test_gps_dropout_scans_are_skipped_not_smeared() -> None:
     """During a dropout the caller has no pose (None): those scans must leave no trace, so a
-    wrong (e.g. held) pose can never smear the object."""
-    m = ObstacleMapper(vessel_from_sensor={"l": np.eye(4)})
+    wrong (e.g. held) pose can never smear the object. The "object" moves with the sensor, so
+    free space (which would see through its old place) is off here, and the blob seen
+    0.9 s before the map is reported at once (confirm_s 0)."""
+    m = ObstacleMapper(PerceptionParams(free_space=False, confirm_s=0.0), vessel_from_sensor={"l": np.eye(4)})
     obj = np.array([[10.0, 0.0, 0.5, 0], [10.1, 0.05, 0.6, 0], [10.05, -0.05, 0.4, 0]], np.float32)
     for k in range(30):
         m.add_scan(LidarScan(k * S // 10, "l", "/l", obj), pose_matrix(0.1 * k, 0, 0) if k < 10 or k >= 20 else None)
@@ -242,10 +244,16 @@ def test_simulated_scene_against_truth(mapped) -> None:
     assert met.precision == 1.0, met.false_positive_ids  # no spray or hull objects
     assert met.median_centroid_error_m is not None and met.median_centroid_error_m <= 0.15
     assert met.containment_rate == 1.0, [o for o in met.objects if not o.contained]
-    assert met.max_simplify_hausdorff_m <= tol + 1e-9
-    # Fitted outlines keep sub-cell detail the 0.05 m conservative DP cannot drop: ~10-25 %
-    # fewer vertices (was ~60 % on the cell staircase at 0.1 m).
-    assert met.vertex_reduction > 0.05
+    # The vertex budget may raise the tolerance (1.25× steps) for a ragged outline: this
+    # scene's dock needs 0.19 m for 64 vertices; the issue's range is 0.1-0.2 m.
+    assert met.max_simplify_outward_m <= 0.2 + 1e-9
+    assert met.all_valid
+    dock = max(maps[-1].obstacles, key=lambda o: o.polygon.area)
+    assert len(dock.polygon.exterior.coords) - 1 <= PerceptionParams().max_vertices_large
+    assert all(len(o.polygon.exterior.coords) - 1 <= PerceptionParams().max_vertices_small
+               for o in maps[-1].obstacles if o is not dock)
+    # The vertex budgets (dock 64, small objects 12) at DP 0.15 m remove most raw vertices.
+    assert met.vertex_reduction > 0.5
 
 
 def test_dock_bays_stay_open(mapped) -> None:
@@ -257,8 +265,13 @@ def test_dock_bays_stay_open(mapped) -> None:
     # the spine's south face) were never seen: face fitting places them a few return spacings
     # beyond the outermost returns next to them, at most face_hidden_extension_m, plus the
     # returns' range noise, the conservative DP and, where two such walls meet in a pocket's
-    # corner, both extensions (measured 0.44 m there).
-    seen, hidden = 0.35, PerceptionParams().face_hidden_extension_m + 0.15
+    # corner, both extensions (measured 0.44 m there). Both plus how far the simplified polygons
+    # reach beyond the raw outlines (the DP tolerance the vertex budget needed, ≤ 0.2 m).
+    from perception.segment import outward_distance
+
+    dp = max(outward_distance(o.polygon, o.raw_polygon) for o in maps[-1].obstacles)
+    assert dp <= 0.2 + 1e-9
+    seen, hidden = 0.3 + dp, PerceptionParams().face_hidden_extension_m + 0.1 + dp
     for side in (+1, -1):
         for i in range(2):
             x0 = DOCK_X0 + block + i * (block + bay)

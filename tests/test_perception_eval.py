@@ -95,7 +95,8 @@ def _assert_meets_brief(m, *, containment: bool = True) -> None:  # type: ignore
     assert m.median_centroid_error_m <= 0.15
     if containment:
         assert m.containment_rate == 1.0, [o.truth_id for o in m.objects if o.contained is False]
-    assert m.max_simplify_hausdorff_m <= PerceptionParams().simplify_tolerance_m + 1e-6
+    assert m.max_simplify_outward_m <= PerceptionParams().simplify_tolerance_m + 1e-6
+    assert m.all_valid
     # Conservative DP at 0.05 m on fitted (sub-cell) and face-fitted outlines: measured 16-47 %
     # fewer vertices (it was ~60 % on the 0.2 m cell staircase at 0.1 m).
     assert m.vertex_reduction >= 0.05

@@ -40,7 +40,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("-q", "--quiet", action="store_true", help="no summary on stderr")
 
 
-def _parse_params(items: list[str]):
+def _parse_params(items: list[str], base=None):
     from dataclasses import fields
 
     from eval.errors import InputError
@@ -73,6 +73,10 @@ def _parse_params(items: list[str]):
                 f"cannot read {text!r} as a {type(default).__name__}", field=f"--param {name}"
             ) from None
     try:
+        if base is not None:
+            from dataclasses import replace
+
+            return replace(base, **values)  # type: ignore[arg-type]
         return PerceptionParams(**values)  # type: ignore[arg-type]
     except ValueError as exc:
         raise InputError(str(exc), field="--param") from None
@@ -91,7 +95,7 @@ def run(args: argparse.Namespace) -> int:
     from replay.reader import LogWarning
     from replay.tasks import load_tasks, task_file_for
 
-    params = _parse_params(args.param)
+    _parse_params(args.param)  # flag errors first
     if args.at is not None and (not math.isfinite(args.at) or args.at < 0):
         raise InputError("must be a number of seconds >= 0", field="--at")
     log_path = Path(args.log)
@@ -102,6 +106,14 @@ def run(args: argparse.Namespace) -> int:
         raise InputError(
             "no task file beside the log (<log stem>.tasks.json); pass --tasks", path=str(log_path)
         )
+    from perception import PerceptionParams
+
+    try:
+        _t = load_tasks(tasks_path)
+        declared = PerceptionParams.from_task(_t.extra, d_min_m=_t.params.get("d_min"))
+    except (ValueError, TypeError) as exc:
+        raise InputError(f"{exc}; fix its 'sensors' / 'perception' keys", path=str(tasks_path)) from None
+    params = _parse_params(args.param, declared)  # the task file's sensors, then --param
     out = None if args.output == "-" else Path(args.output)
     if out is not None and not out.parent.exists():
         raise InputError("output directory does not exist", path=str(out))

@@ -34,6 +34,23 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--azimuth-step-deg", type=float, default=None,
         help="lidar azimuth resolution in degrees (default 0.4)",
     )
+    noise = parser.add_argument_group("noise matrix (README: perception on other sensors and rougher seas)")
+    noise.add_argument("--gnss-sigma-m", type=float, default=None,
+                       help="GNSS horizontal position sigma per axis, metres (default 0.02, RTK)")
+    noise.add_argument("--gnss-correlation-s", type=float, default=0.0,
+                       help="GNSS error correlation time, seconds (Gauss-Markov; default 0: white)")
+    noise.add_argument("--spray-fraction", type=float, default=None,
+                       help="fraction of water rays within --spray-radius-m returning spray (default 0.002)")
+    noise.add_argument("--spray-radius-m", type=float, default=None, help="spray range, metres (default 8)")
+    noise.add_argument("--spray-height-m", type=float, default=0.0,
+                       help="airborne spray up to this height on the ray (default 0: at the water)")
+    noise.add_argument("--wake-fraction", type=float, default=0.0,
+                       help="fraction of water rays in the wake behind the hull returning (default 0)")
+    noise.add_argument("--lidars", choices=("four", "one"), default="four",
+                       help="four 200-degree lidars (ours, default) or one 360-degree mast lidar (VRX-style)")
+    noise.add_argument("--lidar-beams", type=int, default=None, help="beams per lidar (default 16)")
+    noise.add_argument("--lidar-tilt-deg", type=float, default=0.0,
+                       help="pitch every lidar down by this many degrees (default 0)")
     parser.add_argument("-o", "--output", required=True, type=Path, help="output log path (must not exist)")
     parser.add_argument("--force", action="store_true", help="overwrite an existing output")
     parser.add_argument("-q", "--quiet", action="store_true", help="no progress bar or summary")
@@ -80,6 +97,7 @@ def run(args: argparse.Namespace) -> int:
         raise InputError("output folder does not exist", path=str(out.parent))
 
     pattern = BeamPattern() if args.azimuth_step_deg is None else BeamPattern(az_step_deg=args.azimuth_step_deg)
+    knobs = _noise_knobs(args, pattern)
     bar = None
     if not args.quiet and sys.stderr.isatty():
         from tqdm import tqdm
@@ -97,7 +115,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         res = synthesize(
             args.scene, out, fmt=args.fmt, seed=args.seed, duration_s=args.duration_s,
-            ins_noise=args.ins_noise == "on", pattern=pattern, progress=progress,
+            ins_noise=args.ins_noise == "on", progress=progress, **knobs,
         )
     except BaseException:
         # Never leave a half-written log behind (Ctrl-C or error).
@@ -114,3 +132,39 @@ def run(args: argparse.Namespace) -> int:
             f"      {res.tasks_path}\n      {res.truth_path}"
         )
     return 0
+
+
+def _noise_knobs(args: argparse.Namespace, pattern: object) -> dict[str, object]:
+    """synthesize() keyword arguments for the noise-matrix flags (bad values: InputError)."""
+    from dataclasses import replace
+
+    from eval.synth.lidar import LIDAR_SUITES, VRX_PATTERN, Clutter, tilted
+    from eval.synth.vessel import GnssNoise
+
+    if args.lidar_beams is not None and not 2 <= args.lidar_beams <= 128:
+        raise InputError("must be between 2 and 128", field="--lidar-beams")
+    if not -30 <= args.lidar_tilt_deg <= 30:
+        raise InputError("must be between -30 and 30", field="--lidar-tilt-deg")
+    if args.lidars == "one":
+        pattern = VRX_PATTERN if args.azimuth_step_deg is None else replace(
+            VRX_PATTERN, az_step_deg=args.azimuth_step_deg)
+    if args.lidar_beams is not None:
+        pattern = replace(pattern, n_beams=args.lidar_beams)  # type: ignore[type-var]
+    mounts = tilted(LIDAR_SUITES[args.lidars], args.lidar_tilt_deg) if args.lidar_tilt_deg else LIDAR_SUITES[args.lidars]
+    try:
+        gnss = None if args.gnss_sigma_m is None and not args.gnss_correlation_s else GnssNoise(
+            sigma_h_m=0.02 if args.gnss_sigma_m is None else args.gnss_sigma_m,
+            sigma_v_m=0.04 if args.gnss_sigma_m is None else 2 * args.gnss_sigma_m,
+            correlation_s=args.gnss_correlation_s)
+    except ValueError as exc:
+        raise InputError(str(exc), field="--gnss-sigma-m / --gnss-correlation-s") from None
+    clutter = None
+    if (args.spray_fraction, args.spray_radius_m, args.spray_height_m, args.wake_fraction) != (None, None, 0.0, 0.0):
+        try:
+            clutter = Clutter(
+                spray_fraction=0.002 if args.spray_fraction is None else args.spray_fraction,
+                spray_radius_m=8.0 if args.spray_radius_m is None else args.spray_radius_m,
+                spray_height_m=args.spray_height_m, wake_fraction=args.wake_fraction)
+        except ValueError as exc:
+            raise InputError(str(exc), field="--spray-* / --wake-fraction") from None
+    return {"pattern": pattern, "mounts": mounts, "gnss": gnss, "clutter": clutter}

@@ -36,11 +36,13 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from eval.synth.lidar import DEFAULT_MOUNTS, BeamPattern, LidarSimulator
+from eval.synth.lidar import DEFAULT_MOUNTS, BeamPattern, Clutter, LidarMount, LidarSimulator
 from eval.synth.scenes import Scene, get_scene
 from eval.synth.vessel import (
     VESSEL_LENGTH_M,
     VESSEL_WIDTH_M,
+    GnssError,
+    GnssNoise,
     SeaState,
     VesselMotion,
     VesselState,
@@ -89,15 +91,15 @@ def tasks_path_for_output(log_path: str | Path) -> Path:
     return p.with_name(p.name + ".tasks.json")
 
 
-def _static_transforms(stamp_ns: int) -> list[StaticTransform]:
-    tfs = [m.static_transform(stamp_ns) for m in DEFAULT_MOUNTS]
+def _static_transforms(stamp_ns: int, mounts: tuple[LidarMount, ...] = DEFAULT_MOUNTS) -> list[StaticTransform]:
+    tfs = [m.static_transform(stamp_ns) for m in mounts]
     tfs.append(StaticTransform(stamp_ns, "base_link", "gps", (0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 1.0)))
     tfs.append(StaticTransform(stamp_ns, "base_link", "imu", IMU_TRANSLATION_M, (0.0, 0.0, 0.0, 1.0)))
     return tfs
 
 
-def _lidar_info(pattern: BeamPattern) -> dict[str, Any]:
-    mounts = {
+def _lidar_info(pattern: BeamPattern, mounts: tuple[LidarMount, ...] = DEFAULT_MOUNTS) -> dict[str, Any]:
+    info = {
         m.name: {
             "topic": m.topic,
             "frame_id": m.frame_id,
@@ -105,18 +107,33 @@ def _lidar_info(pattern: BeamPattern) -> dict[str, Any]:
             "rpy_rad": [round(float(a), 9) for a in m.rpy_rad],
             "stamp_offset_s": m.phase_s,
         }
-        for m in DEFAULT_MOUNTS
+        for m in mounts
     }
-    return {"mounts": mounts, "pattern": asdict(pattern)}
+    return {"mounts": info, "pattern": asdict(pattern)}
 
 
-def _tasks_document(scene: Scene, duration_s: float) -> dict[str, Any]:
+def sensors_document(gnss: GnssNoise, pattern: BeamPattern) -> dict[str, Any]:
+    """The task file's "sensors" key: the accuracy and lidar model the log's sensors declare
+    (perception derives its noise-dependent parameters from it: PerceptionParams.for_sensors)."""
+    return {
+        "gnss_sigma_m": gnss.sigma_h_m,
+        "gnss_correlation_s": gnss.correlation_s,
+        "heading_sigma_deg": float(np.degrees(IMU_SIGMA_YAW_RAD)),
+        "lidar": {"beams": pattern.n_beams, "vfov_deg": list(pattern.vfov_deg),
+                  "hfov_deg": pattern.hfov_deg, "range_sigma_m": pattern.range_sigma_m},
+    }
+
+
+def _tasks_document(
+    scene: Scene, duration_s: float, mounts: tuple[LidarMount, ...] = DEFAULT_MOUNTS,
+    sensors: dict[str, Any] | None = None,
+) -> dict[str, Any]:
     requests = [r for r in scene.requests if float(r["t_s"]) <= duration_s]
     doc: dict[str, Any] = {
         "scene": scene.name,
         "datum": dict(scene.datum),
         "topics": {
-            "lidar": [m.topic for m in DEFAULT_MOUNTS],
+            "lidar": [m.topic for m in mounts],
             "fix": GPS_TOPIC,
             "imu": IMU_TOPIC,
             "odom": None,
@@ -126,6 +143,8 @@ def _tasks_document(scene: Scene, duration_s: float) -> dict[str, Any]:
         "heading_convention": "ENU yaw in radians: 0 = east, counter-clockwise positive",
         "notes": scene.notes,
     }
+    if sensors is not None:
+        doc["sensors"] = sensors
     if len(requests) < len(scene.requests):
         doc["dropped_requests"] = [r["name"] for r in scene.requests if r not in requests]
     return doc
@@ -207,28 +226,35 @@ def _gps_events(
     st: VesselState,
     rng: np.random.Generator | None,
     datum: dict[str, float],
+    gnss_error: GnssError | None = None,
 ) -> list[Event]:
     """NavSatFix messages at t_ns: the base_link origin (+ noise when rng is given, one (n, 3)
-    normal draw) converted ENU -> WGS-84 about the datum with pymap3d (float64 throughout)."""
+    normal draw, shaped by gnss_error: white at our RTK σ by default) converted ENU -> WGS-84
+    about the datum with pymap3d (float64 throughout)."""
     import pymap3d
 
     n = len(t_ns)
     if n == 0:
         return []
     gn = rng.normal(size=(n, 3)) if rng is not None else np.zeros((n, 3))
+    if gnss_error is None:
+        gnss_error = GnssError(GnssNoise(GPS_SIGMA_H_M, GPS_SIGMA_V_M), step_s=1.0 / GPS_RATE_HZ)
+    err = gnss_error.step(gn)
+    cov = _GPS_COV if gnss_error.noise == GnssNoise(GPS_SIGMA_H_M, GPS_SIGMA_V_M) else tuple(
+        float(v) for v in np.diag(gnss_error.noise.sigma_m**2).reshape(-1))
     lat, lon, alt = (
         np.atleast_1d(np.asarray(a, dtype=np.float64))
         for a in pymap3d.enu2geodetic(
-            st.x + gn[:, 0] * GPS_SIGMA_H_M,
-            st.y + gn[:, 1] * GPS_SIGMA_H_M,
-            st.z + gn[:, 2] * GPS_SIGMA_V_M,
+            st.x + err[:, 0],
+            st.y + err[:, 1],
+            st.z + err[:, 2],
             datum["lat"], datum["lon"], datum.get("alt", 0.0),
         )
     )
     events: list[Event] = []
     for j in range(n):
         stamp = LOG_START_NS + int(t_ns[j])
-        fix = NavFix(stamp, "gps", float(lat[j]), float(lon[j]), float(alt[j]), 2, _GPS_COV)
+        fix = NavFix(stamp, "gps", float(lat[j]), float(lon[j]), float(alt[j]), 2, cov)
         events.append((stamp, 0, partial(w.write_fix, GPS_TOPIC, fix)))
     return events
 
@@ -251,12 +277,17 @@ def synthesize(
     pattern: BeamPattern | None = None,
     compression: str = "zstd",
     progress: Callable[[float], None] | None = None,
+    gnss: GnssNoise | None = None,
+    clutter: Clutter | None = None,
+    mounts: tuple[LidarMount, ...] = DEFAULT_MOUNTS,
 ) -> SynthResult:
     """Write `scene_name`'s log to out_path (format `fmt`), plus `.tasks.json` and `.truth.json`.
 
     duration_s defaults to the scene's (dock 70 s, field 105 s); a longer duration keeps the
     vessel driving its loop. Requests after the end of the log are left out of the task file.
-    `progress(t_s)` is called after every written second of log time.
+    `progress(t_s)` is called after every written second of log time. gnss / clutter / mounts
+    are the noise matrix's knobs (defaults: our shipped logs' RTK GNSS, near-field spray, four
+    lidars); the task file then declares the sensors' accuracy in its "sensors" key.
     """
     scene = get_scene(scene_name)
     duration = float(scene.default_duration_s if duration_s is None else duration_s)
@@ -268,14 +299,20 @@ def synthesize(
     rng_lidar = np.random.default_rng(ss_lidar)
     rng_ins = np.random.default_rng(ss_ins)
     ori_error = OrientationError(rng_ins, step_s=1.0 / IMU_RATE_HZ) if ins_noise else None
+    gnss = gnss or GnssNoise(GPS_SIGMA_H_M, GPS_SIGMA_V_M)
+    default_sensors = gnss == GnssNoise(GPS_SIGMA_H_M, GPS_SIGMA_V_M) and mounts == DEFAULT_MOUNTS
+    # A correlated error starts in its stationary distribution (its own seed stream, so the
+    # default logs' draws are unchanged).
+    w0 = np.random.default_rng([seed, 11]).normal(size=3) if gnss.correlation_s > 0 else None
+    gnss_error = GnssError(gnss, step_s=1.0 / GPS_RATE_HZ, w0=w0)
     motion = true_motion(scene, seed)
-    sim = LidarSimulator(scene.objects, pattern=pattern)
+    sim = LidarSimulator(scene.objects, pattern=pattern, mounts=mounts, clutter=clutter)
     period_ns = int(round(1e9 / pattern.rate_hz))
     duration_ns = int(round(duration * 1e9))
     n_windows = -(-duration_ns // period_ns)
     imu_step = 1_000_000_000 // IMU_RATE_HZ
     gps_step = 1_000_000_000 // GPS_RATE_HZ
-    mount_offsets = [int(round(m.phase_s * 1e9)) for m in DEFAULT_MOUNTS]
+    mount_offsets = [int(round(m.phase_s * 1e9)) for m in mounts]
     # Scans after the last fix would have no pose to interpolate (readers do not extrapolate):
     # the recorder stops the lidars with the last fix.
     last_fix_ns = ((duration_ns - 1) // gps_step) * gps_step
@@ -283,7 +320,7 @@ def synthesize(
     scans = points = 0
     next_progress_ns = 1_000_000_000
     with open_writer(out, fmt, compression=compression) as w:
-        w.write_static_tf(_static_transforms(LOG_START_NS), log_time_ns=LOG_START_NS)
+        w.write_static_tf(_static_transforms(LOG_START_NS, mounts), log_time_ns=LOG_START_NS)
         for k in range(n_windows):
             w0, w1 = k * period_ns, min((k + 1) * period_ns, duration_ns)
             imu_t = np.arange(-(-w0 // imu_step) * imu_step, w1, imu_step, dtype=np.int64)
@@ -308,7 +345,7 @@ def synthesize(
             events += _imu_events(w, imu_t, motion.state(imu_t / 1e9), rng_ins if ins_noise else None,
                                   ori_error)
             events += _gps_events(w, gps_t, motion.state(gps_t / 1e9), rng_ins if ins_noise else None,
-                                  scene.datum)
+                                  scene.datum, gnss_error)
             events.sort(key=lambda e: (e[0], e[1]))
             for _, _, write in events:
                 write()
@@ -319,7 +356,8 @@ def synthesize(
 
     # -- tasks + truth (small) --
     tasks_path = tasks_path_for_output(out)
-    write_json(tasks_path, _tasks_document(scene, duration))
+    sensors = None if default_sensors and clutter is None else sensors_document(gnss, pattern)
+    write_json(tasks_path, _tasks_document(scene, duration, mounts, sensors))
     t_truth = np.arange(0, duration_ns, 1_000_000_000 // TRUTH_RATE_HZ, dtype=np.int64) / 1e9
     st = motion.state(t_truth)
     traj = np.column_stack([t_truth, st.x, st.y, st.yaw_rad])
@@ -328,12 +366,14 @@ def synthesize(
         "vessel": {"length_m": VESSEL_LENGTH_M, "width_m": VESSEL_WIDTH_M,
                    "speed_m_s": scene.speed_m_s, "frame": "base_link: x forward, y left, z up, "
                    "origin at the hull centre on the waterline"},
-        "lidars": _lidar_info(pattern),
+        "lidars": _lidar_info(pattern, mounts),
         "log": {"format": fmt, "start_ns": LOG_START_NS, "duration_s": duration,
                 "ins_noise": bool(ins_noise), "messages": message_count},
         "scene_extra": scene.extra,
         "notes": scene.notes,
     }
+    if sensors is not None:
+        extra["log"].update(gnss=asdict(gnss), clutter=asdict(sim.clutter))
     truth_path = truth_path_for_output(out)
     write_json(
         truth_path,

@@ -14,9 +14,14 @@ What returns:
   facet error at these radii);
 - the vessel's own hull (pontoon tops and deck tray, cast in the vessel frame) — self returns
   inside the footprint;
-- the water plane z = 0 absorbs: a ray that meets water first returns nothing, except a small
-  fraction (`spray_fraction`) within `spray_radius_m` horizontally of the sensor, returned as
-  near-field spray clutter near z = 0 (range sigma 0.05 m).
+- the water plane z = 0 absorbs: a ray that meets water first returns nothing, except clutter
+  (`Clutter`): a fraction `spray_fraction` of the water rays within `spray_radius_m`
+  horizontally of the sensor returns spray, at the water (range sigma 0.05 m; our default,
+  8 m) or, with spray_height_m > 0, from a droplet at a uniform height below spray_height_m
+  on the ray's way down (airborne spray, the VRX-style logs' clutter); and, with
+  wake_fraction > 0, that fraction of the water rays landing in the wake behind the hull (a
+  wedge from the stern, wake_length_m long, widening from the hull width at 0.25 m per m)
+  returns from a crest at a uniform height below wake_height_m.
 Intensity = 100 * reflectivity * |cos(incidence)| + N(0, 2), clipped to 0..255.
 """
 
@@ -35,6 +40,26 @@ from replay.types import StaticTransform
 
 HULL_REFLECTIVITY = 0.3
 SPRAY_INTENSITY = 5.0
+
+
+@dataclass(frozen=True)
+class Clutter:
+    """Transient returns over the water (see the module docstring). Defaults: our shipped logs'."""
+
+    spray_fraction: float = 0.002
+    spray_radius_m: float = 8.0
+    spray_height_m: float = 0.0
+    wake_fraction: float = 0.0
+    wake_length_m: float = 12.0
+    wake_height_m: float = 0.4
+
+    def __post_init__(self) -> None:
+        for name in ("spray_fraction", "wake_fraction"):
+            if not 0.0 <= getattr(self, name) <= 1.0:
+                raise ValueError(f"Clutter.{name} must be in [0, 1], got {getattr(self, name)!r}")
+        for name in ("spray_radius_m", "spray_height_m", "wake_length_m", "wake_height_m"):
+            if not getattr(self, name) >= 0:
+                raise ValueError(f"Clutter.{name} must be >= 0, got {getattr(self, name)!r}")
 
 
 @dataclass(frozen=True)
@@ -98,6 +123,24 @@ DEFAULT_MOUNTS: tuple[LidarMount, ...] = (
     LidarMount("port", (0.3, 1.0, 0.95), (0.0, 0.0, np.pi / 2), 0.050),
     LidarMount("starboard", (0.3, -1.0, 0.95), (0.0, 0.0, -np.pi / 2), 0.075),
 )
+
+
+VRX_MOUNT = LidarMount("top", (0.7, 0.0, 1.8), (0.0, 0.0, 0.0), 0.0)
+"""One lidar on the mast, as VRX's WAM-V carries it (wamv/lidar_wamv_link about 0.7 m ahead of
+base_link, 1.8 m up); with VRX_PATTERN."""
+VRX_PATTERN = BeamPattern(n_beams=16, vfov_deg=(-15.0, 15.0), hfov_deg=360.0, az_step_deg=0.4)
+"""VRX's default 3-D lidar: 16 beams over ±15°, 360° in 900 samples, 10 Hz, 0.1-130 m."""
+LIDAR_SUITES = {"four": DEFAULT_MOUNTS, "one": (VRX_MOUNT,)}
+"""Sensor suites for `vvplan synth --lidars`: our four 200° lidars or one 360° mast lidar."""
+
+
+def tilted(mounts: Sequence[LidarMount], pitch_deg: float) -> tuple[LidarMount, ...]:
+    """The mounts pitched down by pitch_deg (positive: looking down; ROS pitch is about y)."""
+    return tuple(
+        LidarMount(m.name, m.translation_m, (m.rpy_rad[0], m.rpy_rad[1] + float(np.radians(pitch_deg)),
+                                             m.rpy_rad[2]), m.phase_s)
+        for m in mounts
+    )
 
 
 def _box_mesh(b: Box) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
@@ -181,11 +224,13 @@ class LidarSimulator:
         mounts: Sequence[LidarMount] = DEFAULT_MOUNTS,
         spray_fraction: float = 0.002,
         spray_radius_m: float = 8.0,
+        clutter: Clutter | None = None,
     ) -> None:
         self.pattern = pattern or BeamPattern()
         self.mounts = tuple(mounts)
-        self.spray_fraction = spray_fraction
-        self.spray_radius_m = spray_radius_m
+        self.clutter = clutter or Clutter(spray_fraction=spray_fraction, spray_radius_m=spray_radius_m)
+        self.spray_fraction = self.clutter.spray_fraction
+        self.spray_radius_m = self.clutter.spray_radius_m
         self._dirs, self._ring = self.pattern.directions()
         self._reflect = np.array([o.reflectivity for o in objects] + [0.0], dtype=np.float64)
         self._world = build_raycasting_scene([object_mesh(o) for o in objects])
@@ -206,7 +251,9 @@ class LidarSimulator:
         """One sweep of every mount; world_from_vessel[i] is the 4x4 pose at mount i's stamp.
 
         Random draws (deterministic for the generator state): one uniform per near-field water
-        ray (spray), then one range and one intensity normal per returned point.
+        ray (spray), [one uniform height per spray ray when spray_height_m > 0; one uniform per
+        water ray in the wake and one height per wake return when wake_fraction > 0,] then one
+        range and one intensity normal per returned point.
         """
         n = len(self._dirs)
         m = len(self.mounts)
@@ -235,10 +282,34 @@ class LidarSimulator:
         spray_idx = near_idx[rng.random(len(near_idx)) < self.spray_fraction]
         spray = np.zeros(m * n, dtype=bool)
         spray[spray_idx] = True
+        t_clutter = t_water.copy()
+        cl = self.clutter
+        if cl.spray_height_m > 0 and spray_idx.size:
+            # Airborne spray: the droplet sits on the ray at a uniform height below the sensor's
+            # and below spray_height_m.
+            h = rng.random(spray_idx.size) * np.minimum(cl.spray_height_m, oz[spray_idx])
+            t_clutter[spray_idx] = (h - oz[spray_idx]) / dz[spray_idx]
+        if cl.wake_fraction > 0:
+            water = ~hull_first & ~obj_first & np.isfinite(t_water) & ~spray
+            wake = np.zeros(m * n, dtype=bool)
+            for i, wfv in enumerate(world_from_vessel):
+                sl = slice(i * n, (i + 1) * n)
+                hit = rays_w[sl, :3].astype(np.float64) + rays_w[sl, 3:].astype(np.float64) * np.where(
+                    np.isfinite(t_water[sl]), t_water[sl], 0.0)[:, None]
+                v = (hit - wfv[:3, 3]) @ wfv[:3, :3]  # vessel frame (R^T (p - t))
+                behind = -v[:, 0] - HULL_BOXES_M[0][1]  # metres aft of the stern
+                wake[sl] = (behind >= 0) & (behind <= cl.wake_length_m) & (
+                    np.abs(v[:, 1]) <= HULL_BOXES_M[0][3] + 0.25 * behind)
+            wake_idx = np.flatnonzero(water & wake)
+            wake_idx = wake_idx[rng.random(wake_idx.size) < cl.wake_fraction]
+            if wake_idx.size:
+                h = rng.random(wake_idx.size) * np.minimum(cl.wake_height_m, oz[wake_idx])
+                t_clutter[wake_idx] = (h - oz[wake_idx]) / dz[wake_idx]
+                spray[wake_idx] = True
 
         idx = np.flatnonzero(hull_first | obj_first | spray)
         hf, sp = hull_first[idx], spray[idx]
-        t = np.where(hf, t_hull[idx], np.where(sp, t_water[idx], t_obj[idx])).astype(np.float64)
+        t = np.where(hf, t_hull[idx], np.where(sp, t_clutter[idx], t_obj[idx])).astype(np.float64)
         sigma = np.where(sp, 0.05, self.pattern.range_sigma_m)
         r = t + rng.normal(0.0, 1.0, size=len(idx)) * sigma
         gid_c = np.where(hf | sp, self._n_obj, np.minimum(gid[idx], self._n_obj)).astype(np.int64)

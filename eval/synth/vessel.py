@@ -287,3 +287,50 @@ class VesselMotion:
         rot = rpy_matrix(roll, pitch, yaw)
         accel = np.einsum("nji,nj->ni", rot, a_world)
         return VesselState(t, x, y, z, roll, pitch, yaw, rates, accel)
+
+
+@dataclass(frozen=True)
+class GnssNoise:
+    """Position error of the GNSS fixes (metres, per axis; seconds).
+
+    correlation_s = 0: white noise per fix (our RTK default: 2 cm horizontal, 4 cm vertical).
+    correlation_s > 0: a first-order Gauss-Markov process per axis, stationary σ, correlation
+    time correlation_s (a GNSS receiver's error wanders: multipath and atmosphere change over
+    seconds), e_k = a e_(k-1) + σ √(1 − a²) w_k, a = exp(−dt / correlation_s), started in its
+    stationary distribution. A standalone GNSS is σ ≈ 0.3 m, correlated over ~10 s."""
+
+    sigma_h_m: float = 0.02
+    sigma_v_m: float = 0.04
+    correlation_s: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name in ("sigma_h_m", "sigma_v_m", "correlation_s"):
+            if not getattr(self, name) >= 0:
+                raise ValueError(f"GnssNoise.{name} must be >= 0, got {getattr(self, name)!r}")
+
+    @property
+    def sigma_m(self) -> NDArray[np.float64]:
+        return np.array([self.sigma_h_m, self.sigma_h_m, self.sigma_v_m])
+
+
+class GnssError:
+    """The GNSS error stream of a GnssNoise (carried across calls, deterministic for the draws).
+    step(w) turns unit normals w (n, 3) into errors (n, 3), east/north/up, metres."""
+
+    def __init__(self, noise: GnssNoise, *, step_s: float, w0: NDArray[np.float64] | None = None):
+        self.noise = noise
+        self.a = float(np.exp(-step_s / noise.correlation_s)) if noise.correlation_s > 0 else 0.0
+        self.state_m = (np.zeros(3) if w0 is None else np.asarray(w0, dtype=np.float64)) * noise.sigma_m
+
+    def step(self, w: NDArray[np.float64]) -> NDArray[np.float64]:
+        sig = self.noise.sigma_m
+        if self.a == 0.0 or w.shape[0] == 0:
+            return w * sig
+        from scipy.signal import lfilter
+
+        b = sig * np.sqrt(1.0 - self.a**2)
+        out = np.empty_like(w)
+        for j in range(3):
+            out[:, j], _ = lfilter([b[j]], [1.0, -self.a], w[:, j], zi=[self.a * self.state_m[j]])
+        self.state_m = out[-1].copy()
+        return out

@@ -1,0 +1,114 @@
+"""Free-space evidence: which of the grid's live cells did a scan's rays cross without a return?
+
+The scan's returns (sensor frame, every finite return at or beyond min_range_m: hull, water and
+spray returns block a ray as well) are binned into a range image over the declared beam
+pattern: ring = the beam nearest the return's elevation (lidar_beams spread evenly over the
+vertical field of view; no ring field needed), azimuth in miss_azimuth_bin_deg bins; each bin
+keeps its nearest return (∞: no ray of that bin returned; bins outside lidar_hfov_deg cast no
+rays and block).
+
+A live cell is missed by the scan when some beam crosses the cell's column between the water
+surface and the highest return seen in the cell (z_top: a floating object stands on the water,
+so a ray that reaches its column anywhere below its top would have hit it) and the bin of that
+beam, widened sideways to cover margin = miss_margin_m + 2·pose_sigma_m at the cell's range,
+returned nothing nearer than the cell's distance along the beam + margin. The margin keeps a
+persistent object whose returns wander with the pose error from being seen through by the rays
+that just pass it; transient clutter in open water is seen through by the next scans.
+Vectorised over cells × beams; O(returns + live cells within miss_range_m) per scan.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from perception.params import PerceptionParams
+
+_MAX_HALF_BINS = 48
+"""Widest sideways window (bins each side); a cell so near that its margin needs more is not
+tested (it lies within a metre or two of the sensor, inside the self-return box)."""
+
+
+class BeamModel:
+    """The declared beam pattern of one lidar (PerceptionParams.lidar_*)."""
+
+    def __init__(self, params: PerceptionParams):
+        self.n_beams = int(params.lidar_beams)
+        self.el_min = float(np.radians(params.lidar_vfov_min_deg))
+        self.spacing = (float(np.radians(params.lidar_vfov_max_deg)) - self.el_min) / (self.n_beams - 1)
+        self.elevations = self.el_min + self.spacing * np.arange(self.n_beams)
+        self.bin_rad = float(np.radians(params.miss_azimuth_bin_deg))
+        self.n_bins = int(np.ceil(2 * np.pi / self.bin_rad))
+        centres = -np.pi + (np.arange(self.n_bins) + 0.5) * self.bin_rad
+        half = float(np.radians(params.lidar_hfov_deg)) / 2
+        self.outside = np.abs(centres) + 0.5 * self.bin_rad > half + 1e-9
+        self.wrap = params.lidar_hfov_deg >= 360 - 1e-9
+
+    def range_image(self, xyz: NDArray[np.float64]) -> list[NDArray[np.float64]]:
+        """Nearest return range per beam and azimuth bin as a sparse table for sideways minima:
+        level l holds min(img[:, j : j + 2^l]) over columns padded by _MAX_HALF_BINS (wrapped
+        round for a 360° lidar, blocked otherwise)."""
+        img = np.full((self.n_beams, self.n_bins), np.inf)
+        if xyz.shape[0]:
+            h = np.hypot(xyz[:, 0], xyz[:, 1])
+            el = np.arctan2(xyz[:, 2], h)
+            k = np.rint((el - self.el_min) / self.spacing).astype(np.int64)
+            ok = (k >= 0) & (k < self.n_beams)
+            az = np.arctan2(xyz[:, 1], xyz[:, 0])
+            j = np.floor((az + np.pi) / self.bin_rad).astype(np.int64) % self.n_bins
+            r = np.sqrt(h * h + xyz[:, 2] ** 2)
+            np.minimum.at(img, (k[ok], j[ok]), r[ok])
+        img[:, self.outside] = -np.inf
+        pad = _MAX_HALF_BINS
+        if self.wrap:
+            row = np.concatenate([img[:, -pad:], img, img[:, :pad]], axis=1)
+        else:
+            blocked = np.full((self.n_beams, pad), -np.inf)
+            row = np.concatenate([blocked, img, blocked], axis=1)
+        table = [row]
+        width = 1
+        while 2 * width <= 2 * pad + 1:
+            prev = table[-1]
+            table.append(np.minimum(prev[:, :-width], prev[:, width:]))
+            width *= 2
+        return table
+
+    def missed(
+        self,
+        table: list[NDArray[np.float64]],
+        bottom_s: NDArray[np.float64],
+        top_s: NDArray[np.float64],
+        margin_m: float,
+    ) -> NDArray[np.bool_]:
+        """Which cells the scan saw through. bottom_s / top_s (C, 3): the cells' columns (water
+        surface / highest return) in the sensor frame; table from range_image."""
+        out = np.zeros(bottom_s.shape[0], bool)
+        el_b = np.arctan2(bottom_s[:, 2], np.hypot(bottom_s[:, 0], bottom_s[:, 1]))
+        el_t = np.arctan2(top_s[:, 2], np.hypot(top_s[:, 0], top_s[:, 1]))
+        lo = np.ceil((np.minimum(el_b, el_t) - self.el_min) / self.spacing - 1e-9).astype(np.int64)
+        hi = np.floor((np.maximum(el_b, el_t) - self.el_min) / self.spacing + 1e-9).astype(np.int64)
+        lo, hi = np.maximum(lo, 0), np.minimum(hi, self.n_beams - 1)
+        mid = 0.5 * (bottom_s + top_s)
+        d = np.hypot(mid[:, 0], mid[:, 1])
+        half = np.ceil(np.arctan2(margin_m, np.maximum(d, 1e-6)) / self.bin_rad).astype(np.int64)
+        cand = np.flatnonzero((lo <= hi) & (half <= _MAX_HALF_BINS))
+        if cand.size == 0:
+            return out
+        az = np.arctan2(mid[cand, 1], mid[cand, 0])
+        j = np.floor((az + np.pi) / self.bin_rad).astype(np.int64) % self.n_bins
+        w = 2 * half[cand] + 1  # window [j - half, j + half] in the padded columns
+        a = j - half[cand] + _MAX_HALF_BINS
+        lvl = np.floor(np.log2(w)).astype(np.int64)
+        span = 1 << lvl
+        beams = np.arange(self.n_beams)
+        crosses = (beams[None, :] >= lo[cand, None]) & (beams[None, :] <= hi[cand, None])
+        along = d[cand, None] / np.cos(self.elevations)[None, :]  # range at the column
+        nearest = np.full(crosses.shape, np.inf)
+        for level in np.unique(lvl):
+            rows = np.flatnonzero(lvl == level)
+            t = table[int(level)]
+            left = t[:, a[rows]].T
+            right = t[:, (a[rows] + w[rows] - span[rows])].T
+            nearest[rows] = np.minimum(left, right)
+        out[cand] = np.any(crosses & (nearest > along + margin_m), axis=1)
+        return out
