@@ -1,9 +1,11 @@
 """The replay pipeline: log -> perception -> anytime planner -> plans, metrics, recording.
 
 Per log (`replay_log`):
-1. open the log (replay.open_log), load its task file (given, or <log>.tasks.json beside it) and
-   check that the topics it names exist; build the vessel PoseTrack (GPS + IMU / odometry);
-2. ONE streaming perception pass over the whole log (perception.perceive_log) with an obstacle
+1. load the task file (given, or <log>.tasks.json beside it) and open the log through the one
+   seam, `eval.job.open_job`: reader, topic map (named or by message type), time base, static
+   tree, vessel frame, lidar mounts, the vessel PoseTrack and the typed parameters;
+2. ONE streaming perception pass over the whole log (perception.perceive_scans over the job's
+   posed scans) with an obstacle
    map snapshot at every request's time t_s (the map from the scans stamped <= t_s) and, when
    recording, every `map_period_s` of bag time for the recording's map view;
 3. per request, in task-file order: start = the request's start or the vessel pose at t_s
@@ -41,18 +43,27 @@ import time
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import shapely
 
 from eval.errors import InputError
-from eval.manifest import build_manifest, finish_manifest, write_json_atomic
+from eval.manifest import (
+    build_manifest,
+    check_run_dir,
+    finish_manifest,
+    prepare_run_dir,
+    write_json_atomic,
+)
 from eval.metrics import MetricsFile, plan_metrics, throughput
 from eval.progress import progress_bar
 from eval.recording import Recording, RecordingOptions
 from planner.termination import Deadline, MaxIterations, Never, TerminationCondition
 from planner.types import PlannerParams, PlanResult, PlanStatus, Pose2D, TerminationReason
+
+if TYPE_CHECKING:
+    from eval.job import Job
 
 PlanFn = Callable[..., PlanResult]
 _SAFE_NAME = re.compile(r"[A-Za-z0-9_\-][A-Za-z0-9_.\-]*")
@@ -73,6 +84,11 @@ class ReplayConfig:
                      obstacles grown by this (m).
     progress:        tqdm bars (None = only on a TTY).
     command:         the command line, for the manifest.
+    variant:         planner variant, "default" or "paper" (planner.types.PlannerOptions).
+    force:           a run folder that is not empty is refused unless force; with force only
+                     the files an earlier vvplan run wrote (its manifest's "outputs") are
+                     replaced, never other files (eval.manifest.check_run_dir).
+    replan_hz:       replan along the log at this rate (eval/replan.py); None = off.
     """
 
     out_dir: Path
@@ -85,15 +101,18 @@ class ReplayConfig:
     bounds_margin_m: float = 30.0
     progress: bool | None = None
     command: tuple[str, ...] = ()
+    variant: str = "default"
+    force: bool = False
+    replan_hz: float | None = None
 
 
 @dataclass(frozen=True)
 class Components:
     """The pieces the pipeline ties together; None = the real implementation (tests inject
-    small fakes). plan: planner.plan signature; perceive_log: perception.perceive_log signature."""
+    small fakes). plan: planner.plan signature; perceive: perception.perceive_scans signature."""
 
     plan: PlanFn | None = None
-    perceive_log: Callable[..., Any] | None = None
+    perceive: Callable[..., Any] | None = None
 
     def planner(self) -> PlanFn:
         if self.plan is not None:
@@ -101,11 +120,11 @@ class Components:
         return ReusingPlanner()
 
     def perceiver(self) -> Callable[..., Any]:
-        if self.perceive_log is not None:
-            return self.perceive_log
-        from perception import perceive_log
+        if self.perceive is not None:
+            return self.perceive
+        from perception import perceive_scans
 
-        return perceive_log
+        return perceive_scans
 
 
 class ReusingPlanner:
@@ -194,6 +213,9 @@ class LogOutcome:
                 c = m.get(key)
                 if c is not None and not c["ok"]:
                     return False
+        for r in (self.log_metrics.get("replans") or {}).values():  # eval/replan.py
+            if r.get("check_failures") or r.get("truth_check_failures"):
+                return False
         return True
 
     @property
@@ -202,8 +224,11 @@ class LogOutcome:
 
 
 # ------------------------------------------------------------------------------ helpers
-def planner_params(params: Mapping[str, Any], *, source: str) -> PlannerParams:
-    """PlannerParams from a task file's params (d_min, d_safe, turn_radius; defaults §5.1)."""
+def planner_params(
+    params: Mapping[str, Any], *, source: str, variant: str = "default"
+) -> PlannerParams:
+    """PlannerParams from a task file's params (d_min, d_safe, turn_radius; defaults §5.1) with
+    the option set of `variant`."""
     kw: dict[str, float] = {}
     for key, attr in (
         ("d_min", "d_min_m"),
@@ -213,7 +238,7 @@ def planner_params(params: Mapping[str, Any], *, source: str) -> PlannerParams:
         if params.get(key) is not None:
             kw[attr] = float(params[key])
     try:
-        return PlannerParams(**kw)
+        return PlannerParams.for_variant(variant, **kw)
     except ValueError as exc:
         raise InputError(str(exc), path=source, field="params") from exc
 
@@ -418,11 +443,14 @@ def record_progression(
     the timed run's IterationEvents, the roadmap snapshots from an untimed re-run capped at the
     same iteration count (Never() when the timed run completed)."""
     multi = len(rp.legs) > 1
-    offset = 0
+    request = recording.begin_request(
+        rp.name,
+        stamp_ns=stamp_ns,
+        chain=[p.as_tuple() for p in rp.chain],
+        obstacles=obstacles,
+    )
     for k, (a, b, res) in enumerate(zip(rp.chain[:-1], rp.chain[1:], rp.legs, strict=True)):
-        leg = k + 1 if multi else None
-        obs = recording.planner_observer(rp.name, leg=leg, iteration_offset=offset)
-        recording.log_planner_input(rp.name, obstacles, leg=leg, iteration=offset)
+        obs = request.leg(k + 1 if multi else None)
         for ev in res.iterations:
             obs.on_iteration(ev)
         if recording.options.snapshots and res.iterations:
@@ -439,15 +467,8 @@ def record_progression(
                 bounds=bounds,
                 on_snapshot=obs.on_snapshot,
             )
-        offset = max(obs.last_iteration, offset + len(res.iterations))
-    recording.log_final_plan(
-        rp.name,
-        poses=np.asarray(rp.plan["poses"], dtype=np.float64).reshape(-1, 3),
-        start=rp.start.as_tuple(),
-        goal=rp.goal.as_tuple(),
-        iteration=offset + 1,
-        stamp_ns=stamp_ns,
-    )
+        obs.finish(poses=res.poses, cost=res.cost, total_s=res.total_s)
+    request.finish(poses=np.asarray(rp.plan["poses"], dtype=np.float64).reshape(-1, 3))
 
 
 def _rings(polys: Sequence[Any]) -> list[list[list[float]]]:
@@ -496,18 +517,6 @@ def _maybe_recording(
         rec.close()
 
 
-def _pose_track(reader: Any, spec: Any) -> Any:
-    from replay.posetrack import PoseTrack
-
-    return PoseTrack.from_log(
-        reader,
-        fix_topic=spec.topics.fix,
-        imu_topic=spec.topics.imu,
-        odom_topic=spec.topics.odom,
-        datum=spec.datum,
-    )
-
-
 def _snapshot_times(
     request_ns: Sequence[int], start_ns: int, end_ns: int, period_s: float | None
 ) -> list[int]:
@@ -531,6 +540,8 @@ def _manifest_params(
             "d_sg_m": params.d_sg_m,
             "buffer_quad_segs": params.buffer_quad_segs,
             "sample_step_m": params.sample_step_m,
+            "variant": params.variant,
+            "options": params.options.to_json(),
         },
         "budget_ms": None if budget_s is None else budget_s * 1e3,
         "truth_clearance_m": params.d_min_m - config.truth_margin_m,
@@ -570,8 +581,7 @@ class _PassResult:
 
 
 def _perception_pass(
-    reader: Any,
-    spec: Any,
+    job: Job,
     *,
     track: Any,
     recording: Recording | None,
@@ -582,8 +592,8 @@ def _perception_pass(
 ) -> _PassResult:
     """The one streaming pass over the log: perception with map snapshots, lidar points to the
     recording (subsampled), a progress bar of scans; then the snapshot maps to the recording."""
-    lidar = set(spec.topics.lidar)
-    scan_total = sum(info.count for name, info in reader.topics().items() if name in lidar)
+    lidar = set(job.topics.lidar)
+    scan_total = sum(info.count for name, info in job.reader.topics().items() if name in lidar)
     bar = progress_bar(total=scan_total or None, desc=desc, unit="scan", enabled=progress)
     rec_s = 0.0
 
@@ -598,12 +608,11 @@ def _perception_pass(
     wall0 = time.perf_counter()
     with bar:
         run = perceiver(
-            reader,
-            tasks=spec,
-            params=_perception_params(spec),
+            job.posed_scans(),
+            vessel_from_sensor=job.vessel_from_scan,
+            params=job.perception_params,
             snapshot_ns=list(snapshot_ns),
             on_scan=on_scan,
-            pose_track=track,
         )
     wall_s = time.perf_counter() - wall0
     maps = dict(zip(snapshot_ns, run.snapshots, strict=True))
@@ -630,24 +639,26 @@ def replay_log(
     on bad input (after finalising the manifest) and KeyboardInterrupt on Ctrl-C."""
     from eval.check import check_plan
     from eval.formats import Scenario
-    from replay import open_log
-    from replay.tasks import check_topics, load_tasks, task_file_for
+    from eval.job import open_job, resolve_tasks_path
+    from eval.tasks import load_tasks
 
     log_path = Path(log_path)
     out = Path(config.out_dir)
     if not log_path.exists():
         raise InputError("log file not found", path=str(log_path))
-    tasks_path = config.tasks_path or task_file_for(log_path)
-    if tasks_path is None or not Path(tasks_path).exists():
-        raise InputError(
-            "no task file; put <log>.tasks.json beside the log or pass --tasks TASKS.json",
-            path=str(log_path),
-        )
+    tasks_path = resolve_tasks_path(log_path, config.tasks_path, required=True)
+    assert tasks_path is not None
     spec = load_tasks(tasks_path)
     truth, truth_path = _load_truth_beside(log_path)
-    params = planner_params(spec.params, source=str(tasks_path))
+    params = planner_params(spec.params, source=str(tasks_path), variant=config.variant)
     budget_s = budget_seconds(config.budget_ms, spec.params)
-    (out / "plans").mkdir(parents=True, exist_ok=True)
+    if not spec.requests:
+        raise InputError(
+            "the task file has no requests, so there is nothing to plan (a log written by "
+            "`vvplan synth --duration-s` shorter than a request's t_s has none); add a request",
+            path=str(tasks_path),
+            field="requests",
+        )
     for i, req in enumerate(spec.requests):
         if not _SAFE_NAME.fullmatch(req.name):
             raise InputError(
@@ -655,13 +666,15 @@ def replay_log(
                 path=str(tasks_path),
                 field=f"requests[{i}].name",
             )
-    # a run directory holds one run: drop what a previous run left
-    for stale in [*(out / "plans").glob("*.json"), out / "recording.rrd", out / "compare.json"]:
-        stale.unlink(missing_ok=True)
+    # a run folder holds one run: only files an earlier vvplan run wrote are replaced
+    outputs = planned_outputs(spec, config)
+    prepare_run_dir(out, outputs, force=config.force)
+    (out / "plans").mkdir(parents=True, exist_ok=True)
     manifest = build_manifest(
         command=config.command or sys.argv,
         params=_manifest_params(params, budget_s, config, spec),
         inputs=[p for p in (log_path, Path(tasks_path), truth_path) if p is not None],
+        outputs=outputs,
     )
     write_json_atomic(out / "manifest.json", manifest)
     planner = components.planner()
@@ -673,12 +686,13 @@ def replay_log(
     error: BaseException | None = None
     metrics: MetricsFile | None = None
     try:
-        with open_log(log_path) as reader:
-            check_topics(spec, reader)
-            start_ns, end_ns = int(reader.start_ns), int(reader.end_ns)
+        with open_job(log_path, tasks_path=tasks_path, spec=spec,
+                      budget_ms=config.budget_ms) as job:
+            reader = job.reader
+            start_ns, end_ns = job.start_ns, job.end_ns
             duration_s = (end_ns - start_ns) * 1e-9
             req_ns = _request_times(spec, start_ns, end_ns, tasks_path=tasks_path)
-            track = _pose_track(reader, spec)
+            track = job.track
             log_info = {
                 "log": str(log_path),
                 "tasks": str(tasks_path),
@@ -687,19 +701,23 @@ def replay_log(
                 "duration_s": duration_s,
                 "start_ns": start_ns,
                 "end_ns": end_ns,
-                "warnings": list(getattr(reader, "warnings", [])),
+                "warnings": [*getattr(reader, "warnings", []), *job.warnings],
+                **job.describe(),
             }
             metrics = MetricsFile(out / "metrics.json", log=log_info)
             names = [r.name for r in spec.requests]
+            ticks = _replan_ticks(spec, req_ns, end_ns, track=track, config=config,
+                                  tasks_path=tasks_path)
+            replans: list[Any] = []
             with _maybe_recording(config, out, f"vvplan:{log_path.stem}", names) as rec:
                 if rec is not None:
                     _record_static(rec, track, truth, start_ns, end_ns)
                 snap_ns = _snapshot_times(
                     req_ns, start_ns, end_ns, config.map_period_s if rec else None
                 )
+                snap_ns = sorted({*snap_ns, *(t for ts in ticks.values() for t in ts)})
                 pas = _perception_pass(
-                    reader,
-                    spec,
+                    job,
                     track=track,
                     recording=rec,
                     snapshot_ns=snap_ns,
@@ -709,7 +727,7 @@ def replay_log(
                 )
                 maps = pas.maps
                 metrics.update_log(
-                    warnings=list(getattr(reader, "warnings", [])),
+                    warnings=[*getattr(reader, "warnings", []), *job.warnings],
                     scans=pas.stats.get("scans"),
                     replay_wall_s=pas.wall_s,
                     perception_s=pas.perception_s,
@@ -729,6 +747,10 @@ def replay_log(
                 )
                 with plan_bar:
                     for req, t_ns in zip(spec.requests, req_ns, strict=True):
+                        # never a plan on an empty map for want of poses (two clocks, ...)
+                        job.check_scans_before(
+                            t_ns, what=f"request {req.name!r} at t_s = {req.t_s} s"
+                        )
                         omap = maps[t_ns]
                         obstacles = omap.polygons()
                         # A request's own "params" override the task file's for planning (e.g.
@@ -736,7 +758,9 @@ def replay_log(
                         req_params, req_budget_s = params, budget_s
                         if req.params:
                             merged = {**spec.params, **req.params}
-                            req_params = planner_params(merged, source=str(tasks_path))
+                            req_params = planner_params(
+                                merged, source=str(tasks_path), variant=config.variant
+                            )
                             req_budget_s = budget_seconds(config.budget_ms, merged)
                         rp, record = _plan_one(
                             req,
@@ -769,6 +793,13 @@ def replay_log(
                                 planner=planner,
                                 stamp_ns=t_ns,
                             )
+                        if req.name in ticks:  # replanning along the log (eval/replan.py)
+                            _replan(
+                                req, ticks[req.name], start_ns=start_ns, maps=maps, track=track,
+                                params=req_params, budget_s=req_budget_s, config=config,
+                                planner=planner, truth_polys=truth_polys,
+                                previous=(obstacles, tuple(rp.plan["bounds"])), truth_clear=truth_clear, rec=rec,
+                                spec=spec, out=out, metrics=metrics, done=replans)
                         plan_bar.update(1)
         status = "ok"
     except KeyboardInterrupt as exc:
@@ -857,6 +888,8 @@ def _plan_one(
                 "turn_radius": params.turn_radius_m,
                 "budget_ms": None if budget_s is None else budget_s * 1e3,
             },
+            "variant": params.variant,
+            "planner_options": params.options.to_json(),
             "bounds": list(bounds),
             "obstacles": _rings(obstacles),
             "obstacle_ids": [int(o.id) for o in getattr(omap, "obstacles", ())],
@@ -891,6 +924,57 @@ def _plan_one(
     return rp, record
 
 
+def _replan_ticks(
+    spec: Any, req_ns: Sequence[int], end_ns: int, *, track: Any, config: ReplayConfig,
+    tasks_path: Any,
+) -> dict[str, list[int]]:
+    """{request name: replan tick times} for the requests with replanning on."""
+    from eval.replan import replan_rate_hz, replan_ticks
+
+    out: dict[str, list[int]] = {}
+    for req, t_ns in zip(spec.requests, req_ns, strict=True):
+        hz = replan_rate_hz(config.replan_hz, {**spec.params, **(req.params or {})},
+                            source=str(tasks_path))
+        if hz is None:
+            continue
+        goal = req.waypoints[-1] if req.waypoints else req.goal
+        if goal is None:
+            continue  # request_chain reports it
+        out[req.name] = replan_ticks(track, t0_ns=t_ns, end_ns=end_ns, hz=hz,
+                                     goal=Pose2D.from_seq(goal))
+    return out
+
+
+def _replan(
+    req: Any, ticks: Sequence[int], *, start_ns: int, maps: Mapping[int, Any], track: Any,
+    params: PlannerParams, budget_s: float | None, config: ReplayConfig, planner: PlanFn,
+    truth_polys: list[Any] | None,
+    truth_clear: float, rec: Recording | None, spec: Any, out: Path, metrics: MetricsFile,
+    done: list[Any], previous: tuple[Sequence[Any], tuple[float, float, float, float]],
+) -> None:
+    """Replan one request along the log; write replans.csv/json, the summary to metrics.json
+    and the replans to the recording."""
+    from eval import replan as rpl
+
+    hz = rpl.replan_rate_hz(config.replan_hz, {**spec.params, **(req.params or {})})
+    wall0 = time.perf_counter()
+    res = rpl.replan_request(
+        req, ticks_ns=ticks, start_ns=start_ns, maps=maps, track=track, params=params,
+        budget_s=budget_s, rate_hz=float(hz or 0.0), planner=planner,
+        bounds_margin_m=config.bounds_margin_m, truth_polys=truth_polys,
+        truth_clear_m=truth_clear, previous=previous,
+    )
+    wall_s = time.perf_counter() - wall0
+    done.append(res)
+    rpl.write_outputs(out, done)
+    summaries = dict(metrics.doc["log"].get("replans") or {})
+    summaries[req.name] = {**rpl.summarize(res), "wall_s": wall_s}
+    metrics.update_log(replans=summaries)
+    if rec is not None:
+        rpl.log_replans(rec.rec, res)
+        rec.note_replans(req.name)
+
+
 def _load_truth_beside(log_path: Path) -> tuple[Any | None, Path | None]:
     try:
         from eval.truth import load_truth, truth_file_for
@@ -900,19 +984,6 @@ def _load_truth_beside(log_path: Path) -> tuple[Any | None, Path | None]:
     if p is None or not Path(p).exists():
         return None, None
     return load_truth(p), Path(p)
-
-
-def _perception_params(spec: Any) -> Any:
-    from perception import PerceptionParams
-
-    try:
-        d_min = (getattr(spec, "params", None) or {}).get("d_min")
-        return PerceptionParams.from_task(getattr(spec, "extra", {}) or {}, d_min_m=d_min)
-    except (ValueError, TypeError) as exc:
-        from eval.errors import InputError
-
-        raise InputError(f"{exc}; fix the task file's 'sensors' / 'perception' keys",
-                         path=str(getattr(spec, "path", None) or "task file")) from None
 
 
 def _record_static(
@@ -953,10 +1024,13 @@ def _record_static(
 # ------------------------------------------------------------------------------ many logs
 def _run_one(log_path: str, config: ReplayConfig, components: Components) -> LogOutcome:
     """Worker entry: replay one log; bad input and crashes become a failed LogOutcome."""
+    from eval.errors import warning_channel
     from replay.errors import LogError
 
     try:
-        return replay_log(log_path, config, components=components)
+        # one concise line per warning, also in worker processes (no CLI around them)
+        with warning_channel(f"vvplan replay: {Path(log_path).name}"):
+            return replay_log(log_path, config, components=components)
     except (InputError, LogError) as exc:
         return LogOutcome(
             log=log_path,
@@ -975,6 +1049,40 @@ def _run_one(log_path: str, config: ReplayConfig, components: Components) -> Log
             error=f"{type(exc).__name__}: {exc}",
             error_kind="crash",
         )
+
+
+TOP_OUTPUTS = ("manifest.json", "metrics.json", "compare.json")
+
+
+def planned_outputs(spec: Any, config: ReplayConfig) -> list[str]:
+    """The files a replay of one log writes, relative to its run folder."""
+    files = ["manifest.json", "metrics.json", "compare.json"]
+    files += [f"plans/{r.name}.json" for r in spec.requests]
+    if config.record:
+        files.append("recording.rrd")
+    from eval.replan import REPLAN_OUTPUTS  # listed even when off: an earlier run's are stale
+
+    files += list(REPLAN_OUTPUTS)
+    return files
+
+
+def _planned_for(log_path: str | Path, config: ReplayConfig) -> list[str]:
+    """planned_outputs of a log, or the fixed files only when its task file cannot be read
+    (replay_log then reports that error for the log)."""
+    from eval.tasks import load_tasks, task_file_for
+    from replay.errors import LogError
+
+    try:
+        tasks_path = config.tasks_path or task_file_for(Path(log_path))
+        if tasks_path is None or not Path(tasks_path).exists():
+            raise InputError("no task file")
+        return planned_outputs(load_tasks(tasks_path), config)
+    except (InputError, LogError, OSError):
+        return planned_outputs(_NoRequests(), config)
+
+
+class _NoRequests:
+    requests: tuple[Any, ...] = ()
 
 
 def log_out_dirs(log_paths: Sequence[str | Path], out_dir: Path) -> list[Path]:
@@ -1015,11 +1123,20 @@ def replay_logs(
     if executor not in ("local", "ray"):
         raise InputError(f"--executor must be local or ray, got {executor!r}")
     outs = log_out_dirs(log_paths, Path(config.out_dir))
-    configs = [replace(config, out_dir=o) for o in outs]
+    # Output folders are checked (and earlier vvplan outputs removed) before any work starts;
+    # the per-log runs then only replace what this check allowed.
+    top = Path(config.out_dir)
+    planned = [_planned_for(p, config) for p in log_paths]
+    if len(outs) == 1:
+        prepare_run_dir(top, planned[0], force=config.force)
+    else:
+        nested = [f"{o.name}/{f}" for o, files in zip(outs, planned, strict=True) for f in files]
+        for o in outs:  # a per-log folder that is a file, or the baseline, is refused too
+            check_run_dir(o, [], force=True)
+        prepare_run_dir(top, [*TOP_OUTPUTS, *nested], force=config.force)
+    configs = [replace(config, out_dir=o, force=True) for o in outs]
     if len(outs) == 1 and executor == "local":
         return [replay_log(log_paths[0], configs[0], components=components)]
-    top = Path(config.out_dir)
-    top.mkdir(parents=True, exist_ok=True)
     manifest = build_manifest(
         command=config.command or sys.argv,
         params={
@@ -1028,8 +1145,10 @@ def replay_logs(
             "address": address,
             "budget_ms": config.budget_ms,
             "record": config.record,
+            "replan_hz": config.replan_hz,
         },
         inputs=[Path(p) for p in log_paths],
+        outputs=TOP_OUTPUTS,
     )
     write_json_atomic(top / "manifest.json", manifest)
     results: dict[int, LogOutcome] = {}
@@ -1048,8 +1167,12 @@ def replay_logs(
                 for i, (p, c) in enumerate(zip(log_paths, inner, strict=True)):
                     results[i] = _run_one(str(p), c, components)
                     bar.update(1)
+                    if results[i].status == "interrupted":
+                        break  # Ctrl-C stops the run; the logs not started are not started
             else:
                 _run_processes(log_paths, inner, workers, components, results, bar)
+        if any(o.status == "interrupted" for o in results.values()):
+            raise KeyboardInterrupt  # a worker saw Ctrl-C: the run is interrupted, not ok
         status = "ok"
     except KeyboardInterrupt:
         status = "interrupted"
@@ -1223,6 +1346,19 @@ def summary_table(outcomes: Sequence[LogOutcome]) -> str:
                 f"{'':<22} replay {lm['replay_x_realtime']:.1f}x real time, perception "
                 f"{_m(lm.get('perception_x_realtime'), '.1f')}x, {lm.get('scans')} scans, "
                 f"{lm.get('duration_s', 0):.1f} s of log"
+            )
+        for name, r in (lm.get("replans") or {}).items():
+            fr = r.get("stability_frechet_m") or {}
+            misses = "no budget" if r.get("budget_misses") is None else (
+                f"budget misses {r['budget_misses']}/{r['replans']}")
+            lines.append(
+                f"{'':<22} replan {name}: {r['replans']} replans at {r['rate_hz']:g} Hz "
+                f"(t {_m(r.get('first_t_s'), '.1f')}-{_m(r.get('last_t_s'), '.1f')} s), "
+                f"{r['paths_found']} with a path, {misses}, stability Fréchet median "
+                f"{_m(fr.get('median'))} / max {_m(fr.get('max'))} m, check failures "
+                f"{r['check_failures'] + r['truth_check_failures']}, goal "
+                + ("not reached" if r.get("reached_goal_t_s") is None
+                   else f"reached at {r['reached_goal_t_s']:.1f} s")
             )
     return "\n".join(lines)
 

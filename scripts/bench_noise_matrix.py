@@ -66,10 +66,13 @@ def _seeds(text: str) -> list[int]:
 
 
 def synth(scene: str, noise: str, seed: int, folder: Path) -> Path:
+    """One log of the matrix: `vvplan synth`'s knobs on a sensor suite (eval/synth/suites.py;
+    "one" lidar = the VRX suite: its topics, frames, GPS lever arm and sim-time stamps)."""
     from dataclasses import replace
 
     from eval.synth.generate import synthesize
-    from eval.synth.lidar import LIDAR_SUITES, VRX_PATTERN, BeamPattern, Clutter, tilted
+    from eval.synth.lidar import Clutter, tilted
+    from eval.synth.suites import get_suite
     from eval.synth.vessel import GnssNoise
 
     spec = NOISE[noise]
@@ -79,35 +82,30 @@ def synth(scene: str, noise: str, seed: int, folder: Path) -> Path:
         kw["gnss"] = GnssNoise(sigma_h_m=s, sigma_v_m=2 * s, correlation_s=tau)
     if "clutter" in spec:
         kw["clutter"] = Clutter(**spec["clutter"])
-    suite = spec.get("lidars", "four")
-    pattern = VRX_PATTERN if suite == "one" else BeamPattern()
+    suite = get_suite("vrx" if spec.get("lidars") == "one" else "vvplan")
     if "beams" in spec:
-        pattern = replace(pattern, n_beams=spec["beams"])
-    mounts = LIDAR_SUITES[suite]
+        kw["pattern"] = replace(suite.pattern, n_beams=spec["beams"])
     if spec.get("tilt_deg"):
-        mounts = tilted(mounts, spec["tilt_deg"])
+        kw["mounts"] = tilted(suite.mounts, spec["tilt_deg"])
     log = folder / f"{scene}-{noise}-{seed}.mcap"
-    synthesize(SCENES[scene][0], log, seed=seed, pattern=pattern, mounts=mounts, **kw)
+    synthesize(SCENES[scene][0], log, seed=seed, suite=suite.name, **kw)
     return log
 
 
 def gnss_bias_m(log: Path, at_s: float) -> float:
-    """|mean GNSS position error| (m) over the log up to at_s (truth trajectory vs PoseTrack)."""
+    """|mean GNSS position error| (m) over the log up to at_s (truth trajectory vs the job's
+    pose track, lever arm applied)."""
+    from eval.job import open_job
     from eval.truth import load_truth, truth_file_for
-    from replay import open_log
-    from replay.posetrack import PoseTrack
-    from replay.tasks import load_tasks, task_file_for
 
-    tasks = load_tasks(task_file_for(log))
     traj = np.asarray(load_truth(truth_file_for(log)).trajectory, dtype=np.float64).reshape(-1, 4)
-    with open_log(log) as r:
-        track = PoseTrack.from_log(r, fix_topic=tasks.topics.fix, imu_topic=tasks.topics.imu, datum=tasks.datum)
-        start = r.start_ns
-    err = []
-    for t, x, y, _ in traj[(traj[:, 0] >= 0.5) & (traj[:, 0] <= at_s)]:
-        m = track.world_from_vessel(start + int(t * 1e9))
-        if m is not None:
-            err.append((m[0, 3] - x, m[1, 3] - y))
+    with open_job(log) as job:
+        track, start = job.track, job.start_ns
+        err = []
+        for t, x, y, _ in traj[(traj[:, 0] >= 0.5) & (traj[:, 0] <= at_s)]:
+            m = track.world_from_vessel(start + int(t * 1e9))
+            if m is not None:
+                err.append((m[0, 3] - x, m[1, 3] - y))
     return float(np.hypot(*np.mean(err, axis=0))) if err else float("nan")
 
 

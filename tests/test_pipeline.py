@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 from pathlib import Path
 
 import numpy as np
@@ -101,23 +102,27 @@ def fake_plan(
     )
 
 
-def fake_perceive(reader, *, tasks, params, snapshot_ns, on_scan=None, pose_track=None):
-    """Feeds every scan to on_scan (sensor points shifted by the vessel position) and returns
-    a map with one fixed obstacle at each snapshot time."""
+def fake_perceive(scans, *, vessel_from_sensor, params, snapshot_ns, on_scan=None):
+    """Feeds every posed scan to on_scan (sensor points shifted by the vessel position) and
+    returns a map with one fixed obstacle at each snapshot time."""
     from perception.types import Obstacle, ObstacleMap, PerceptionRun, RunStats
 
     stats = RunStats()
-    for _, _, scan in reader.messages(topics=list(tasks.topics.lidar)):
+    last = T0
+    for posed in scans:
+        scan, wfv = posed.scan, posed.world_from_vessel
+        vessel_from_sensor(scan)
         stats.scans += 1
-        pose = pose_track.pose_at(scan.stamp_ns)
+        last = posed.log_time_ns
+        off = [0.0, 0.0, 0.0] if wfv is None else [wfv[0, 3], wfv[1, 3], 0.0]
         if on_scan is not None:
-            on_scan(scan, scan.points[:, :3].astype(np.float64) + [pose.x, pose.y, 0.0])
+            on_scan(scan, scan.points[:, :3].astype(np.float64) + off)
     stats.perception_s = 0.01
 
     def omap(t):
         return ObstacleMap(t, (Obstacle(3, OBSTACLE, OBSTACLE, 10, T0, t),))
 
-    return PerceptionRun(tuple(omap(t) for t in snapshot_ns), omap(reader.end_ns), stats)
+    return PerceptionRun(tuple(omap(t) for t in snapshot_ns), omap(last), stats)
 
 
 def crashing_plan(obstacles, start, goal, **kw):
@@ -132,7 +137,7 @@ def interrupting_plan(obstacles, start, goal, **kw):
     return fake_plan(obstacles, start, goal, **kw)
 
 
-FAKES = Components(plan=fake_plan, perceive_log=fake_perceive)
+FAKES = Components(plan=fake_plan, perceive=fake_perceive)
 
 
 # ------------------------------------------------------------------ a tiny real log
@@ -401,7 +406,9 @@ def test_replay_log_outputs(logdir: Path, tmp_path: Path) -> None:
     assert rows["/map/obstacles"] >= 5  # map every second + request times
     assert rows["/plans/dock/nodes"] == 2 and rows["/plans/dock/best_path"] == 1
     assert rows["/plans/field/leg_03/safety_bounds"] == 2
-    assert rows["/metrics/dock/cost"] == 1 and rows["/metrics/field/t_ms"] == 6
+    assert rows["/metrics/dock/cost"] == 1 + 1  # one improvement + the static series style
+    leg_t_ms = [v for k, v in rows.items() if re.fullmatch(r"/metrics/field/leg_\d\d/t_ms", k)]
+    assert sum(leg_t_ms) == 6  # per-leg series, not one curve across legs
     assert rows["/map/plans/field/path"] == 1 and rows["/map/truth"] == 1
 
 
@@ -422,7 +429,7 @@ def test_crash_keeps_finished_plans(logdir: Path, tmp_path: Path) -> None:
         replay_log(
             d / "tiny.mcap",
             _cfg(out),
-            components=Components(plan=crashing_plan, perceive_log=fake_perceive),
+            components=Components(plan=crashing_plan, perceive=fake_perceive),
         )
     assert sorted(p.name for p in (out / "plans").iterdir()) == ["dock.json", "field.json"]
     man = json.loads((out / "manifest.json").read_text())
@@ -439,7 +446,7 @@ def test_crash_keeps_finished_plans(logdir: Path, tmp_path: Path) -> None:
         replay_log(
             d / "tiny.mcap",
             _cfg(out2),
-            components=Components(plan=interrupting_plan, perceive_log=fake_perceive),
+            components=Components(plan=interrupting_plan, perceive=fake_perceive),
         )
     assert json.loads((out2 / "manifest.json").read_text())["status"] == "interrupted"
     assert (out2 / "plans" / "field.json").exists()
@@ -502,3 +509,29 @@ def test_progress_bars_only_on_a_terminal(capsys) -> None:
     with progress_bar(total=3, desc="scans", enabled=True) as bar:
         bar.update(3)
     assert "scans" in capsys.readouterr().err
+
+
+def test_plan_files_and_manifest_record_the_variant(logdir: Path, tmp_path: Path) -> None:
+    """Issue 16: `--variant paper` reaches the planner and is recorded with its options."""
+    from planner.types import PlannerOptions
+
+    seen = []
+
+    def spying_plan(obstacles, start, goal, **kw):
+        seen.append(kw["params"].options)
+        return fake_plan(obstacles, start, goal, **kw)
+
+    for variant in ("default", "paper"):
+        out = tmp_path / variant
+        seen.clear()
+        replay_log(logdir / "tiny.mcap", _cfg(out, record=False, variant=variant),
+                   components=Components(plan=spying_plan, perceive_log=fake_perceive))
+        want = PlannerOptions.for_variant(variant)
+        assert seen and all(o == want for o in seen)
+        for name in ("dock", "field"):
+            plan = json.loads((out / "plans" / f"{name}.json").read_text())
+            assert plan["variant"] == variant and plan["planner_options"] == want.to_json()
+        man = json.loads((out / "manifest.json").read_text())
+        assert man["params"]["planner"]["variant"] == variant
+        assert man["params"]["planner"]["options"] == want.to_json()
+        assert man["params"]["planner"]["d_sg_m"] == (10.0 if variant == "default" else 7.5)

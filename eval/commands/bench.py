@@ -15,6 +15,13 @@ one (anytime or batch, optionally under a time budget) and writes into --out DIR
 A table (median, p90, p99, max per count, in ms) goes to stdout; a progress bar to stderr when it
 is a terminal. Exit 0; 1 when a scenario raised an error or failed --check; 2 bad input; 130 on
 Ctrl-C (after writing the summary of the rows done).
+
+`--variant paper|default` plans with that option set (planner/types.py PlannerOptions).
+`--ablate` runs the ablation study instead (eval/bench/ablation.py): the §5.2 scenes (--counts,
+default 100,300,500; --scenarios per count, default 10), the RobotX 2018 scenes and the hard
+families (--family-seeds per family, default 5) with the paper variant, the default and the
+default with each departure switched off; writes ablation.jsonl, ablation_summary.json and
+ablation.md (the README's tables) into --out and prints the tables.
 """
 
 from __future__ import annotations
@@ -25,13 +32,20 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from eval.commands._common import add_force_argument, budget_ms, check_ray_address
 from eval.errors import InputError
 
 HELP = "Run the paper's §5.2 random-scenario benchmark (timings, summary, Fig. 10/11 plots)."
 
 DEFAULT_COUNTS = (0, 25, 50, 100, 200, 250, 300, 400, 500)
+ABLATE_COUNTS = (100, 300, 500)
+ABLATE_SCENARIOS = 10
+ABLATE_FAMILY_SEEDS = 5
 QUICK_COUNTS = (0, 5, 25, 50)
 QUICK_SCENARIOS = 2
+OUTPUTS = ("manifest.json", "results.jsonl", "summary.json", "fig10_mean_times.png",
+           "fig11_worst_case.png")
+ABLATE_OUTPUTS = ("manifest.json", "ablation.jsonl", "ablation_summary.json", "ablation.md")
 
 
 def _counts(text: str) -> tuple[int, ...]:
@@ -53,7 +67,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="scenarios per count (default 1000)")
     p.add_argument("--seed", type=int, default=0, help="base seed (default 0)")
     p.add_argument("--budget-ms", type=float, default=None, metavar="MS",
-                   help="time budget per plan (default: none = run to completion)")
+                   help="time budget per plan; 0 = no budget (default: none = run to completion)")
     p.add_argument("--cap-s", type=float, default=None, metavar="S",
                    help="safety cap per plan in seconds (default none); rows that hit it are "
                         "marked capped and count as interrupted, not as optimal")
@@ -66,7 +80,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--address", default=None, metavar="ADDR",
                    help="Ray cluster address for --executor ray (default: start a local Ray)")
     p.add_argument("--out", type=Path, default=Path("runs/bench"), metavar="DIR",
-                   help="output directory (default runs/bench); results.jsonl is overwritten")
+                   help="output directory (default runs/bench); refused when not empty unless "
+                        "--force")
+    add_force_argument(p)
     p.add_argument("--scenario-file", type=Path, action="append", default=None, metavar="FILE",
                    help="plan these scenario JSON files instead of random ones (repeatable)")
     p.add_argument("--quick", action="store_true",
@@ -79,6 +95,18 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--d-safe", type=float, default=None, metavar="M", help="d_safe (default 5)")
     p.add_argument("--turn-radius", type=float, default=None, metavar="M",
                    help="minimum turn radius r (default 2.5)")
+    p.add_argument("--variant", choices=("default", "paper"), default="default",
+                   help="planner variant: ours (default) or the paper's algorithm as written")
+    p.add_argument("--ablate", action="store_true",
+                   help="run the ablation study (paper, default, default minus each departure) "
+                        "on the §5.2 scenes (--counts, default "
+                        f"{','.join(map(str, ABLATE_COUNTS))}; "
+                        f"--scenarios, default {ABLATE_SCENARIOS}), the RobotX scenes and the hard "
+                        "families")
+    p.add_argument("--family-seeds", type=int, default=None, metavar="N",
+                   help=f"--ablate: scenes per hard family (default {ABLATE_FAMILY_SEEDS})")
+    p.add_argument("--no-robotx", action="store_true",
+                   help="--ablate: leave out the RobotX scenes")
 
 
 def _params(args: argparse.Namespace):  # -> PlannerParams
@@ -91,12 +119,14 @@ def _params(args: argparse.Namespace):  # -> PlannerParams
         if v is not None:
             kw[name] = v
     try:
-        return PlannerParams(**kw)
+        return PlannerParams.for_variant(args.variant, **kw)
     except ValueError as exc:
         raise InputError(f"{exc}; fix --d-min/--d-safe/--turn-radius", field="params") from None
 
 
 def _jobs(args: argparse.Namespace):  # -> list[BenchJob]
+    from dataclasses import replace
+
     from eval.bench.runner import BenchJob, make_jobs
 
     params = _params(args)
@@ -107,7 +137,8 @@ def _jobs(args: argparse.Namespace):  # -> list[BenchJob]
         for i, path in enumerate(args.scenario_file):
             scen = load_scenario(path)  # validates early: bad file -> InputError, exit 2
             jobs.append(BenchJob(count=len(scen.obstacles), index=i, seed=args.seed,
-                                 mode=args.mode, budget_ms=args.budget_ms, params=scen.params,
+                                 mode=args.mode, budget_ms=args.budget_ms,
+                                 params=replace(scen.params, options=params.options),
                                  scenario_path=str(path), check=args.check,
                                  cap_s=args.cap_s))
         return jobs
@@ -124,14 +155,24 @@ def _validate(args: argparse.Namespace) -> None:
         raise InputError(f"must be >= 1, got {args.scenarios}", field="--scenarios")
     if args.workers < 1:
         raise InputError(f"must be >= 1, got {args.workers}", field="--workers")
-    if args.budget_ms is not None and not args.budget_ms > 0:
-        raise InputError(f"must be > 0 ms, got {args.budget_ms}", field="--budget-ms")
+    args.budget_ms = budget_ms(args.budget_ms)  # 0 = no budget, as in every command
     if args.cap_s is not None and not args.cap_s > 0:
         raise InputError(f"must be > 0 s, got {args.cap_s}", field="--cap-s")
     if args.address and args.executor != "ray":
         raise InputError("--address needs --executor ray", field="--address")
-    if args.out.exists() and not args.out.is_dir():
-        raise InputError("exists and is not a directory; pick another --out", path=str(args.out))
+    if args.family_seeds is not None and args.family_seeds < 0:
+        raise InputError(f"must be >= 0, got {args.family_seeds}", field="--family-seeds")
+    if args.ablate:
+        for flag, bad in (("--executor ray", args.executor == "ray"),
+                          ("--budget-ms", args.budget_ms is not None),
+                          ("--mode batch", args.mode != "anytime"),
+                          ("--scenario-file", bool(args.scenario_file)),
+                          ("--variant", args.variant != "default")):
+            if bad:
+                raise InputError(f"{flag} does not apply to --ablate (it plans every variant "
+                                 "anytime to completion, locally)", field="--ablate")
+    if args.executor == "ray":
+        check_ray_address(args.address)
 
 
 def _peak_rss_mb(rows: list[dict[str, Any]]) -> dict[str, float | None]:
@@ -152,11 +193,19 @@ def run(args: argparse.Namespace) -> int:
 
     from eval.bench.report import format_table, plot_figures, summarize
     from eval.bench.runner import LocalExecutor, RayExecutor, environment_info, run_all
+    from eval.manifest import build_manifest, finish_manifest, prepare_run_dir, write_json_atomic
 
     _validate(args)
+    if args.ablate:
+        return _run_ablation(args)
     jobs = _jobs(args)
+    prepare_run_dir(args.out, OUTPUTS, force=args.force)  # before any work
     env = environment_info()
-    args.out.mkdir(parents=True, exist_ok=True)
+    manifest = build_manifest(command=sys.argv, params={"budget_ms": args.budget_ms,
+                                                        "variant": args.variant},
+                              inputs=[Path(p) for p in args.scenario_file or ()],
+                              outputs=OUTPUTS)
+    write_json_atomic(args.out / "manifest.json", manifest)
     executor = (RayExecutor(args.address, num_cpus=None if args.address else args.workers)
                 if args.executor == "ray" else LocalExecutor(args.workers))
     config = {
@@ -165,6 +214,7 @@ def run(args: argparse.Namespace) -> int:
             (sum(j.count == c for j in jobs) for c in {j.count for j in jobs}), default=0),
         "seed": args.seed,
         "mode": args.mode,
+        "variant": args.variant,
         "budget_ms": args.budget_ms,
         "cap_s": args.cap_s,
         "workers": args.workers,
@@ -184,6 +234,7 @@ def run(args: argparse.Namespace) -> int:
             for row in run_all(executor, jobs):
                 row.update(
                     seed=args.seed,
+                    variant=jobs[len(rows)].params.variant,
                     params=asdict(jobs[len(rows)].params),
                     git_sha=env["git_sha"],
                     versions=env["versions"],
@@ -199,6 +250,8 @@ def run(args: argparse.Namespace) -> int:
         interrupted = True
     finally:
         bar.close()
+    write_json_atomic(args.out / "manifest.json", finish_manifest(
+        manifest, status="interrupted" if interrupted else "ok"))
     summary = summarize(rows)
     summary.update(config=config, environment=env, peak_rss=_peak_rss_mb(rows),
                    complete=not interrupted, rows=len(rows), jobs=len(jobs))
@@ -214,4 +267,75 @@ def run(args: argparse.Namespace) -> int:
         what = r.get("error") or f"check failed: {', '.join(r.get('check_violations', []))}"
         print(f"scenario count={r['count']} index={r['index']} "
               f"seed={r.get('scenario_seed')}: {what}", file=sys.stderr)
+    return 1 if bad else 0
+
+
+def _run_ablation(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from eval.bench.ablation import (
+        ablation_scenes,
+        ablation_variants,
+        format_ablation,
+        make_ablation_jobs,
+        run_ablation,
+        summarize_ablation,
+    )
+    from eval.bench.runner import environment_info
+    from eval.manifest import build_manifest, finish_manifest, prepare_run_dir, write_json_atomic
+
+    counts = args.counts if args.counts is not None else ABLATE_COUNTS
+    n = args.scenarios if args.scenarios is not None else ABLATE_SCENARIOS
+    fam = args.family_seeds if args.family_seeds is not None else ABLATE_FAMILY_SEEDS
+    scenes = ablation_scenes(counts, n, fam, seed=args.seed, robotx=not args.no_robotx)
+    variants = ablation_variants()
+    jobs = make_ablation_jobs(scenes, variants, cap_s=args.cap_s)
+    prepare_run_dir(args.out, ABLATE_OUTPUTS, force=args.force)  # before any work
+    env = environment_info()
+    manifest = build_manifest(
+        command=sys.argv,
+        params={"counts": list(counts), "scenarios_per_count": n, "family_seeds": fam,
+                "cap_s": args.cap_s, "variants": {k: v.to_json() for k, v in variants}},
+        inputs=sorted({s.path for s in scenes if s.path}), outputs=ABLATE_OUTPUTS)
+    write_json_atomic(args.out / "manifest.json", manifest)
+    rows: list[dict[str, Any]] = []
+    bar = tqdm(total=len(jobs), desc="ablate", unit="plan", disable=not sys.stderr.isatty(),
+               file=sys.stderr, dynamic_ncols=True)
+    path = args.out / "ablation.jsonl"
+    interrupted = False
+    try:
+        with path.open("w", encoding="utf-8") as fh:
+            for job, row in zip(jobs, run_ablation(jobs, workers=args.workers), strict=False):
+                row.update(options=job.options.to_json(), git_sha=env["git_sha"])
+                fh.write(json.dumps(row) + "\n")
+                fh.flush()
+                rows.append(row)
+                bar.update(1)
+    except KeyboardInterrupt:
+        interrupted = True
+    finally:
+        bar.close()
+    write_json_atomic(args.out / "manifest.json", finish_manifest(
+        manifest, status="interrupted" if interrupted else "ok"))
+    summary = summarize_ablation(rows)
+    config = {"counts": list(counts), "scenarios_per_count": n, "family_seeds": fam,
+              "robotx": not args.no_robotx, "seed": args.seed, "cap_s": args.cap_s,
+              "workers": args.workers, "variants": {k: v.to_json() for k, v in variants},
+              "argv": sys.argv}
+    (args.out / "ablation_summary.json").write_text(
+        json.dumps({"config": config, "environment": env, "complete": not interrupted,
+                    "rows": len(rows), "jobs": len(jobs), "summary": summary}, indent=2) + "\n",
+        encoding="utf-8")
+    table = format_ablation(summary)
+    (args.out / "ablation.md").write_text(table + "\n", encoding="utf-8")
+    print(table)
+    print(f"wrote {path} ({len(rows)}/{len(jobs)} plans), {args.out / 'ablation_summary.json'}, "
+          f"{args.out / 'ablation.md'}")
+    if interrupted:
+        raise KeyboardInterrupt
+    bad = [r for r in rows if r.get("status") == "error"
+           or (r.get("found") and not r.get("check_ok"))]
+    for r in bad[:10]:
+        what = r.get("error") or f"check failed: {', '.join(r.get('check_violations', []))}"
+        print(f"{r['set']} / {r['scene']} / {r['variant']}: {what}", file=sys.stderr)
     return 1 if bad else 0

@@ -16,6 +16,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from eval.commands._common import add_force_argument
+
 HELP = "replay the shipped RobotX 2018 logs, plan, check, compare to the baseline, print the paper's figures"
 
 REPO = Path(__file__).resolve().parents[2]
@@ -54,7 +56,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         type=float,
         default=None,
         metavar="MS",
-        help="planning budget per plan (default: the task files' budget_ms)",
+        help="planning budget per plan in ms (default: the task files' budget_ms); 0 = no "
+        "budget (run to completion)",
     )
     parser.add_argument(
         "--workers",
@@ -64,6 +67,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="logs replayed in parallel (default 1: cleaner planner timings)",
     )
     parser.add_argument("--no-recording", action="store_true", help="skip the rerun recordings")
+    add_force_argument(parser)
+    parser.add_argument(
+        "--variant",
+        choices=("default", "paper"),
+        default="default",
+        help="planner variant (default: ours; paper: the paper's algorithm as written — the "
+        "baseline comparison is then shown but does not fail the demo)",
+    )
 
 
 def _ms(v: Any) -> str:
@@ -205,11 +216,13 @@ def _update_baseline(out: Path, baseline: Path, outcomes: list[Any]) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from eval.commands._common import budget_ms
     from eval.compare import compare_runs, format_table
     from eval.errors import InputError
     from eval.manifest import write_json_atomic
     from eval.pipeline import ReplayConfig, replay_logs, summary_table
 
+    budget_ms(args.budget_ms)  # 0 = no budget, as in every command
     logs_dir = Path(args.logs_dir)
     logs = [logs_dir / f"{s}.mcap" for s in LOG_STEMS]
     for p in logs:
@@ -226,7 +239,11 @@ def run(args: argparse.Namespace) -> int:
         record=not args.no_recording,
         truth_margin_m=TRUTH_MARGIN_M,
         command=tuple(sys.argv),
+        variant=args.variant,
+        force=args.force,
     )
+    if args.update_baseline and args.variant != "default":
+        raise InputError("the baseline holds the default variant's plans; drop --variant")
     print(f"vvplan demo: replaying {', '.join(p.name for p in logs)} -> {out}/", flush=True)
     outcomes = replay_logs(logs, config, workers=args.workers)
     print(summary_table(outcomes))
@@ -264,8 +281,11 @@ def run(args: argparse.Namespace) -> int:
         write_json_atomic(out / "compare.json", report.to_json())
         print(f"\nCompared with the baseline {baseline}/ (vvplan compare {baseline} {out}):")
         print(format_table(report))
-        if not report.ok:
+        if not report.ok and args.variant == "default":
             rc = 1
+        elif args.variant != "default":
+            print(f"(variant {args.variant}: differences from the default's baseline are expected "
+                  "and do not fail the demo)")
     else:
         print(f"\nno baseline at {baseline}/; create it with `vvplan demo --update-baseline`")
     if not args.no_recording:

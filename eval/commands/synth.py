@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 from eval.errors import InputError
@@ -34,6 +35,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--azimuth-step-deg", type=float, default=None,
         help="lidar azimuth resolution in degrees (default 0.4)",
     )
+    parser.add_argument(
+        "--sensors", choices=("vvplan", "vrx"), default="vvplan",
+        help="sensor suite: vvplan (four lidars, /lidar/*, /gps/fix, /imu/data; default) or vrx "
+        "(VRX WAM-V names: one 16-beam 360 deg lidar at 10 Hz, GPS, IMU, frames wamv/*, sim-time "
+        "stamps; the task file names no topics)",
+    )
     noise = parser.add_argument_group("noise matrix (README: perception on other sensors and rougher seas)")
     noise.add_argument("--gnss-sigma-m", type=float, default=None,
                        help="GNSS horizontal position sigma per axis, metres (default 0.02, RTK)")
@@ -46,9 +53,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                        help="airborne spray up to this height on the ray (default 0: at the water)")
     noise.add_argument("--wake-fraction", type=float, default=0.0,
                        help="fraction of water rays in the wake behind the hull returning (default 0)")
-    noise.add_argument("--lidars", choices=("four", "one"), default="four",
-                       help="four 200-degree lidars (ours, default) or one 360-degree mast lidar (VRX-style)")
-    noise.add_argument("--lidar-beams", type=int, default=None, help="beams per lidar (default 16)")
+    noise.add_argument("--lidar-beams", type=int, default=None, help="beams per lidar, evenly over the suite's vertical field of view (default 16)")
     noise.add_argument("--lidar-tilt-deg", type=float, default=0.0,
                        help="pitch every lidar down by this many degrees (default 0)")
     parser.add_argument("-o", "--output", required=True, type=Path, help="output log path (must not exist)")
@@ -67,7 +72,7 @@ def _remove(path: Path) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from eval.synth.generate import FORMAT_SUFFIX, synthesize
-    from eval.synth.lidar import BeamPattern
+    from eval.synth.suites import get_suite
 
     out: Path = args.output
     if args.fmt is None:
@@ -87,6 +92,13 @@ def run(args: argparse.Namespace) -> int:
         raise InputError("must be >= 0", field="--seed")
     if args.duration_s is not None and not args.duration_s > 0:
         raise InputError("must be > 0", field="--duration-s")
+    late: list[str] = []
+    if args.duration_s is not None:
+        from eval.synth.scenes import get_scene
+
+        for r in get_scene(args.scene).requests:
+            if float(r["t_s"]) > args.duration_s:  # eval/synth/generate.py drops these
+                late.append(f"{r['name']!r} at t_s {float(r['t_s']):g} s")
     if args.azimuth_step_deg is not None and not 0.01 <= args.azimuth_step_deg <= 10:
         raise InputError("must be between 0.01 and 10", field="--azimuth-step-deg")
     if out.exists() or (out.is_symlink()):
@@ -96,7 +108,17 @@ def run(args: argparse.Namespace) -> int:
     if not out.parent.is_dir():
         raise InputError("output folder does not exist", path=str(out.parent))
 
-    pattern = BeamPattern() if args.azimuth_step_deg is None else BeamPattern(az_step_deg=args.azimuth_step_deg)
+    if late:  # a short log for perception / replay tests is fine, but never silently
+        import warnings
+
+        warnings.warn(
+            f"--duration-s {args.duration_s:g} s leaves no log after request(s) "
+            f"{', '.join(late)}; the task file will not have them, so `vvplan replay` has "
+            "nothing to plan (give a --duration-s past the request time)",
+            UserWarning, stacklevel=1)
+    pattern = get_suite(args.sensors).pattern
+    if args.azimuth_step_deg is not None:
+        pattern = replace(pattern, az_step_deg=args.azimuth_step_deg)
     knobs = _noise_knobs(args, pattern)
     bar = None
     if not args.quiet and sys.stderr.isatty():
@@ -115,7 +137,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         res = synthesize(
             args.scene, out, fmt=args.fmt, seed=args.seed, duration_s=args.duration_s,
-            ins_noise=args.ins_noise == "on", progress=progress, **knobs,
+            ins_noise=args.ins_noise == "on", progress=progress, suite=args.sensors, **knobs,
         )
     except BaseException:
         # Never leave a half-written log behind (Ctrl-C or error).
@@ -135,22 +157,19 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _noise_knobs(args: argparse.Namespace, pattern: object) -> dict[str, object]:
-    """synthesize() keyword arguments for the noise-matrix flags (bad values: InputError)."""
-    from dataclasses import replace
-
-    from eval.synth.lidar import LIDAR_SUITES, VRX_PATTERN, Clutter, tilted
+    """synthesize() keyword arguments for the noise-matrix flags, composed with the --sensors
+    suite (its pattern and mounts); bad values: InputError."""
+    from eval.synth.lidar import Clutter, tilted
+    from eval.synth.suites import get_suite
     from eval.synth.vessel import GnssNoise
 
     if args.lidar_beams is not None and not 2 <= args.lidar_beams <= 128:
         raise InputError("must be between 2 and 128", field="--lidar-beams")
     if not -30 <= args.lidar_tilt_deg <= 30:
         raise InputError("must be between -30 and 30", field="--lidar-tilt-deg")
-    if args.lidars == "one":
-        pattern = VRX_PATTERN if args.azimuth_step_deg is None else replace(
-            VRX_PATTERN, az_step_deg=args.azimuth_step_deg)
     if args.lidar_beams is not None:
         pattern = replace(pattern, n_beams=args.lidar_beams)  # type: ignore[type-var]
-    mounts = tilted(LIDAR_SUITES[args.lidars], args.lidar_tilt_deg) if args.lidar_tilt_deg else LIDAR_SUITES[args.lidars]
+    mounts = tilted(get_suite(args.sensors).mounts, args.lidar_tilt_deg) if args.lidar_tilt_deg else None
     try:
         gnss = None if args.gnss_sigma_m is None and not args.gnss_correlation_s else GnssNoise(
             sigma_h_m=0.02 if args.gnss_sigma_m is None else args.gnss_sigma_m,

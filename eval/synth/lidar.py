@@ -28,7 +28,7 @@ Intensity = 100 * reflectivity * |cos(incidence)| + N(0, 2), clipped to 0..255.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -125,22 +125,10 @@ DEFAULT_MOUNTS: tuple[LidarMount, ...] = (
 )
 
 
-VRX_MOUNT = LidarMount("top", (0.7, 0.0, 1.8), (0.0, 0.0, 0.0), 0.0)
-"""One lidar on the mast, as VRX's WAM-V carries it (wamv/lidar_wamv_link about 0.7 m ahead of
-base_link, 1.8 m up); with VRX_PATTERN."""
-VRX_PATTERN = BeamPattern(n_beams=16, vfov_deg=(-15.0, 15.0), hfov_deg=360.0, az_step_deg=0.4)
-"""VRX's default 3-D lidar: 16 beams over ±15°, 360° in 900 samples, 10 Hz, 0.1-130 m."""
-LIDAR_SUITES = {"four": DEFAULT_MOUNTS, "one": (VRX_MOUNT,)}
-"""Sensor suites for `vvplan synth --lidars`: our four 200° lidars or one 360° mast lidar."""
-
-
 def tilted(mounts: Sequence[LidarMount], pitch_deg: float) -> tuple[LidarMount, ...]:
     """The mounts pitched down by pitch_deg (positive: looking down; ROS pitch is about y)."""
-    return tuple(
-        LidarMount(m.name, m.translation_m, (m.rpy_rad[0], m.rpy_rad[1] + float(np.radians(pitch_deg)),
-                                             m.rpy_rad[2]), m.phase_s)
-        for m in mounts
-    )
+    pitch = float(np.radians(pitch_deg))
+    return tuple(replace(m, rpy_rad=(m.rpy_rad[0], m.rpy_rad[1] + pitch, m.rpy_rad[2])) for m in mounts)
 
 
 def _box_mesh(b: Box) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
