@@ -94,6 +94,8 @@ class PerceptionMetrics:
     objects: tuple[ObjectResult, ...] = field(default=())
     settings: dict[str, float] = field(default_factory=dict)
     max_simplify_outward_m: float = 0.0
+    max_simplify_tolerance_used_m: float | None = None  # the largest an object's vertex budget needed
+    simplify_excess_m: float = 0.0  # max over objects of (outward reach - its own tolerance)
     min_false_positive_track_distance_m: float | None = None
     all_valid: bool = True
 
@@ -121,9 +123,9 @@ class PerceptionMetrics:
                 f"(not inside their polygon + {self.settings.get('contain_margin_m')} m: {', '.join(bad)})"
             )
         tol = self.simplify_tolerance_m
-        if tol is not None and self.max_simplify_outward_m > tol + 1e-6:
-            out.append(f"simplified outline reaches {self.max_simplify_outward_m:.3f} m beyond the raw "
-                       f"one > tolerance {tol} m")
+        if tol is not None and self.simplify_excess_m > 1e-6:
+            out.append(f"a simplified outline reaches {self.simplify_excess_m:.3f} m farther beyond the "
+                       f"raw one than its tolerance (task {tol} m)")
         if not self.all_valid:
             out.append("a perceived polygon is invalid (shapely is_valid)")
         return out
@@ -259,10 +261,17 @@ def evaluate_map(
     from perception.segment import outward_distance
 
     outward = max((outward_distance(o.polygon, o.raw_polygon) for o in dets), default=0.0)
+    # Beyond the tolerance each polygon was simplified with (the budget may have grown it).
+    over = max((outward_distance(o.polygon, o.raw_polygon)
+                - (o.simplify_tolerance_m if o.simplify_tolerance_m is not None else (simplify_tolerance_m or 0.0))
+                for o in dets), default=0.0)
+    used_tol = max((o.simplify_tolerance_m for o in dets if o.simplify_tolerance_m is not None), default=None)
     fp_idx = np.flatnonzero(d_cons & ~det_matched)
     fp_track = float(np.min(d_dist[fp_idx])) if fp_idx.size and track is not None else None
     return PerceptionMetrics(
         max_simplify_outward_m=outward,
+        max_simplify_tolerance_used_m=used_tol,
+        simplify_excess_m=over,
         min_false_positive_track_distance_m=fp_track,
         all_valid=all(bool(o.polygon.is_valid) for o in dets),
         stamp_ns=obstacle_map.stamp_ns,

@@ -271,16 +271,18 @@ class ObstacleMapper:
         segments = [s for s in segments if t - s.first_ns >= confirm_ns]
         raws = [complete_occlusion(self._outline(s), s, p) for s in segments]
         ids, firsts = self._tracker.assign(raws, [s.first_ns for s in segments], t)
+        planned = [planning_polygon(raw, p, large=self._is_large(s)) for raw, s in zip(raws, segments, strict=True)]
         obstacles = [
             Obstacle(
                 id=i,
-                polygon=planning_polygon(raw, p, large=self._is_large(s)),
+                polygon=poly,
                 raw_polygon=raw,
                 n_hits=s.n_hits,
                 first_seen_ns=f,
                 last_seen_ns=s.last_ns,
+                simplify_tolerance_m=float(tol),
             )
-            for i, f, raw, s in zip(ids, firsts, raws, segments, strict=True)
+            for i, f, raw, s, (poly, tol) in zip(ids, firsts, raws, segments, planned, strict=True)
         ]
         obstacles.sort(key=lambda o: o.id)
         return ObstacleMap(stamp_ns=t, obstacles=tuple(obstacles))

@@ -206,20 +206,23 @@ class PerceptionParams:
     """Standard deviation of the INS heading (a dual-antenna GNSS/INS, 0.03°; the shipped
     logs'): a return at range r moves by r × heading error, 0.035 m at 65 m. Set both to 0 for
     exact poses: faces are then not trimmed."""
-    simplify_tolerance_m: float = 0.15
-    """Douglas–Peucker tolerance: the simplified polygon lies within this Hausdorff distance of
-    the raw outline (shapely simplify, preserve_topology=True), a tenth of d_min: a task file's
-    d_min sets it (d_min / 10, clipped to 0.1-0.2 m: from_task) unless "perception" names it.
-    Measured trade-off (vertices against area added): README "Polygons for planning"."""
+    simplify_tolerance_m: float = 0.1
+    """Simplification tolerance: the planning polygon covers the raw outline and lies within
+    this Hausdorff distance of it (outward-only Visvalingam–Whyatt, perception.outline; half
+    of it is always spent, the rest only down to the vertex budget). A task file's d_min sets
+    it: d_min / 15 clipped to 0.1-0.2 m (PerceptionParams.from_task), unless "perception"
+    names it. Growth by t costs the planner t of every gap, which at d_min 1.5 m is 0.1 m:
+    the dock bay (3.2 m wide) leaves 0.1 m per side, and at t = 0.15 m the shipped dock
+    request ends no_path (measured; README "Polygons for planning" has the trade-off)."""
     max_vertices_large: int = 64
     """Vertex budget of an object longer than small_object_max_m (the dock): over it, the
     tolerance grows 1.25× at a time (perception.segment.planning_polygon)."""
     max_vertices_small: int = 12
-    """Vertex budget of a small object (a buoy): its convex hull, DP simplified."""
+    """Vertex budget of a small object (a buoy): its convex hull, simplified the same way."""
     simplify_outward: bool = True
-    """Conservative simplification: DP at half the tolerance, then grown to contain the raw
-    outline (perception.segment.simplify). A planner never cuts into what was measured. False:
-    plain DP at the full tolerance (more vertices removed, outline may shrink by ≤ tolerance)."""
+    """Conservative simplification (perception.outline.outward_simplify): the planner never
+    cuts into the raw outline. False: plain Douglas–Peucker at the tolerance (the outline may
+    shrink by up to it)."""
 
     confirm_s: float = 1.5
     """An object is reported once its cells were first hit at least this long before the map
@@ -353,10 +356,10 @@ class PerceptionParams:
     def from_task(cls, extra: dict[str, Any] | None, *, d_min_m: float | None = None) -> PerceptionParams:
         """From a task file's extra keys: "sensors" (declared accuracy and lidar model) and
         "perception" (explicit parameter values, which win); d_min_m (the task's d_min) sets
-        simplify_tolerance_m = d_min / 10 clipped to 0.1-0.2 m unless "perception" names it."""
+        simplify_tolerance_m = d_min / 15 clipped to 0.1-0.2 m unless "perception" names it."""
         extra = extra or {}
         if d_min_m is not None and "simplify_tolerance_m" not in (extra.get("perception") or {}):
-            tol = min(max(float(d_min_m) / 10.0, 0.1), 0.2)
+            tol = min(max(float(d_min_m) / 15.0, 0.1), 0.2)
             extra = {**extra, "perception": {**(extra.get("perception") or {}), "simplify_tolerance_m": tol}}
         sensors = extra.get("sensors") or {}
         perception = extra.get("perception") or {}

@@ -29,6 +29,7 @@ from scipy import ndimage
 from shapely.geometry import Polygon
 
 from perception.grid import OccupiedCells, cell_keys
+from perception.outline import outward_simplify
 from perception.params import PerceptionParams
 
 _EIGHT = np.ones((3, 3), bool)
@@ -459,83 +460,50 @@ def complete_occlusion(poly: Polygon, seg: Segment, params: PerceptionParams) ->
     return Polygon(shapely.convex_hull(shapely.multipoints(np.vstack([ring, moved]))).exterior)
 
 
-def simplify(
-    poly: Polygon, tolerance_m: float, *, outward: bool = True, max_vertices: int | None = None
-) -> Polygon:
-    """Douglas–Peucker (shapely simplify, preserve_topology=True: never empties or
-    self-intersects a polygon), Hausdorff distance to `poly` ≤ tolerance_m.
+def simplify(poly: Polygon, tolerance_m: float, *, outward: bool = True) -> Polygon:
+    """Simplify an outline with Hausdorff distance to `poly` ≤ tolerance_m; the result is valid.
 
-    outward=False: plain DP at tolerance_m (may cut up to tolerance_m into the raw outline).
-    outward=True (conservative, the default for obstacles): DP with every simplified edge moved
-    out to cover the raw points nearest it (_edge_offset_dp, at tolerance_m, else 0.75 or 0.5 of
-    it, the first whose result is valid, covers `poly` and reaches ≤ tolerance_m beyond it);
-    failing that, DP at tolerance_m / 2, then the result is grown (mitre joins, limit 2; bevel joins if that overshoots) by δ, the largest distance
-    of the raw outline (densified to 2 cm) outside it (δ ≤ tolerance_m / 2), so the simplified
-    polygon contains the raw one and stays within tolerance_m of it."""
+    outward=True (conservative, the default for obstacles): outward-only Visvalingam–Whyatt
+    (perception.outline.outward_simplify: every removal adds area), so the result covers poly.
+    outward=False: plain Douglas–Peucker (shapely simplify, preserve_topology=True), which may
+    cut up to tolerance_m into the outline."""
     if tolerance_m <= 0:
         return poly
     if not outward:
         return _dp(poly, tolerance_m)
-    for dp_tol in (tolerance_m, 0.75 * tolerance_m, 0.5 * tolerance_m):
-        edgewise = _edge_offset_dp(poly, dp_tol, limit_m=tolerance_m, max_vertices=max_vertices)
-        if edgewise is not None:
-            return edgewise
-    simp = _dp(poly, tolerance_m / 2)
-    ring = shapely.get_coordinates(shapely.segmentize(poly.exterior, 0.02))
-    outside = ~shapely.contains_xy(simp, ring[:, 0], ring[:, 1])
-    if not outside.any():
-        return simp
-    delta = float(np.max(shapely.distance(shapely.points(ring[outside]), simp.exterior)))
-    if delta <= 1e-9:
-        return simp
-    for join in ("mitre", "bevel"):
-        grown = simp.buffer(delta + 1e-6, join_style=join, mitre_limit=2.0)
-        if grown.geom_type == "Polygon" and _boundary_hausdorff(grown, poly) <= 0.95 * tolerance_m:
-            return Polygon(grown.exterior)
-    # Growing overshoots (thin spikes of a fitted outline): the DP outline united with the raw
-    # one contains it and stays within tolerance_m / 2 of it (keeps more vertices).
-    merged = shapely.union(simp, poly)
-    # The union of two overlapping polygons is one polygon, but floating-point overlay may
-    # return it in a collection with degenerate lines or slivers: keep the polygon part.
-    areas = [g for g in shapely.get_parts(merged) if g.geom_type == "Polygon" and g.area > 0]
-    if areas:
-        main = max(areas, key=lambda g: g.area)
-        if main.covers(poly.buffer(-1e-6)):
-            return Polygon(main.exterior)
-    return poly  # pragma: no cover - defensive
+    return outward_simplify(_valid(poly), tolerance_m, free_fraction=1.0)[0]
 
 
-def planning_polygon(raw: Polygon, params: PerceptionParams, *, large: bool) -> Polygon:
+def planning_polygon(raw: Polygon, params: PerceptionParams, *, large: bool) -> tuple[Polygon, float]:
     """The polygon the planner gets for one object: valid (shapely is_valid; a self-touching
     raw outline is first made valid), conservative (it covers the raw outline, which covers the
-    returns: simplify(outward=True)) and simple: at most max_vertices_large (objects longer than
-    small_object_max_m, e.g. the dock) or max_vertices_small vertices. Douglas–Peucker at
-    simplify_tolerance_m first; while over budget the tolerance grows by 1.25× (a small object
-    also falls back to its convex hull, which covers it); the tolerance reached is the price.
-    The roadmap's cost grows as O(N²) in the vertices (the paper's reason for decimating)."""
+    returns) and simple: at most max_vertices_large (objects longer than small_object_max_m,
+    e.g. the dock) or max_vertices_small vertices (a small object is first replaced by its
+    convex hull, which covers it). perception.outline.outward_simplify: removals within half
+    of simplify_tolerance_m always, then within simplify_tolerance_m down to the budget, the
+    tolerance growing 1.25× at a time only if the budget is still not met.
+    The roadmap's cost grows as O(N²) in the vertices (the paper's reason for decimating).
+    simplify_outward=False: plain DP at the tolerance, grown until within budget.
+    Returns the polygon and the bound on how far it reaches beyond the raw outline: the
+    tolerance used (more than simplify_tolerance_m only when the budget needed it) plus, for
+    a small object, how far its convex hull reaches beyond the raw outline."""
     raw = _valid(raw)
     budget = params.max_vertices_large if large else params.max_vertices_small
+    hull_reach = 0.0
+    if not large:  # a buoy or can is convex: its hull covers it
+        hull = Polygon(raw.convex_hull.exterior)
+        hull_reach, raw = outward_distance(hull, raw), hull
     tol = params.simplify_tolerance_m
     if params.simplify_outward:
-        if not large and len(raw.exterior.coords) > 4 * budget:
-            raw = Polygon(raw.convex_hull.exterior)  # a buoy is convex: its hull covers it
-        for k in range(8):  # the edge-offset DP at a growing limit, down to half of it
-            limit = tol * 1.25**k
-            for f in (1.0, 0.75, 0.5):
-                cand = _edge_offset_dp(raw, f * limit, limit_m=limit, max_vertices=budget)
-                if cand is not None and _n_vertices(cand) <= budget:
-                    return cand
-    out = simplify(raw, tol, outward=params.simplify_outward, max_vertices=budget)
-    if not large and _n_vertices(out) > budget:
-        raw = Polygon(raw.convex_hull.exterior)
-        out = simplify(raw, tol, outward=params.simplify_outward, max_vertices=budget)
-    step = 1.25
+        out, used = outward_simplify(raw, tol, max_vertices=budget)
+        return out, max(used, tol) + hull_reach
+    out = _dp(raw, tol)
     for _ in range(24):
         if _n_vertices(out) <= budget and out.is_valid:
             break
-        tol *= step
-        out = _valid(simplify(raw, tol, outward=params.simplify_outward, max_vertices=budget))
-    return out
+        tol *= 1.25
+        out = _valid(_dp(raw, tol))
+    return out, tol + hull_reach
 
 
 def _n_vertices(poly: Polygon) -> int:
@@ -543,111 +511,17 @@ def _n_vertices(poly: Polygon) -> int:
 
 
 def _valid(poly: Polygon) -> Polygon:
-    """poly if valid, else its largest valid part without holes (make_valid; a self-touching
-    ring is split at the touching point and the parts united by a 1 mm buffer)."""
+    """poly if valid, else one valid polygon without holes that covers it: make_valid (a
+    self-touching ring is split at the touching point) and the parts united by the smallest
+    of a 1 mm, 1 cm or 5 cm buffer that joins them into one; failing that, the convex hull."""
     if poly.is_valid:
-        return poly
-    fixed = shapely.make_valid(poly).buffer(1e-3, join_style="mitre")
-    parts = [g for g in shapely.get_parts(fixed) if g.geom_type == "Polygon" and g.area > 0]
-    if not parts:  # pragma: no cover - defensive
-        return Polygon(poly.convex_hull.exterior)
-    return Polygon(max(parts, key=lambda g: g.area).exterior)
-
-
-def _edge_offset_dp(
-    poly: Polygon, tolerance_m: float, *, limit_m: float, max_vertices: int | None = None
-) -> Polygon | None:
-    """Conservative DP with local growth ("edge-offset DP"): DP at tolerance_m; then, while
-    under max_vertices (default: DP's count), the raw point that lies farthest outside its
-    nearest simplified edge (weighted by the edge's length: the area the edge would add) becomes
-    a vertex, as long as it lies more than tolerance_m / 4 outside; finally every edge is moved
-    outward by the largest excursion of the raw outline (densified to 2 cm) beyond it among the
-    raw points nearest that edge, and the vertices are re-placed where consecutive moved edges
-    meet (bevelled where that corner would move more than limit_m). A straight wall whose returns were clean hardly moves;
-    one bump does not grow the whole outline. None unless the result is a valid polygon that
-    covers `poly` and reaches at most limit_m beyond it (outward_distance)."""
-    simp = shapely.geometry.polygon.orient(_dp(poly, tolerance_m), 1.0)  # CCW: outward = right
-    v0 = np.asarray(simp.exterior.coords)[:-1]
-    if v0.shape[0] < 3:
-        return None
-    pts = shapely.get_coordinates(shapely.segmentize(poly.exterior, 0.05))
-    budget = v0.shape[0] if max_vertices is None else max(max_vertices, 3)
-    for _ in range(4):  # bevels add vertices: refine less until the ring fits the budget
-        out = _offset_ring(poly, v0, pts, tolerance_m, limit_m, budget)
-        if out is None:
-            return None
-        n_out = len(out.exterior.coords) - 1
-        if max_vertices is None or n_out <= max_vertices:
-            break
-        budget -= n_out - max_vertices
-    else:
-        return None
-    if not out.is_valid or not out.buffer(1e-3).covers(poly):  # contains it to 1 mm
-        return None
-    if outward_distance(out, poly) > limit_m + 1e-6:
-        return None
-    return out
-
-
-def _offset_ring(
-    poly: Polygon, v: NDArray[np.float64], pts: NDArray[np.float64], tolerance_m: float,
-    limit_m: float, budget: int,
-) -> Polygon | None:
-    """One pass of _edge_offset_dp from DP vertices v (CCW) and the densified raw ring pts."""
-    while True:
-        a, e, length, normal = _edges(v)
-        if np.any(length < 1e-9):
-            return None
-        nearest, excursion = _nearest_edge(pts, a, e, length, normal)
-        offset = np.zeros(v.shape[0])
-        np.maximum.at(offset, nearest, excursion)
-        if v.shape[0] >= budget:
-            break
-        k = int(np.argmax(offset * length))
-        if offset[k] <= tolerance_m / 4:
-            break
-        on_k = np.flatnonzero(nearest == k)
-        p = pts[on_k[np.argmax(excursion[on_k])]]
-        v = np.insert(v, k + 1, p, axis=0)
-    offset += 1e-6
-    # Vertex k joins edge k-1 and edge k: solve n_(k-1)·x = c_(k-1), n_k·x = c_k.
-    c = np.einsum("ej,ej->e", normal, a) + offset
-    n0, n1 = np.roll(normal, 1, axis=0), normal
-    c0, c1 = np.roll(c, 1), c
-    det = n0[:, 0] * n1[:, 1] - n0[:, 1] * n1[:, 0]
-    par = np.abs(det) < 1e-9
-    safe = np.where(par, 1.0, det)
-    moved = np.column_stack([(c0 * n1[:, 1] - c1 * n0[:, 1]) / safe, (n0[:, 0] * c1 - n1[:, 0] * c0) / safe])
-    moved[par] = v[par] + n1[par] * offset[par, None]
-    # Where the moved edges meet far out (sharp corners, near-reversals): bevel instead, one
-    # vertex on each moved edge.
-    spike = np.hypot(*(moved - v).T) > limit_m
-    ring = []
-    for k in range(v.shape[0]):
-        if spike[k]:
-            ring.append(v[k] + n0[k] * (c0[k] - n0[k] @ v[k]))
-            ring.append(v[k] + n1[k] * (c1[k] - n1[k] @ v[k]))
-        else:
-            ring.append(moved[k])
-    out = Polygon(np.asarray(ring))
-    if not out.is_valid:  # a short edge moved past its neighbours: a small bow-tie
-        parts = [g for g in shapely.get_parts(out.buffer(0)) if g.geom_type == "Polygon"]
-        if not parts:
-            return None
-        out = Polygon(max(parts, key=lambda g: g.area).exterior)
-    # A raw point past the end of its nearest edge may lie just outside the next one (around a
-    # corner): grow by the largest such distance (≤ 3 cm; mitre joins add no vertices).
-    uncovered = poly.difference(out)
-    if not uncovered.is_empty:
-        edge = shapely.get_coordinates(shapely.segmentize(uncovered.boundary, 0.005))
-        gap = float(np.max(shapely.distance(shapely.points(edge), out))) if edge.shape[0] else 0.0
-        if gap > 0.03:
-            return None
-        grown = out.buffer(gap + 1e-6, join_style="mitre", mitre_limit=5.0)
-        if grown.geom_type != "Polygon":
-            return None
-        out = Polygon(grown.exterior)
-    return out
+        return Polygon(poly.exterior)
+    fixed = shapely.make_valid(poly)
+    for grow_m in (1e-3, 1e-2, 5e-2):
+        joined = fixed.buffer(grow_m, join_style="mitre")
+        if joined.geom_type == "Polygon" and not joined.is_empty:
+            return Polygon(joined.exterior)
+    return Polygon(poly.convex_hull.exterior)
 
 
 def outward_distance(simplified: Polygon, raw: Polygon) -> float:
@@ -657,42 +531,6 @@ def outward_distance(simplified: Polygon, raw: Polygon) -> float:
     pts = shapely.get_coordinates(shapely.segmentize(simplified.exterior, 0.02))
     shapely.prepare(raw)
     return float(np.max(shapely.distance(shapely.points(pts), raw)))
-
-
-def _edges(v: NDArray[np.float64]) -> tuple[NDArray[np.float64], ...]:
-    """Start points, vectors, lengths and right-hand (outward for CCW) unit normals of a ring."""
-    e = np.roll(v, -1, axis=0) - v
-    length = np.hypot(e[:, 0], e[:, 1])
-    normal = np.column_stack([e[:, 1], -e[:, 0]]) / np.maximum(length, 1e-12)[:, None]
-    return v, e, length, normal
-
-
-def _nearest_edge(
-    pts: NDArray[np.float64], a: NDArray[np.float64], e: NDArray[np.float64],
-    length: NDArray[np.float64], normal: NDArray[np.float64],
-) -> tuple[NDArray[np.intp], NDArray[np.float64]]:
-    """Per point: the nearest edge (P × E distances) and the signed distance beyond its line."""
-    ap = pts[:, None, :] - a[None, :, :]
-    t_raw = np.einsum("pej,ej->pe", ap, e) / (length**2)[None, :]
-    t = np.clip(t_raw, 0.0, 1.0)
-    dx = ap[:, :, 0] - t * e[None, :, 0]
-    dy = ap[:, :, 1] - t * e[None, :, 1]
-    nearest = np.argmin(dx * dx + dy * dy, axis=1)
-    excursion = np.einsum("pj,pj->p", pts - a[nearest], normal[nearest])
-    return nearest, excursion
-
-
-def _boundary_hausdorff(a: Polygon, b: Polygon) -> float:
-    """Hausdorff distance between the boundaries of a and b, both densified to 0.02 m
-    (vectorised point-to-line distances against prepared boundaries; much faster than
-    shapely.hausdorff_distance with densify on outlines of ~10³ vertices)."""
-    worst = 0.0
-    for src, dst in ((a, b), (b, a)):
-        pts = shapely.get_coordinates(shapely.segmentize(src.exterior, 0.02))
-        line = dst.exterior
-        shapely.prepare(line)
-        worst = max(worst, float(np.max(shapely.distance(shapely.points(pts), line))))
-    return worst
 
 
 def _dp(poly: Polygon, tolerance_m: float) -> Polygon:

@@ -15,7 +15,9 @@ FRAME = "local ENU (x east, y north), metres, about the log datum"
 class Obstacle:
     """One perceived object.
 
-    `polygon` is the Douglas–Peucker simplified outline the planner uses; `raw_polygon` the
+    `polygon` is the simplified outline the planner uses (valid, covering the raw one, within
+    `simplify_tolerance_m` of it: perception.outline, with the tolerance the vertex budget
+    needed; None when unknown); `raw_polygon` the
     outline before simplification (its grid cells cut back to their returns, completed for
     occlusion when small, face fitted when large: perception.segment, perception.faces).
     `n_hits` counts the lidar returns in its cells; first/last_seen_ns are scan stamps.
@@ -27,6 +29,7 @@ class Obstacle:
     n_hits: int
     first_seen_ns: int
     last_seen_ns: int
+    simplify_tolerance_m: float | None = None
 
     @property
     def centroid_xy(self) -> tuple[float, float]:
@@ -66,6 +69,8 @@ class ObstacleMap:
                         "last_seen_ns": o.last_seen_ns,
                         "n_vertices": len(geom.exterior.coords) - 1,
                         "area_m2": round(float(geom.area), 4),
+                        **({"simplify_tolerance_m": round(o.simplify_tolerance_m, 4)}
+                           if o.simplify_tolerance_m is not None and not raw else {}),
                     },
                 }
             )

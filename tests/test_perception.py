@@ -244,15 +244,16 @@ def test_simulated_scene_against_truth(mapped) -> None:
     assert met.precision == 1.0, met.false_positive_ids  # no spray or hull objects
     assert met.median_centroid_error_m is not None and met.median_centroid_error_m <= 0.15
     assert met.containment_rate == 1.0, [o for o in met.objects if not o.contained]
-    # The vertex budget may raise the tolerance (1.25× steps) for a ragged outline: this
-    # scene's dock needs 0.19 m for 64 vertices; the range is 0.1-0.2 m.
+    # The vertex budget may raise an object's tolerance (1.25× steps) for a ragged outline;
+    # each polygon stays within its own, and here within the range 0.1-0.2 m.
+    assert met.simplify_excess_m <= 1e-9
     assert met.max_simplify_outward_m <= 0.2 + 1e-9
     assert met.all_valid
     dock = max(maps[-1].obstacles, key=lambda o: o.polygon.area)
     assert len(dock.polygon.exterior.coords) - 1 <= PerceptionParams().max_vertices_large
     assert all(len(o.polygon.exterior.coords) - 1 <= PerceptionParams().max_vertices_small
                for o in maps[-1].obstacles if o is not dock)
-    # The vertex budgets (dock 64, small objects 12) at DP 0.15 m remove most raw vertices.
+    # The vertex budgets (dock 64, small objects 12) remove most raw vertices.
     assert met.vertex_reduction > 0.5
 
 
