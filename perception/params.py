@@ -91,9 +91,11 @@ class PerceptionParams:
     +hit_evidence per scan with a return, −miss_evidence per scan whose rays crossed it, in
     [0, max_evidence]. Transient clutter (spray, wake, birds) returns once and is then seen
     through; a buoy or dock returns scan after scan. False: hits and decay only (the old grid)."""
-    miss_evidence: float = 0.5
-    """Evidence one scan's miss takes from a cell: 2 scans seeing through a cell cancel a hit
-    (the usual log-odds ratio of a lidar's hit and miss updates, l_hit ≈ 2 l_miss)."""
+    miss_evidence: float = 1.0
+    """Evidence one scan's miss takes from a cell: one scan seeing through a cell cancels a
+    hit. Chosen on the noise matrix's tuning seeds 1-10 only (scripts/bench_noise_matrix.py,
+    harshest row, dock + field, 20 maps): 0.5 (l_hit ≈ 2 l_miss, the usual ratio) left spray
+    phantoms in 2 maps, 1.0 in none with confirm_s 3 s; recall unchanged (1.0)."""
     miss_range_m: float = 40.0
     """Misses are cast only to cells within this horizontal distance of the sensor (clutter
     lies within 30 m; the evaluation radius is 40 m; beyond it a 16-beam lidar's rings cross
@@ -224,10 +226,12 @@ class PerceptionParams:
     cuts into the raw outline. False: plain Douglas–Peucker at the tolerance (the outline may
     shrink by up to it)."""
 
-    confirm_s: float = 1.5
+    confirm_s: float = 3.0
     """An object is reported once its cells were first hit at least this long before the map
     (track confirmation): clutter that bunched up in the last scans (spray near the bow, a wave
-    crest) is not yet seen through; a real object appears at long range long before it matters."""
+    crest) is not yet seen through; a real object appears at long range long before it matters.
+    Tuning seeds 1-10 of the harshest row: 1.5 s left 4 spray phantoms in 20 maps (2 within
+    1.7 m of the track), 3 s with miss_evidence 1.0 none."""
 
     # --- ids over time ------------------------------------------------------------------------
     match_distance_m: float = 1.0
