@@ -226,7 +226,7 @@ def test_gps_dropout_scans_are_skipped_not_smeared() -> None:
     assert len(om) == 2
     xs = sorted(o.centroid_xy[0] for o in om.obstacles)
     assert xs[0] == pytest.approx(10.5, abs=0.6) and xs[1] == pytest.approx(12.5, abs=0.6)
-    m2 = ObstacleMapper(vessel_from_sensor={"l": np.eye(4)})
+    m2 = ObstacleMapper(PerceptionParams(free_space=False, confirm_s=0.0), vessel_from_sensor={"l": np.eye(4)})
     for k in range(30):
         m2.add_scan(LidarScan(k * S // 10, "l", "/l", obj), None if 10 <= k < 20 else pose_matrix(0, 0, 0))
     assert len(m2.obstacle_map()) == 1
