@@ -388,6 +388,7 @@ def evaluate_log(
     from perception import ObstacleMapper, perceive_scans
 
     tp = resolve_tasks_path(Path(log_path), tasks_path, required=True)
+    assert tp is not None  # required=True raises instead
     rp = truth_path or truth_file_for(log_path)
     if rp is None:
         raise InputError("no truth file beside the log; pass --truth", path=str(log_path))

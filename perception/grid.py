@@ -30,6 +30,7 @@ so memory depends on the area around the vessel, never on the log length.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -116,17 +117,17 @@ def split_keys(keys: NDArray[np.uint64]) -> tuple[NDArray[np.int64], NDArray[np.
     return ix, iy
 
 
-def _clear(tile: _Tile, where: object) -> None:
+def _clear(tile: _Tile, where: Any) -> None:
     """Reset the cells `where` (a mask or an index tuple) of a tile to no evidence."""
     tile.live = None
-    tile.evidence[where] = 0.0  # type: ignore[index]
-    tile.hits[where] = 0  # type: ignore[index]
-    tile.first_ns[where] = 0  # type: ignore[index]
-    tile.last_ns[where] = 0  # type: ignore[index]
-    tile.view_x[where] = 0.0  # type: ignore[index]
-    tile.view_y[where] = 0.0  # type: ignore[index]
-    tile.range_sum[where] = 0.0  # type: ignore[index]
-    tile.z_top[where] = 0.0  # type: ignore[index]
+    tile.evidence[where] = 0.0
+    tile.hits[where] = 0
+    tile.first_ns[where] = 0
+    tile.last_ns[where] = 0
+    tile.view_x[where] = 0.0
+    tile.view_y[where] = 0.0
+    tile.range_sum[where] = 0.0
+    tile.z_top[where] = 0.0
 
 
 class EvidenceGrid:

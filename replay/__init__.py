@@ -1,7 +1,17 @@
 """Read USV logs (ROS1 .bag, ROS2 bags with sqlite3/mcap storage, plain .mcap) into value types.
 
+Layout (each module imports only modules listed before it):
+- `types`, `errors`: the value types (integer-ns stamps) and the error family.
+- `decode`, `pointcloud`: ROS messages -> value types.
+- `base`: the `LogReader` interface, `TopicInfo`, `LogWarning`.
+- `backends/`: one reader per format, each knowing only its format and `base`.
+- `factory`: `open_log` - which backend reads a path, and which takes over after damage.
+- `topics` (topic maps by role, presets, choice by message type), `clock` (time bases),
+  `tf` (static tree, vessel frame), `posetrack` (vessel pose over time), `info`, `writers`.
+
 Task files (when to plan, to where) are the pipeline's: `eval.tasks`; `eval.job` joins the two."""
 
+from replay.base import LogReader, LogWarning, TopicInfo
 from replay.clock import TimeBase, detect_time_base
 from replay.errors import (
     ClockError,
@@ -10,15 +20,13 @@ from replay.errors import (
     LogError,
     LogFormatError,
     MissingTopicError,
-    TaskFileError,
     TopicChoiceError,
 )
-from replay.posetrack import Datum, PoseSamples, PoseTrack, VesselPose
-from replay.presets import PRESETS, guess_preset
-from replay.reader import LogReader, LogWarning, TopicInfo, open_log
+from replay.factory import open_log
+from replay.posetrack import PoseSamples, PoseTrack, VesselPose
 from replay.tf import StaticTf, find_vessel_frame
-from replay.topics import TopicMap, choose_topics
-from replay.types import Attitude, LidarScan, NavFix, Odometry, Record, StaticTransform
+from replay.topics import PRESETS, TopicMap, choose_topics, guess_preset
+from replay.types import Attitude, Datum, LidarScan, NavFix, Odometry, Record, StaticTransform
 
 __all__ = [
     "PRESETS",
@@ -42,7 +50,6 @@ __all__ = [
     "Record",
     "StaticTf",
     "StaticTransform",
-    "TaskFileError",
     "TopicInfo",
     "TopicMap",
     "VesselPose",

@@ -10,18 +10,17 @@ import pytest
 from test_replay_logs import write_log
 
 from eval.job import check_topics as _check_topics
-from eval.tasks import load_tasks, task_file_for
+from eval.tasks import TaskFileError, load_tasks, task_file_for
 from replay import (
     PRESETS,
     Datum,
     LogFormatError,
     MissingTopicError,
-    TaskFileError,
     TopicMap,
     guess_preset,
     open_log,
 )
-from replay.presets import preset_for
+from replay.topics import preset_for
 
 
 def check_topics(spec: Any, reader: Any) -> None:
@@ -254,7 +253,6 @@ def test_request_params_override(tmp_path) -> None:
     import json
 
     from eval.tasks import load_tasks
-    from replay.errors import TaskFileError
 
     doc = {
         "topics": "vvplan",

@@ -27,7 +27,8 @@ from test_pipeline import (
 from eval.cli import main
 from eval.errors import InputError, warning_channel
 from eval.manifest import BASELINE_README_HEAD, check_run_dir, owned_outputs
-from eval.pipeline import Components, replay_logs
+from eval.pipeline import Components
+from eval.runs import replay_logs
 
 
 @pytest.fixture(scope="module")
@@ -186,7 +187,7 @@ def test_ctrl_c_in_a_many_log_replay_is_interrupted_not_ok(logdir: Path, tmp_pat
         (d / f"{stem}.mcap").symlink_to(logdir / "tiny.mcap")
         _write_tasks(d / f"{stem}.tasks.json", far_goal=far)
     out = tmp_path / "run"
-    comps = Components(plan=interrupting_plan, perceive_log=fake_perceive)
+    comps = Components(plan=interrupting_plan, perceive=fake_perceive)
     with pytest.raises(KeyboardInterrupt):
         replay_logs([d / "a.mcap", d / "b.mcap", d / "c.mcap"], _cfg(out, record=False),
                     components=comps)
@@ -198,12 +199,12 @@ def test_ctrl_c_in_a_many_log_replay_is_interrupted_not_ok(logdir: Path, tmp_pat
 
 
 def test_interrupted_demo_stops_without_comparing(tmp_path: Path, monkeypatch, capsys) -> None:
-    import eval.pipeline
+    import eval.runs
 
     def ctrl_c(*a, **k):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(eval.pipeline, "replay_logs", ctrl_c)
+    monkeypatch.setattr(eval.runs, "replay_logs", ctrl_c)
     out = tmp_path / "demo"
     assert main(["demo", "--out", str(out), "--no-recording"]) == 130
     cap = capsys.readouterr()
@@ -245,7 +246,7 @@ def test_short_synth_warns_and_its_replay_is_not_a_silent_success(tmp_path: Path
 def test_budget_ms_zero_means_no_budget_everywhere(tmp_path: Path, data_dir: Path,
                                                    capsys) -> None:
     from eval.commands._common import budget_ms
-    from eval.pipeline import budget_seconds
+    from eval.planning import budget_seconds
 
     assert budget_ms(0) is None and budget_ms(float("inf")) is None and budget_ms(5) == 5
     assert budget_seconds(0, {}) is None

@@ -80,7 +80,7 @@ def _parse_params(items: list[str], base=None):
         if base is not None:
             from dataclasses import replace
 
-            return replace(base, **values)  # type: ignore[arg-type]
+            return replace(base, **values)
         return PerceptionParams(**values)  # type: ignore[arg-type]
     except ValueError as exc:
         raise InputError(str(exc), field="--param") from None
@@ -97,7 +97,7 @@ def run(args: argparse.Namespace) -> int:
     from eval.job import open_job, perception_params_for, resolve_tasks_path
     from eval.tasks import load_tasks
     from perception import perceive_scans
-    from replay.reader import LogWarning
+    from replay.base import LogWarning
 
     _parse_params(args.param)  # flag errors first
     if args.at is not None and (not math.isfinite(args.at) or args.at < 0):

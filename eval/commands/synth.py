@@ -6,6 +6,7 @@ import argparse
 import sys
 from dataclasses import replace
 from pathlib import Path
+from typing import Any
 
 from eval.errors import InputError
 
@@ -156,7 +157,7 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _noise_knobs(args: argparse.Namespace, pattern: object) -> dict[str, object]:
+def _noise_knobs(args: argparse.Namespace, pattern: Any) -> dict[str, Any]:
     """synthesize() keyword arguments for the noise-matrix flags, composed with the --sensors
     suite (its pattern and mounts); bad values: InputError."""
     from eval.synth.lidar import Clutter, tilted
@@ -168,7 +169,7 @@ def _noise_knobs(args: argparse.Namespace, pattern: object) -> dict[str, object]
     if not -30 <= args.lidar_tilt_deg <= 30:
         raise InputError("must be between -30 and 30", field="--lidar-tilt-deg")
     if args.lidar_beams is not None:
-        pattern = replace(pattern, n_beams=args.lidar_beams)  # type: ignore[type-var]
+        pattern = replace(pattern, n_beams=args.lidar_beams)
     mounts = tilted(get_suite(args.sensors).mounts, args.lidar_tilt_deg) if args.lidar_tilt_deg else None
     try:
         gnss = None if args.gnss_sigma_m is None and not args.gnss_correlation_s else GnssNoise(

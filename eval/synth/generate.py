@@ -306,8 +306,8 @@ def synthesize(
     default_sensors = gnss == GnssNoise(GPS_SIGMA_H_M, GPS_SIGMA_V_M) and mounts is None
     # A correlated error starts in its stationary distribution (its own seed stream, so the
     # default logs' draws are unchanged).
-    w0 = np.random.default_rng([seed, 11]).normal(size=3) if gnss.correlation_s > 0 else None
-    gnss_error = GnssError(gnss, step_s=1.0 / GPS_RATE_HZ, w0=w0)
+    gnss_w0 = np.random.default_rng([seed, 11]).normal(size=3) if gnss.correlation_s > 0 else None
+    gnss_error = GnssError(gnss, step_s=1.0 / GPS_RATE_HZ, w0=gnss_w0)
     motion = true_motion(scene, seed)
     sim = LidarSimulator(scene.objects, pattern=pattern, mounts=sensors.mounts, clutter=clutter)
     period_ns = int(round(1e9 / pattern.rate_hz))
@@ -366,7 +366,7 @@ def synthesize(
     st = motion.state(t_truth)
     traj = np.column_stack([t_truth, st.x, st.y, st.yaw_rad])
     obstacles = [TruthObstacle(o.id, o.kind, o.footprint(), o.height_m) for o in scene.objects]
-    extra = {
+    extra: dict[str, Any] = {
         "vessel": {"length_m": VESSEL_LENGTH_M, "width_m": VESSEL_WIDTH_M,
                    "speed_m_s": scene.speed_m_s, "frame": sensors.vessel_note()},
         "lidars": _lidar_info(pattern, sensors.mounts),
