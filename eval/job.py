@@ -129,7 +129,7 @@ class Job:
 
     @cached_property
     def perception_params(self) -> PerceptionParams:
-        return _perception_params(self.spec, self.perception_override)
+        return perception_params_for(self.spec, self.perception_override)
 
     # --- what perception sees ---------------------------------------------------------------
     def vessel_from_sensor(self, frame: str, *, topic: str = "") -> NDArray[np.float64]:
@@ -235,18 +235,26 @@ def pose_source(t: TopicMap) -> str:
     return "fix alone (heading from course over ground)"
 
 
-def _perception_params(spec: TaskSpec, override: PerceptionParams | None) -> PerceptionParams:
+def perception_params_for(spec: TaskSpec | None, override: PerceptionParams | None = None) -> PerceptionParams:
+    """The override, else the task file's declared sensors ("sensors": GNSS σ and correlation,
+    heading σ, lidar model) and explicit "perception" values, with the simplification
+    tolerance tied to the task's d_min (PerceptionParams.from_task); no task file: defaults."""
     from perception import PerceptionParams
 
     if override is not None:
         return override
-    values = (spec.extra or {}).get("perception")
-    if isinstance(values, Mapping) and hasattr(PerceptionParams, "from_dict"):
-        try:
-            return PerceptionParams.from_dict(dict(values))
-        except (TypeError, ValueError) as exc:
-            raise InputError(str(exc), path=str(spec.path), field="perception") from exc
-    return PerceptionParams()
+    if spec is None:
+        return PerceptionParams()
+    for key in ("sensors", "perception"):
+        if key in (spec.extra or {}) and not isinstance(spec.extra[key], Mapping):
+            raise InputError("must be an object", path=str(spec.path), field=key)
+    try:
+        return PerceptionParams.from_task(
+            {k: dict(v) for k, v in (spec.extra or {}).items() if k in ("sensors", "perception")},
+            d_min_m=(spec.params or {}).get("d_min"),
+        )
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"{exc}; fix its 'sensors' / 'perception' keys", path=str(spec.path)) from exc
 
 
 def _empty_spec() -> TaskSpec:

@@ -19,8 +19,12 @@ Oversize: how far an object's detection reaches beyond its footprint (max over i
 Concavity intrusion: how far detections reach into a footprint's pockets (convex hull minus
 footprint: the dock bays), which must stay open for the docking plan; pocket widths: the
 narrowest pocket's true width and the width the detections leave free (inscribed circles).
-Simplification: vertex reduction 1 − Σ simplified / Σ raw over all detections, and the largest
-Hausdorff distance (densified to 0.05 m) between each raw outline and its simplification.
+Simplification: vertex reduction 1 − Σ simplified / Σ raw over all detections, the largest
+Hausdorff distance (densified to 0.05 m) between each raw outline and its simplification, and
+the largest outward distance (how far a simplified polygon reaches beyond its raw outline:
+perception.segment.outward_distance), which the simplification tolerance bounds.
+Phantoms: the smallest distance of a false positive to the vessel's own track (a phantom within
+d_min of the track blocks the vessel's start); vertices per true object (its matching polygons).
 """
 
 from __future__ import annotations
@@ -61,6 +65,7 @@ class ObjectResult:
     pocket_width_true_m: float | None = None
     pocket_width_free_m: float | None = None
     oversize_m: float | None = None
+    n_vertices: int | None = None
 
 
 @dataclass(frozen=True)
@@ -88,6 +93,11 @@ class PerceptionMetrics:
     missed_truth_ids: tuple[str, ...]
     objects: tuple[ObjectResult, ...] = field(default=())
     settings: dict[str, float] = field(default_factory=dict)
+    max_simplify_outward_m: float = 0.0
+    max_simplify_tolerance_used_m: float | None = None  # the largest an object's vertex budget needed
+    simplify_excess_m: float = 0.0  # max over objects of (outward reach - its own tolerance)
+    min_false_positive_track_distance_m: float | None = None
+    all_valid: bool = True
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -113,8 +123,11 @@ class PerceptionMetrics:
                 f"(not inside their polygon + {self.settings.get('contain_margin_m')} m: {', '.join(bad)})"
             )
         tol = self.simplify_tolerance_m
-        if tol is not None and self.max_simplify_hausdorff_m > tol + 1e-6:
-            out.append(f"simplified outline {self.max_simplify_hausdorff_m:.3f} m from raw > tolerance {tol} m")
+        if tol is not None and self.simplify_excess_m > 1e-6:
+            out.append(f"a simplified outline reaches {self.simplify_excess_m:.3f} m farther beyond the "
+                       f"raw one than its tolerance (task {tol} m)")
+        if not self.all_valid:
+            out.append("a perceived polygon is invalid (shapely is_valid)")
         return out
 
 
@@ -197,7 +210,9 @@ def evaluate_map(
         considered = bool(t_dist[j] <= radius_m and in_view)
         ds = sorted(by_truth.get(j, []))
         err = contained = excess = intrusion = pocket_true = pocket_free = oversize = None
+        n_vert = None
         if ds:
+            n_vert = sum(len(det_polys[d].exterior.coords) - 1 for d in ds)
             union = shapely.union_all(det_polys[ds])
             c_det = union.centroid
             c_tru = t.polygon.centroid
@@ -230,6 +245,7 @@ def evaluate_map(
                 pocket_width_true_m=pocket_true,
                 pocket_width_free_m=pocket_free,
                 oversize_m=oversize,
+                n_vertices=n_vert,
             )
         )
     n_det_cons = int(d_cons.sum())
@@ -242,7 +258,22 @@ def evaluate_map(
          for o in dets),
         default=0.0,
     )
+    from perception.segment import outward_distance
+
+    outward = max((outward_distance(o.polygon, o.raw_polygon) for o in dets), default=0.0)
+    # Beyond the tolerance each polygon was simplified with (the budget may have grown it).
+    over = max((outward_distance(o.polygon, o.raw_polygon)
+                - (o.simplify_tolerance_m if o.simplify_tolerance_m is not None else (simplify_tolerance_m or 0.0))
+                for o in dets), default=0.0)
+    used_tol = max((o.simplify_tolerance_m for o in dets if o.simplify_tolerance_m is not None), default=None)
+    fp_idx = np.flatnonzero(d_cons & ~det_matched)
+    fp_track = float(np.min(d_dist[fp_idx])) if fp_idx.size and track is not None else None
     return PerceptionMetrics(
+        max_simplify_outward_m=outward,
+        max_simplify_tolerance_used_m=used_tol,
+        simplify_excess_m=over,
+        min_false_positive_track_distance_m=fp_track,
+        all_valid=all(bool(o.polygon.is_valid) for o in dets),
         stamp_ns=obstacle_map.stamp_ns,
         n_truth=len(truth),
         n_truth_considered=n_cons,
@@ -351,15 +382,18 @@ def evaluate_log(
     end) and score it with evaluate_map; the vessel track is the truth trajectory up to that
     time, and "in view" counts returns with an auxiliary mapper (same filters minus height)."""
     from eval.errors import InputError
-    from eval.job import open_job, resolve_tasks_path
+    from eval.job import open_job, perception_params_for, resolve_tasks_path
+    from eval.tasks import load_tasks
     from eval.truth import load_truth, truth_file_for
     from perception import ObstacleMapper, perceive_scans
 
-    params = PerceptionParams() if params is None else params
     tp = resolve_tasks_path(Path(log_path), tasks_path, required=True)
+    assert tp is not None  # required=True raises instead
     rp = truth_path or truth_file_for(log_path)
     if rp is None:
         raise InputError("no truth file beside the log; pass --truth", path=str(log_path))
+    if params is None:  # the task file's declared sensors and d_min (eval.job.perception_params_for)
+        params = perception_params_for(load_tasks(tp))
     truth = load_truth(rp)
     with open_job(log_path, tasks_path=tp, perception_params=params) as job:
         aux = ObstacleMapper(params, vessel_from_sensor={})

@@ -29,6 +29,7 @@ from scipy import ndimage
 from shapely.geometry import Polygon
 
 from perception.grid import OccupiedCells, cell_keys
+from perception.outline import outward_simplify
 from perception.params import PerceptionParams
 
 _EIGHT = np.ones((3, 3), bool)
@@ -460,54 +461,76 @@ def complete_occlusion(poly: Polygon, seg: Segment, params: PerceptionParams) ->
 
 
 def simplify(poly: Polygon, tolerance_m: float, *, outward: bool = True) -> Polygon:
-    """Douglas–Peucker (shapely simplify, preserve_topology=True: never empties or
-    self-intersects a polygon), Hausdorff distance to `poly` ≤ tolerance_m.
+    """Simplify an outline with Hausdorff distance to `poly` ≤ tolerance_m; the result is valid.
 
-    outward=False: plain DP at tolerance_m (may cut up to tolerance_m into the raw outline).
-    outward=True (conservative, the default for obstacles): DP at tolerance_m / 2, then the result
-    is grown (mitre joins, limit 2; bevel joins if that overshoots) by δ, the largest distance
-    of the raw outline (densified to 2 cm) outside it (δ ≤ tolerance_m / 2), so the simplified
-    polygon contains the raw one and stays within tolerance_m of it."""
+    outward=True (conservative, the default for obstacles): outward-only Visvalingam–Whyatt
+    (perception.outline.outward_simplify: every removal adds area), so the result covers poly.
+    outward=False: plain Douglas–Peucker (shapely simplify, preserve_topology=True), which may
+    cut up to tolerance_m into the outline."""
     if tolerance_m <= 0:
         return poly
     if not outward:
         return _dp(poly, tolerance_m)
-    simp = _dp(poly, tolerance_m / 2)
-    ring = shapely.get_coordinates(shapely.segmentize(poly.exterior, 0.02))
-    outside = ~shapely.contains_xy(simp, ring[:, 0], ring[:, 1])
-    if not outside.any():
-        return simp
-    delta = float(np.max(shapely.distance(shapely.points(ring[outside]), simp.exterior)))
-    if delta <= 1e-9:
-        return simp
-    for join in ("mitre", "bevel"):
-        grown = simp.buffer(delta + 1e-6, join_style=join, mitre_limit=2.0)
-        if grown.geom_type == "Polygon" and _boundary_hausdorff(grown, poly) <= 0.95 * tolerance_m:
-            return Polygon(grown.exterior)
-    # Growing overshoots (thin spikes of a fitted outline): the DP outline united with the raw
-    # one contains it and stays within tolerance_m / 2 of it (keeps more vertices).
-    merged = shapely.union(simp, poly)
-    # The union of two overlapping polygons is one polygon, but floating-point overlay may
-    # return it in a collection with degenerate lines or slivers: keep the polygon part.
-    areas = [g for g in shapely.get_parts(merged) if g.geom_type == "Polygon" and g.area > 0]
-    if areas:
-        main = max(areas, key=lambda g: g.area)
-        if main.covers(poly.buffer(-1e-6)):
-            return Polygon(main.exterior)
-    return poly  # pragma: no cover - defensive
+    return outward_simplify(_valid(poly), tolerance_m, free_fraction=1.0)[0]
 
 
-def _boundary_hausdorff(a: Polygon, b: Polygon) -> float:
-    """Hausdorff distance between the boundaries of a and b, both densified to 0.02 m
-    (vectorised point-to-line distances against prepared boundaries; much faster than
-    shapely.hausdorff_distance with densify on outlines of ~10³ vertices)."""
-    worst = 0.0
-    for src, dst in ((a, b), (b, a)):
-        pts = shapely.get_coordinates(shapely.segmentize(src.exterior, 0.02))
-        line = dst.exterior
-        shapely.prepare(line)
-        worst = max(worst, float(np.max(shapely.distance(shapely.points(pts), line))))
-    return worst
+def planning_polygon(raw: Polygon, params: PerceptionParams, *, large: bool) -> tuple[Polygon, float]:
+    """The polygon the planner gets for one object: valid (shapely is_valid; a self-touching
+    raw outline is first made valid), conservative (it covers the raw outline, which covers the
+    returns) and simple: at most max_vertices_large (objects longer than small_object_max_m,
+    e.g. the dock) or max_vertices_small vertices (a small object is first replaced by its
+    convex hull, which covers it). perception.outline.outward_simplify: removals within half
+    of simplify_tolerance_m always, then within simplify_tolerance_m down to the budget, the
+    tolerance growing 1.25× at a time only if the budget is still not met.
+    The roadmap's cost grows as O(N²) in the vertices (the paper's reason for decimating).
+    simplify_outward=False: plain DP at the tolerance, grown until within budget.
+    Returns the polygon and the bound on how far it reaches beyond the raw outline: the
+    tolerance used (more than simplify_tolerance_m only when the budget needed it) plus, for
+    a small object, how far its convex hull reaches beyond the raw outline."""
+    raw = _valid(raw)
+    budget = params.max_vertices_large if large else params.max_vertices_small
+    hull_reach = 0.0
+    if not large:  # a buoy or can is convex: its hull covers it
+        hull = Polygon(raw.convex_hull.exterior)
+        hull_reach, raw = outward_distance(hull, raw), hull
+    tol = params.simplify_tolerance_m
+    if params.simplify_outward:
+        out, used = outward_simplify(raw, tol, max_vertices=budget)
+        return out, max(used, tol) + hull_reach
+    out = _dp(raw, tol)
+    for _ in range(24):
+        if _n_vertices(out) <= budget and out.is_valid:
+            break
+        tol *= 1.25
+        out = _valid(_dp(raw, tol))
+    return out, tol + hull_reach
+
+
+def _n_vertices(poly: Polygon) -> int:
+    return len(poly.exterior.coords) - 1
+
+
+def _valid(poly: Polygon) -> Polygon:
+    """poly if valid, else one valid polygon without holes that covers it: make_valid (a
+    self-touching ring is split at the touching point) and the parts united by the smallest
+    of a 1 mm, 1 cm or 5 cm buffer that joins them into one; failing that, the convex hull."""
+    if poly.is_valid:
+        return Polygon(poly.exterior)
+    fixed = shapely.make_valid(poly)
+    for grow_m in (1e-3, 1e-2, 5e-2):
+        joined = fixed.buffer(grow_m, join_style="mitre")
+        if joined.geom_type == "Polygon" and not joined.is_empty:
+            return Polygon(joined.exterior)
+    return Polygon(poly.convex_hull.exterior)
+
+
+def outward_distance(simplified: Polygon, raw: Polygon) -> float:
+    """How far (m) the simplified outline reaches beyond the raw one: the largest distance of a
+    point of its boundary (densified to 2 cm) from `raw` (0 inside): the area a planner loses
+    to simplification lies within this band."""
+    pts = shapely.get_coordinates(shapely.segmentize(simplified.exterior, 0.02))
+    shapely.prepare(raw)
+    return float(np.max(shapely.distance(shapely.points(pts), raw)))
 
 
 def _dp(poly: Polygon, tolerance_m: float) -> Polygon:

@@ -44,7 +44,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("-q", "--quiet", action="store_true", help="no summary on stderr")
 
 
-def _parse_params(items: list[str]):
+def _parse_params(items: list[str], base=None):
     from dataclasses import fields
 
     from eval.errors import InputError
@@ -77,6 +77,10 @@ def _parse_params(items: list[str]):
                 f"cannot read {text!r} as a {type(default).__name__}", field=f"--param {name}"
             ) from None
     try:
+        if base is not None:
+            from dataclasses import replace
+
+            return replace(base, **values)
         return PerceptionParams(**values)  # type: ignore[arg-type]
     except ValueError as exc:
         raise InputError(str(exc), field="--param") from None
@@ -90,17 +94,21 @@ def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from eval.errors import InputError
-    from eval.job import open_job, resolve_tasks_path
+    from eval.job import open_job, perception_params_for, resolve_tasks_path
+    from eval.tasks import load_tasks
     from perception import perceive_scans
     from replay.base import LogWarning
 
-    params = _parse_params(args.param)
+    _parse_params(args.param)  # flag errors first
     if args.at is not None and (not math.isfinite(args.at) or args.at < 0):
         raise InputError("must be a number of seconds >= 0", field="--at")
     log_path = Path(args.log)
     if not log_path.exists():
         raise InputError("no such file or directory; check the log path", path=str(log_path))
     tasks_path = resolve_tasks_path(log_path, args.tasks, required=args.eval)
+    # The task file's declared sensors (GNSS / heading σ, lidar model) and d_min, then --param.
+    declared = perception_params_for(load_tasks(tasks_path) if tasks_path is not None else None)
+    params = _parse_params(args.param, declared)
     out = None if args.output == "-" else Path(args.output)
     if out is not None and not out.parent.exists():
         raise InputError("output directory does not exist", path=str(out))

@@ -29,7 +29,7 @@ noise — independent, so switching INS noise off leaves the lidar points bit-id
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from functools import partial
 from pathlib import Path
 from typing import Any
@@ -37,12 +37,14 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from eval.synth.lidar import DEFAULT_MOUNTS, BeamPattern, LidarMount, LidarSimulator
+from eval.synth.lidar import DEFAULT_MOUNTS, BeamPattern, Clutter, LidarMount, LidarSimulator
 from eval.synth.scenes import Scene, get_scene
 from eval.synth.suites import VVPLAN_START_NS, SensorSuite, get_suite
 from eval.synth.vessel import (
     VESSEL_LENGTH_M,
     VESSEL_WIDTH_M,
+    GnssError,
+    GnssNoise,
     SeaState,
     VesselMotion,
     VesselState,
@@ -93,7 +95,7 @@ def _static_transforms(stamp_ns: int) -> list[StaticTransform]:
 
 
 def _lidar_info(pattern: BeamPattern, mounts: tuple[LidarMount, ...] = DEFAULT_MOUNTS) -> dict[str, Any]:
-    mounts = {
+    info = {
         m.name: {
             "topic": m.topic,
             "frame_id": m.frame_id,
@@ -103,10 +105,25 @@ def _lidar_info(pattern: BeamPattern, mounts: tuple[LidarMount, ...] = DEFAULT_M
         }
         for m in mounts
     }
-    return {"mounts": mounts, "pattern": asdict(pattern)}
+    return {"mounts": info, "pattern": asdict(pattern)}
 
 
-def _tasks_document(scene: Scene, duration_s: float, suite: SensorSuite | None = None) -> dict[str, Any]:
+def sensors_document(gnss: GnssNoise, pattern: BeamPattern) -> dict[str, Any]:
+    """The task file's "sensors" key: the accuracy and lidar model the log's sensors declare
+    (perception derives its noise-dependent parameters from it: PerceptionParams.for_sensors)."""
+    return {
+        "gnss_sigma_m": gnss.sigma_h_m,
+        "gnss_correlation_s": gnss.correlation_s,
+        "heading_sigma_deg": float(np.degrees(IMU_SIGMA_YAW_RAD)),
+        "lidar": {"beams": pattern.n_beams, "vfov_deg": list(pattern.vfov_deg),
+                  "hfov_deg": pattern.hfov_deg, "range_sigma_m": pattern.range_sigma_m},
+    }
+
+
+def _tasks_document(
+    scene: Scene, duration_s: float, suite: SensorSuite | None = None,
+    sensors: dict[str, Any] | None = None,
+) -> dict[str, Any]:
     requests = [r for r in scene.requests if float(r["t_s"]) <= duration_s]
     topics = (suite or get_suite("vvplan")).task_topics()
     doc: dict[str, Any] = {
@@ -118,6 +135,8 @@ def _tasks_document(scene: Scene, duration_s: float, suite: SensorSuite | None =
         "heading_convention": "ENU yaw in radians: 0 = east, counter-clockwise positive",
         "notes": scene.notes,
     }
+    if sensors is not None:
+        doc["sensors"] = sensors
     if len(requests) < len(scene.requests):
         doc["dropped_requests"] = [r["name"] for r in scene.requests if r not in requests]
     return doc
@@ -201,22 +220,28 @@ def _gps_events(
     st: VesselState,
     rng: np.random.Generator | None,
     datum: dict[str, float],
+    gnss_error: GnssError | None = None,
     suite: SensorSuite | None = None,
 ) -> list[Event]:
     """NavSatFix messages at t_ns: the base_link origin (+ noise when rng is given, one (n, 3)
-    normal draw) converted ENU -> WGS-84 about the datum with pymap3d (float64 throughout)."""
+    normal draw, shaped by gnss_error: white at our RTK σ by default) converted ENU -> WGS-84
+    about the datum with pymap3d (float64 throughout)."""
     import pymap3d
 
     n = len(t_ns)
     if n == 0:
         return []
-    gn = rng.normal(size=(n, 3)) if rng is not None else np.zeros((n, 3))
+    if gnss_error is None:
+        gnss_error = GnssError(GnssNoise(GPS_SIGMA_H_M, GPS_SIGMA_V_M), step_s=1.0 / GPS_RATE_HZ)
+    err = gnss_error.step(rng.normal(size=(n, 3))) if rng is not None else np.zeros((n, 3))
+    cov = _GPS_COV if gnss_error.noise == GnssNoise(GPS_SIGMA_H_M, GPS_SIGMA_V_M) else tuple(
+        float(v) for v in np.diag(gnss_error.noise.sigma_m**2).reshape(-1))
     lat, lon, alt = (
         np.atleast_1d(np.asarray(a, dtype=np.float64))
         for a in pymap3d.enu2geodetic(
-            st.x + gn[:, 0] * GPS_SIGMA_H_M,
-            st.y + gn[:, 1] * GPS_SIGMA_H_M,
-            st.z + gn[:, 2] * GPS_SIGMA_V_M,
+            st.x + err[:, 0],
+            st.y + err[:, 1],
+            st.z + err[:, 2],
             datum["lat"], datum["lon"], datum.get("alt", 0.0),
         )
     )
@@ -224,7 +249,7 @@ def _gps_events(
     events: list[Event] = []
     for j in range(n):
         stamp = suite.start_ns + int(t_ns[j])
-        fix = NavFix(stamp, suite.gps_frame, float(lat[j]), float(lon[j]), float(alt[j]), 2, _GPS_COV)
+        fix = NavFix(stamp, suite.gps_frame, float(lat[j]), float(lon[j]), float(alt[j]), 2, cov)
         events.append((stamp, 0, partial(w.write_fix, suite.gps_topic, fix)))
     return events
 
@@ -247,6 +272,9 @@ def synthesize(
     pattern: BeamPattern | None = None,
     compression: str = "zstd",
     progress: Callable[[float], None] | None = None,
+    gnss: GnssNoise | None = None,
+    clutter: Clutter | None = None,
+    mounts: tuple[LidarMount, ...] | None = None,
     suite: str = "vvplan",
 ) -> SynthResult:
     """Write `scene_name`'s log to out_path (format `fmt`), plus `.tasks.json` and `.truth.json`.
@@ -255,9 +283,15 @@ def synthesize(
     vessel driving its loop. Requests after the end of the log are left out of the task file.
     `progress(t_s)` is called after every written second of log time. `suite` names the sensor
     setup (`eval/synth/suites.py`: "vvplan" or "vrx"); `pattern` defaults to the suite's.
+    gnss / clutter / mounts are the noise matrix's knobs (defaults: our shipped logs' RTK GNSS,
+    near-field spray, the suite's lidars; `tilted` mounts, a pattern with other beams): with any
+    of them, or another suite, the task file declares the sensors' accuracy and lidar model in
+    its "sensors" key (perception.PerceptionParams.from_task reads it).
     """
     scene = get_scene(scene_name)
     sensors = get_suite(suite)
+    if mounts is not None:  # e.g. the suite's lidars tilted (lidar.tilted)
+        sensors = replace(sensors, mounts=tuple(mounts))
     start_ns = sensors.start_ns
     duration = float(scene.default_duration_s if duration_s is None else duration_s)
     if not duration > 0:
@@ -268,8 +302,14 @@ def synthesize(
     rng_lidar = np.random.default_rng(ss_lidar)
     rng_ins = np.random.default_rng(ss_ins)
     ori_error = OrientationError(rng_ins, step_s=1.0 / IMU_RATE_HZ) if ins_noise else None
+    gnss = gnss or GnssNoise(GPS_SIGMA_H_M, GPS_SIGMA_V_M)
+    default_sensors = gnss == GnssNoise(GPS_SIGMA_H_M, GPS_SIGMA_V_M) and mounts is None
+    # A correlated error starts in its stationary distribution (its own seed stream, so the
+    # default logs' draws are unchanged).
+    gnss_w0 = np.random.default_rng([seed, 11]).normal(size=3) if gnss.correlation_s > 0 else None
+    gnss_error = GnssError(gnss, step_s=1.0 / GPS_RATE_HZ, w0=gnss_w0)
     motion = true_motion(scene, seed)
-    sim = LidarSimulator(scene.objects, pattern=pattern, mounts=sensors.mounts)
+    sim = LidarSimulator(scene.objects, pattern=pattern, mounts=sensors.mounts, clutter=clutter)
     period_ns = int(round(1e9 / pattern.rate_hz))
     duration_ns = int(round(duration * 1e9))
     n_windows = -(-duration_ns // period_ns)
@@ -308,7 +348,7 @@ def synthesize(
             events += _imu_events(w, imu_t, motion.state(imu_t / 1e9), rng_ins if ins_noise else None,
                                   ori_error, sensors)
             events += _gps_events(w, gps_t, sensors.antenna_state(motion.state(gps_t / 1e9)),
-                                  rng_ins if ins_noise else None, scene.datum, sensors)
+                                  rng_ins if ins_noise else None, scene.datum, gnss_error, sensors)
             events.sort(key=lambda e: (e[0], e[1]))
             for _, _, write in events:
                 write()
@@ -319,12 +359,14 @@ def synthesize(
 
     # -- tasks + truth (small) --
     tasks_path = tasks_path_for_output(out)
-    write_json(tasks_path, _tasks_document(scene, duration, sensors))
+    declare = not (default_sensors and suite == "vvplan" and pattern == get_suite("vvplan").pattern)
+    sensors_doc = sensors_document(gnss, pattern) if declare or clutter is not None else None
+    write_json(tasks_path, _tasks_document(scene, duration, sensors, sensors_doc))
     t_truth = np.arange(0, duration_ns, 1_000_000_000 // TRUTH_RATE_HZ, dtype=np.int64) / 1e9
     st = motion.state(t_truth)
     traj = np.column_stack([t_truth, st.x, st.y, st.yaw_rad])
     obstacles = [TruthObstacle(o.id, o.kind, o.footprint(), o.height_m) for o in scene.objects]
-    extra = {
+    extra: dict[str, Any] = {
         "vessel": {"length_m": VESSEL_LENGTH_M, "width_m": VESSEL_WIDTH_M,
                    "speed_m_s": scene.speed_m_s, "frame": sensors.vessel_note()},
         "lidars": _lidar_info(pattern, sensors.mounts),
@@ -334,6 +376,8 @@ def synthesize(
         "scene_extra": scene.extra,
         "notes": scene.notes,
     }
+    if sensors_doc is not None:
+        extra["log"].update(gnss=asdict(gnss), clutter=asdict(sim.clutter))
     truth_path = truth_path_for_output(out)
     write_json(
         truth_path,
