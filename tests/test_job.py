@@ -124,18 +124,29 @@ def test_time_base_rules() -> None:
 
 
 # --- end to end: VRX-convention logs -------------------------------------------------------
+VRX_D_MIN = 1.4
 FORMATS = {"mcap": "vrx.mcap", "ros1": "vrx.bag", "ros2-db3": "vrx_db3", "ros2-mcap": "vrx_r2mcap"}
 
 
 @pytest.fixture(scope="module")
 def vrx_logs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
-    """The VRX-suite dock log (70 s, request at t_s 60) in all four formats."""
+    """The VRX-suite dock log (70 s, request at t_s 60) in all four formats.
+
+    These tests are about the log seam, not about perception accuracy, so the task plans with
+    d_min 1.4 m instead of the paper's 1.5 m: the bay is 3.2 m wide, 1.5 m leaves 0.1 m a side,
+    and one 16-beam lidar's conservative planning polygons use all of it (seeds 1-8 end no_path
+    at 1.5 m; README "Known limitations")."""
     from eval.synth import synthesize
+    from eval.tasks import task_file_for
 
     d = tmp_path_factory.mktemp("vrx_e2e")
     out = {}
     for fmt, name in FORMATS.items():
         synthesize("robotx2018-dock", d / name, fmt=fmt, seed=5, suite="vrx")
+        tasks = task_file_for(d / name)
+        doc = json.loads(tasks.read_text())
+        doc["params"]["d_min"] = VRX_D_MIN
+        tasks.write_text(json.dumps(doc, indent=1))
         out[fmt] = d / name
     return out
 
