@@ -20,6 +20,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from replay.rotation import rpy_to_matrix, rpy_to_quat
+
 VESSEL_LENGTH_M = 4.9
 VESSEL_WIDTH_M = 2.4
 GRAVITY_M_S2 = 9.80665
@@ -226,36 +228,13 @@ class VesselState:
         return rpy_quaternion(self.roll_rad, self.pitch_rad, self.yaw_rad)
 
 
-def rpy_matrix(roll: ArrayLike, pitch: ArrayLike, yaw: ArrayLike) -> NDArray[np.float64]:
-    """Rz(yaw) @ Ry(pitch) @ Rx(roll), vectorised: (..., 3, 3)."""
-    r, p, y = (np.asarray(a, dtype=np.float64) for a in (roll, pitch, yaw))
-    cr, sr, cp, sp, cy, sy = np.cos(r), np.sin(r), np.cos(p), np.sin(p), np.cos(y), np.sin(y)
-    m = np.empty((*np.broadcast(r, p, y).shape, 3, 3))
-    m[..., 0, 0] = cy * cp
-    m[..., 0, 1] = cy * sp * sr - sy * cr
-    m[..., 0, 2] = cy * sp * cr + sy * sr
-    m[..., 1, 0] = sy * cp
-    m[..., 1, 1] = sy * sp * sr + cy * cr
-    m[..., 1, 2] = sy * sp * cr - cy * sr
-    m[..., 2, 0] = -sp
-    m[..., 2, 1] = cp * sr
-    m[..., 2, 2] = cp * cr
-    return m
+rpy_matrix = rpy_to_matrix    # Rz(yaw) Ry(pitch) Rx(roll), vectorised: (..., 3, 3)
 
 
 def rpy_quaternion(roll: ArrayLike, pitch: ArrayLike, yaw: ArrayLike) -> NDArray[np.float64]:
-    """Quaternion (x, y, z, w) of Rz(yaw) Ry(pitch) Rx(roll), vectorised: (..., 4), w >= 0."""
-    r, p, y = (np.asarray(a, dtype=np.float64) / 2.0 for a in (roll, pitch, yaw))
-    cr, sr, cp, sp, cy, sy = np.cos(r), np.sin(r), np.cos(p), np.sin(p), np.cos(y), np.sin(y)
-    q = np.stack(
-        [
-            sr * cp * cy - cr * sp * sy,
-            cr * sp * cy + sr * cp * sy,
-            cr * cp * sy - sr * sp * cy,
-            cr * cp * cy + sr * sp * sy,
-        ],
-        axis=-1,
-    )
+    """Quaternion (x, y, z, w) of Rz(yaw) Ry(pitch) Rx(roll), vectorised: (..., 4), with the
+    sign chosen so that w >= 0 (the synthesizer writes one of the two equal quaternions)."""
+    q = rpy_to_quat(roll, pitch, yaw)
     return np.where(q[..., 3:4] < 0, -q, q)
 
 
