@@ -11,8 +11,6 @@ import pytest
 from eval.bench.scenarios import random_scenario
 from eval.cli import main
 
-pytest.importorskip("ompl.base")
-
 LEGS = Path(__file__).parent / "data" / "field_legs"
 
 

@@ -319,7 +319,6 @@ def test_deterministic_and_geojson_round_trip(drive, mapped) -> None:
 
 
 def test_dbscan_segmentation_matches_components(drive) -> None:
-    pytest.importorskip("open3d")
     maps = {}
     for seg in ("components", "dbscan"):
         m = ObstacleMapper(PerceptionParams(segmentation=seg), vessel_from_sensor=EXT)

@@ -158,11 +158,7 @@ def test_cli_perceive_bad_input_exits_2(argv, message, tmp_path: Path, capsys, m
 
 @pytest.mark.parametrize("scene, seed, at_s", [("robotx2018-dock", 11, 60.0), ("robotx2018-field", 12, 100.0)])
 def test_fresh_synth_seed_meets_the_brief(scene: str, seed: int, at_s: float, tmp_path: Path) -> None:
-    """A seed nobody tuned on, written by `vvplan synth` (engineer E) into tmp_path."""
-    from eval.cli import COMMANDS, _load
-
-    if "synth" not in COMMANDS or _load("synth") is None:
-        pytest.skip("`vvplan synth` is not available yet (engineer E)")
+    """A seed nobody tuned on, written by `vvplan synth` into tmp_path."""
     log = tmp_path / f"{scene}-{seed}.mcap"
     assert main(["synth", scene, "--seed", str(seed), "-o", str(log), "-q"]) == 0
     e = evaluate_log(log, at_s=at_s)
