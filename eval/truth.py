@@ -26,6 +26,7 @@ from numpy.typing import NDArray
 from shapely.geometry import Polygon
 
 from eval.errors import InputError
+from eval.formats import atomic_write_text
 
 _LOG_SUFFIXES = (".mcap", ".bag", ".db3")
 
@@ -192,7 +193,4 @@ def write_json(path: str | Path, doc: dict[str, Any]) -> None:
         lambda m: "[" + ", ".join(s.strip() for s in m.group(1).split(",")) + "]",
         text,
     )
-    p = Path(path)
-    tmp = p.with_name(p.name + ".tmp")
-    tmp.write_text(text + "\n")
-    tmp.replace(p)
+    atomic_write_text(path, text + "\n")
