@@ -1,7 +1,7 @@
 """Timing of the planner on the RobotX scenes (issue 13 targets), as a recorded experiment.
 
 Scenes: the hand-made docking scene (data/scenarios/robotx2018_dock.json, the `make demo`
-docking plan's scene), the dock as perceived (data/baseline/robotx2018_dock/plans/dock.json)
+docking plan's scene), the dock as perceived (tests/data/robotx2018_dock_perceived.json: 967 vertices)
 and the nine obstacle-field legs as perceived (tests/data/field_legs/field_leg{1..9}.json, one
 map). Figures, medians over --runs repetitions:
 
@@ -43,7 +43,7 @@ from planner.api import VVPlanner  # noqa: E402
 from planner.types import PlannerParams, Pose2D  # noqa: E402
 
 DOCK = REPO / "data" / "scenarios" / "robotx2018_dock.json"
-DOCK_PERCEIVED = REPO / "data" / "baseline" / "robotx2018_dock" / "plans" / "dock.json"
+DOCK_PERCEIVED = REPO / "tests" / "data" / "robotx2018_dock_perceived.json"
 LEGS = [REPO / "tests" / "data" / "field_legs" / f"field_leg{i}.json" for i in range(1, 10)]
 
 

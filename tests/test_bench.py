@@ -310,7 +310,7 @@ def test_bench_cli_robotx(tmp_path: Path) -> None:
     assert main(["bench", "--robotx", "--check", "--out", str(out), "--no-plots"]) == 0
     rows = [json.loads(x) for x in (out / "results.jsonl").read_text().splitlines()]
     assert len(rows) == 10
-    assert [Path(r["scenario_file"]).name for r in rows][:2] == ["dock.json", "field_leg1.json"]
+    assert [Path(r["scenario_file"]).name for r in rows][:2] == ["robotx2018_dock_perceived.json", "field_leg1.json"]
     assert all(r["found"] and r["check_ok"] and r["status"] == "optimal" for r in rows), rows
 
 

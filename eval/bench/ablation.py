@@ -10,10 +10,12 @@ Scenes (`ablation_scenes`), in three sets:
   (eval/bench/scenarios.py, seed `scenario_seed(seed, count, i)` as in `vvplan bench`);
 - "RobotX 2018": data/scenarios/robotx2018_dock.json (the paper's Fig. 8 scene, hand-made: the
   dock as three separate blocks), the docking request on the map PERCEIVED from
-  data/logs/robotx2018_dock.mcap (the scenario embedded in data/baseline/robotx2018_dock/plans/
-  dock.json: the dock is one concave polygon there) and the nine obstacle-field legs perceived
-  from data/logs/robotx2018_field.mcap (tests/data/field_legs/field_leg{1..9}.json, the files
-  tests/test_planner_field.py plans);
+  data/logs/robotx2018_dock.mcap (tests/data/robotx2018_dock_perceived.json, a plan file kept
+  from the baseline of commit 87e5cd8: the dock is one concave polygon of 967 vertices there, as
+  perception wrote it before its 64-vertex planning polygons; kept fixed so that the table
+  reproduces and the planner is timed on a 1000-vertex obstacle) and the nine obstacle-field
+  legs perceived from data/logs/robotx2018_field.mcap (tests/data/field_legs/
+  field_leg{1..9}.json, the files tests/test_planner_field.py plans);
 - "hard families": `n_family` seeds of each family of eval/bench/families.py (docking bay,
   narrow channel, boxed-in start).
 
@@ -59,7 +61,7 @@ __all__ = [
 
 REPO = Path(__file__).resolve().parents[2]
 DOCK_SCENE = REPO / "data" / "scenarios" / "robotx2018_dock.json"
-DOCK_PERCEIVED = REPO / "data" / "baseline" / "robotx2018_dock" / "plans" / "dock.json"
+DOCK_PERCEIVED = REPO / "tests" / "data" / "robotx2018_dock_perceived.json"
 FIELD_LEGS = REPO / "tests" / "data" / "field_legs"
 SETS = ("§5.2 random", "RobotX 2018", "hard families")
 
