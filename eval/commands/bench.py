@@ -16,7 +16,9 @@ A table (median, p90, p99, max per count, in ms) goes to stdout; a progress bar 
 is a terminal. Exit 0; 1 when a scenario raised an error or failed --check; 2 bad input; 130 on
 Ctrl-C (after writing the summary of the rows done).
 
-`--variant paper|default` plans with that option set (planner/types.py PlannerOptions).
+`--variant paper|default` plans with that option set (planner/types.py PlannerOptions);
+`--option NAME=VALUE` (repeatable) then sets one PlannerOptions field on top of it (a departure
+or a loop tuning constant), recorded in every row's params and in the manifest.
 `--ablate` runs the ablation study instead (eval/bench/ablation.py): the §5.2 scenes (--counts,
 default 100,300,500; --scenarios per count, default 10), the RobotX 2018 scenes and the hard
 families (--family-seeds per family, default 5) with the paper variant, the default and the
@@ -97,6 +99,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="minimum turn radius r (default 2.5)")
     p.add_argument("--variant", choices=("default", "paper"), default="default",
                    help="planner variant: ours (default) or the paper's algorithm as written")
+    p.add_argument("--option", action="append", default=None, metavar="NAME=VALUE",
+                   help="set one planner option (a PlannerOptions field, e.g. "
+                        "groups_per_step=1, defer_links=false) on top of --variant "
+                        "(repeatable)")
     p.add_argument("--ablate", action="store_true",
                    help="run the ablation study (paper, default, default minus each departure) "
                         "on the §5.2 scenes (--counts, default "
@@ -116,7 +122,64 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                         "side table (eval/bench/peer_ompl.py)")
 
 
+def _parse_option_value(name: str, kind: type, text: str) -> Any:
+    """One --option value as its field's type: bool true/false, int, float or str."""
+    from planner.types import PlannerOptions
+
+    hint = f"; e.g. --option {name}={str(getattr(PlannerOptions(), name)).lower()}"
+    if kind is bool:
+        if text.lower() in ("true", "false"):
+            return text.lower() == "true"
+        raise InputError(f"expected true or false, got {text!r}{hint}", field=f"--option {name}")
+    if kind is int or kind is float:
+        try:
+            return kind(text)
+        except ValueError:
+            what = "an integer" if kind is int else "a number"
+            raise InputError(f"expected {what}, got {text!r}{hint}",
+                             field=f"--option {name}") from None
+    return text
+
+
+def _option_overrides(texts: list[str] | None) -> dict[str, Any]:
+    """The --option NAME=VALUE pairs as {field: typed value} (a later pair for the same name
+    wins); an unknown name or a value of the wrong type is bad input."""
+    import typing
+
+    from planner.types import PlannerOptions
+
+    kinds = typing.get_type_hints(PlannerOptions)
+    out: dict[str, Any] = {}
+    for text in texts or ():
+        name, sep, value = text.partition("=")
+        name = name.strip()
+        if not sep or not name:
+            raise InputError(f"expected NAME=VALUE (e.g. groups_per_step=1), got {text!r}",
+                             field="--option")
+        if name not in kinds:
+            raise InputError(f"unknown planner option {name!r}; use one of "
+                             f"{', '.join(kinds)} (planner/types.py PlannerOptions)",
+                             field="--option")
+        out[name] = _parse_option_value(name, kinds[name], value.strip())
+    return out
+
+
+def _options(args: argparse.Namespace):  # -> PlannerOptions
+    """The --variant's option set with the --option overrides applied."""
+    from dataclasses import replace
+
+    from planner.types import PlannerOptions
+
+    try:
+        return replace(PlannerOptions.for_variant(args.variant), **args.option_overrides)
+    except ValueError as exc:
+        names = ", ".join(args.option_overrides)
+        raise InputError(f"{exc}; fix the value", field=f"--option {names}") from None
+
+
 def _params(args: argparse.Namespace):  # -> PlannerParams
+    from dataclasses import replace
+
     from planner.types import PlannerParams
 
     kw: dict[str, Any] = {}
@@ -126,9 +189,10 @@ def _params(args: argparse.Namespace):  # -> PlannerParams
         if v is not None:
             kw[name] = v
     try:
-        return PlannerParams.for_variant(args.variant, **kw)
+        params = PlannerParams.for_variant(args.variant, **kw)
     except ValueError as exc:
         raise InputError(f"{exc}; fix --d-min/--d-safe/--turn-radius", field="params") from None
+    return replace(params, options=_options(args))
 
 
 def _jobs(args: argparse.Namespace):  # -> list[BenchJob]
@@ -173,6 +237,8 @@ def _validate(args: argparse.Namespace) -> None:
     if args.workers < 1:
         raise InputError(f"must be >= 1, got {args.workers}", field="--workers")
     args.budget_ms = budget_ms(args.budget_ms)  # 0 = no budget, as in every command
+    args.option_overrides = _option_overrides(args.option)
+    _options(args)
     if args.cap_s is not None and not args.cap_s > 0:
         raise InputError(f"must be > 0 s, got {args.cap_s}", field="--cap-s")
     if args.peer and args.ablate:
@@ -193,7 +259,8 @@ def _validate(args: argparse.Namespace) -> None:
                           ("--mode batch", args.mode != "anytime"),
                           ("--scenario-file", bool(args.scenario_file)),
                           ("--robotx", args.robotx),
-                          ("--variant", args.variant != "default")):
+                          ("--variant", args.variant != "default"),
+                          ("--option", bool(args.option))):
             if bad:
                 raise InputError(f"{flag} does not apply to --ablate (it plans every variant "
                                  "anytime to completion, locally)", field="--ablate")
@@ -228,8 +295,11 @@ def run(args: argparse.Namespace) -> int:
     outputs = OUTPUTS + (("peer_ompl.jsonl",) if args.peer else ())
     prepare_run_dir(args.out, outputs, force=args.force)  # before any work
     env = environment_info()
+    options = _options(args)
     manifest = build_manifest(command=sys.argv, params={"budget_ms": args.budget_ms,
                                                         "variant": args.variant,
+                                                        "option_overrides": args.option_overrides,
+                                                        "options": options.to_json(),
                                                         "peer": args.peer},
                               inputs=[Path(p) for p in args.scenario_file or ()],
                               outputs=outputs)
@@ -243,6 +313,8 @@ def run(args: argparse.Namespace) -> int:
         "seed": args.seed,
         "mode": args.mode,
         "variant": args.variant,
+        "option_overrides": args.option_overrides,
+        "options": options.to_json(),
         "budget_ms": args.budget_ms,
         "cap_s": args.cap_s,
         "workers": args.workers,
