@@ -280,13 +280,9 @@ def _peak_rss_mb(rows: list[dict[str, Any]]) -> dict[str, float | None]:
 
 
 def run(args: argparse.Namespace) -> int:
-    from dataclasses import asdict
-
-    from tqdm import tqdm
-
-    from eval.bench.report import format_table, plot_figures, summarize
-    from eval.bench.runner import LocalExecutor, RayExecutor, environment_info, run_all
-    from eval.manifest import build_manifest, finish_manifest, prepare_run_dir, write_json_atomic
+    from eval.bench.report import summarize
+    from eval.bench.runner import environment_info
+    from eval.manifest import finish_manifest, prepare_run_dir, write_json_atomic
 
     _validate(args)
     if args.ablate:
@@ -295,18 +291,44 @@ def run(args: argparse.Namespace) -> int:
     outputs = OUTPUTS + (("peer_ompl.jsonl",) if args.peer else ())
     prepare_run_dir(args.out, outputs, force=args.force)  # before any work
     env = environment_info()
-    options = _options(args)
+    manifest = _start_manifest(args, outputs)
+    rows, interrupted = _plan_rows(args, jobs, env)
+    peer_rows: list[dict[str, Any]] = []
+    if args.peer and not interrupted:
+        try:
+            peer_rows = _run_peer(args, jobs, rows)
+        except KeyboardInterrupt:
+            interrupted = True
+    write_json_atomic(args.out / "manifest.json", finish_manifest(
+        manifest, status="interrupted" if interrupted else "ok"))
+    summary = summarize(rows)
+    summary.update(config=_config(args, jobs), environment=env, peak_rss=_peak_rss_mb(rows),
+                   complete=not interrupted, rows=len(rows), jobs=len(jobs))
+    (args.out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
+    _print_report(args, summary, rows, peer_rows, len(jobs))
+    if interrupted:
+        raise KeyboardInterrupt
+    return _exit_code(rows)
+
+
+def _start_manifest(args: argparse.Namespace, outputs: tuple[str, ...]) -> dict[str, Any]:
+    """The run's manifest (variant, --option overrides, resolved options), written at once."""
+    from eval.manifest import build_manifest, write_json_atomic
+
     manifest = build_manifest(command=sys.argv, params={"budget_ms": args.budget_ms,
                                                         "variant": args.variant,
                                                         "option_overrides": args.option_overrides,
-                                                        "options": options.to_json(),
+                                                        "options": _options(args).to_json(),
                                                         "peer": args.peer},
                               inputs=[Path(p) for p in args.scenario_file or ()],
                               outputs=outputs)
     write_json_atomic(args.out / "manifest.json", manifest)
-    executor = (RayExecutor(args.address, num_cpus=None if args.address else args.workers)
-                if args.executor == "ray" else LocalExecutor(args.workers))
-    config = {
+    return manifest
+
+
+def _config(args: argparse.Namespace, jobs: list[Any]) -> dict[str, Any]:
+    """The run configuration recorded in summary.json."""
+    return {
         "counts": sorted({j.count for j in jobs}),
         "scenarios_per_count": max(
             (sum(j.count == c for j in jobs) for c in {j.count for j in jobs}), default=0),
@@ -314,7 +336,7 @@ def run(args: argparse.Namespace) -> int:
         "mode": args.mode,
         "variant": args.variant,
         "option_overrides": args.option_overrides,
-        "options": options.to_json(),
+        "options": _options(args).to_json(),
         "budget_ms": args.budget_ms,
         "cap_s": args.cap_s,
         "workers": args.workers,
@@ -325,13 +347,26 @@ def run(args: argparse.Namespace) -> int:
         "check": args.check,
         "argv": sys.argv,
     }
+
+
+def _plan_rows(args: argparse.Namespace, jobs: list[Any], env: dict[str, Any]
+               ) -> tuple[list[dict[str, Any]], bool]:
+    """Plan every job on the chosen executor; each row (with the run metadata) is written to
+    results.jsonl and flushed as it completes. Returns (rows, interrupted by Ctrl-C)."""
+    from dataclasses import asdict
+
+    from tqdm import tqdm
+
+    from eval.bench.runner import LocalExecutor, RayExecutor, run_all
+
+    executor = (RayExecutor(args.address, num_cpus=None if args.address else args.workers)
+                if args.executor == "ray" else LocalExecutor(args.workers))
     rows: list[dict[str, Any]] = []
     interrupted = False
     bar = tqdm(total=len(jobs), desc="bench", unit="scen", disable=not sys.stderr.isatty(),
                file=sys.stderr, dynamic_ncols=True)
-    results_path = args.out / "results.jsonl"
     try:
-        with results_path.open("w", encoding="utf-8") as fh:
+        with (args.out / "results.jsonl").open("w", encoding="utf-8") as fh:
             for row in run_all(executor, jobs):
                 row.update(
                     seed=args.seed,
@@ -351,28 +386,26 @@ def run(args: argparse.Namespace) -> int:
         interrupted = True
     finally:
         bar.close()
-    peer_rows: list[dict[str, Any]] = []
-    if args.peer and not interrupted:
-        try:
-            peer_rows = _run_peer(args, jobs, rows)
-        except KeyboardInterrupt:
-            interrupted = True
-    write_json_atomic(args.out / "manifest.json", finish_manifest(
-        manifest, status="interrupted" if interrupted else "ok"))
-    summary = summarize(rows)
-    summary.update(config=config, environment=env, peak_rss=_peak_rss_mb(rows),
-                   complete=not interrupted, rows=len(rows), jobs=len(jobs))
-    (args.out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
+    return rows, interrupted
+
+
+def _print_report(args: argparse.Namespace, summary: dict[str, Any], rows: list[dict[str, Any]],
+                  peer_rows: list[dict[str, Any]], n_jobs: int) -> None:
+    """The table (and the peer table) on stdout, the figures, and the files written."""
+    from eval.bench.report import format_table, plot_figures
+
     print(format_table(summary))
     if peer_rows:
         from eval.bench.report import format_peer_table
 
         print(format_peer_table(rows, peer_rows))
     figs = [] if args.no_plots or not rows else plot_figures(summary, args.out)
-    print(f"wrote {results_path} ({len(rows)}/{len(jobs)} rows), {args.out / 'summary.json'}"
-          + "".join(f", {p}" for p in figs))
-    if interrupted:
-        raise KeyboardInterrupt
+    print(f"wrote {args.out / 'results.jsonl'} ({len(rows)}/{n_jobs} rows), "
+          f"{args.out / 'summary.json'}" + "".join(f", {p}" for p in figs))
+
+
+def _exit_code(rows: list[dict[str, Any]]) -> int:
+    """1 when a scenario raised an error or failed --check (the first ten named on stderr)."""
     bad = [r for r in rows if r.get("status") == "error" or r.get("check_ok") is False]
     for r in bad[:10]:
         what = r.get("error") or f"check failed: {', '.join(r.get('check_violations', []))}"
