@@ -218,22 +218,11 @@ def _update_baseline(out: Path, baseline: Path, outcomes: list[Any]) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from eval.commands._common import budget_ms
-    from eval.compare import compare_runs, format_table
-    from eval.errors import InputError
-    from eval.manifest import write_json_atomic
     from eval.pipeline import ReplayConfig
     from eval.runs import replay_logs, summary_table
 
     budget_ms(args.budget_ms)  # 0 = no budget, as in every command
-    logs_dir = Path(args.logs_dir)
-    logs = [logs_dir / f"{s}.mcap" for s in LOG_STEMS]
-    for p in logs:
-        if not p.exists():
-            scene = p.stem.replace("_", "-")
-            raise InputError(
-                f"shipped log missing; regenerate it with `vvplan synth {scene} -o {p}`",
-                path=str(p),
-            )
+    logs = _shipped_logs(Path(args.logs_dir))
     out = Path(args.out)
     config = ReplayConfig(
         out_dir=out,
@@ -244,6 +233,46 @@ def run(args: argparse.Namespace) -> int:
         variant=args.variant,
         force=args.force,
     )
+    _check_update_baseline(args)
+    print(f"vvplan demo: replaying {', '.join(p.name for p in logs)} -> {out}/", flush=True)
+    outcomes = replay_logs(logs, config, workers=args.workers)
+    print(summary_table(outcomes))
+    print(paper_table(outcomes))
+    checks_ok = _print_demo_checks(outcomes)
+    rc = 0 if checks_ok else 1
+    baseline = Path(args.baseline)
+    if args.update_baseline:
+        if not _update_baseline_if_sound(out, baseline, outcomes, checks_ok):
+            return 1
+    elif baseline.is_dir():
+        rc = _compare_with_baseline(args, baseline, out, rc)
+    else:
+        print(f"\nno baseline at {baseline}/; create it with `vvplan demo --update-baseline`")
+    if not args.no_recording:
+        recs = " ".join(str(Path(o.out_dir) / "recording.rrd") for o in outcomes)
+        print(f"\nOpen the recordings (one per log) with:\n  rerun {recs}")
+    return rc
+
+
+def _shipped_logs(logs_dir: Path) -> list[Path]:
+    """The shipped logs; a missing one is bad input naming the command that regenerates it."""
+    from eval.errors import InputError
+
+    logs = [logs_dir / f"{s}.mcap" for s in LOG_STEMS]
+    for p in logs:
+        if not p.exists():
+            scene = p.stem.replace("_", "-")
+            raise InputError(
+                f"shipped log missing; regenerate it with `vvplan synth {scene} -o {p}`",
+                path=str(p),
+            )
+    return logs
+
+
+def _check_update_baseline(args: argparse.Namespace) -> None:
+    """--update-baseline needs the default variant and a committed source tree."""
+    from eval.errors import InputError
+
     if args.update_baseline and args.variant != "default":
         raise InputError("the baseline holds the default variant's plans; drop --variant")
     if args.update_baseline:
@@ -254,51 +283,57 @@ def run(args: argparse.Namespace) -> int:
                 "the source tree has uncommitted changes, so no commit would reproduce the new "
                 "baseline; commit them first (the baseline's README names the commit)"
             )
-    print(f"vvplan demo: replaying {', '.join(p.name for p in logs)} -> {out}/", flush=True)
-    outcomes = replay_logs(logs, config, workers=args.workers)
-    print(summary_table(outcomes))
-    print(paper_table(outcomes))
+
+
+def _print_demo_checks(outcomes: list[Any]) -> bool:
+    """Print the demo checks; True when all passed."""
     rows = demo_checks(outcomes)
     print("\nDemo checks")
     for what, ok, detail in rows:
         print(f"  [{'ok' if ok else 'FAIL'}] {what}" + (f" — {detail}" if detail else ""))
-    checks_ok = all(ok for _, ok, _ in rows)
-    rc = 0 if checks_ok else 1
-    baseline = Path(args.baseline)
-    if args.update_baseline:
-        if not checks_ok:
-            print(
-                f"\nbaseline NOT updated: some demo checks failed (see above); {baseline} unchanged"
-            )
-            return 1
-        partial = [
-            f"{Path(o.out_dir).name}/{n}"
-            for o in outcomes
-            for n, m in o.plans.items()
-            if m.get("status") != "optimal"
-        ]
-        if partial:
-            print(
-                f"\nbaseline NOT updated: {', '.join(partial)} did not finish within the budget "
-                "(status not optimal), so the baseline would depend on machine speed; "
-                f"rerun with a larger --budget-ms (0 = to completion); {baseline} unchanged"
-            )
-            return 1
-        _update_baseline(out, baseline, outcomes)
-        print(f"\nbaseline updated: {baseline}/ (review and commit it)")
-    elif baseline.is_dir():
-        report = compare_runs(baseline, out)
-        write_json_atomic(out / "compare.json", report.to_json())
-        print(f"\nCompared with the baseline {baseline}/ (vvplan compare {baseline} {out}):")
-        print(format_table(report))
-        if not report.ok and args.variant == "default":
-            rc = 1
-        elif args.variant != "default":
-            print(f"(variant {args.variant}: differences from the default's baseline are expected "
-                  "and do not fail the demo)")
-    else:
-        print(f"\nno baseline at {baseline}/; create it with `vvplan demo --update-baseline`")
-    if not args.no_recording:
-        recs = " ".join(str(Path(o.out_dir) / "recording.rrd") for o in outcomes)
-        print(f"\nOpen the recordings (one per log) with:\n  rerun {recs}")
+    return all(ok for _, ok, _ in rows)
+
+
+def _update_baseline_if_sound(out: Path, baseline: Path, outcomes: list[Any],
+                              checks_ok: bool) -> bool:
+    """Replace the baseline with this run's plans, unless a demo check failed or a plan did not
+    finish within the budget (the baseline would then depend on machine speed)."""
+    if not checks_ok:
+        print(
+            f"\nbaseline NOT updated: some demo checks failed (see above); {baseline} unchanged"
+        )
+        return False
+    partial = [
+        f"{Path(o.out_dir).name}/{n}"
+        for o in outcomes
+        for n, m in o.plans.items()
+        if m.get("status") != "optimal"
+    ]
+    if partial:
+        print(
+            f"\nbaseline NOT updated: {', '.join(partial)} did not finish within the budget "
+            "(status not optimal), so the baseline would depend on machine speed; "
+            f"rerun with a larger --budget-ms (0 = to completion); {baseline} unchanged"
+        )
+        return False
+    _update_baseline(out, baseline, outcomes)
+    print(f"\nbaseline updated: {baseline}/ (review and commit it)")
+    return True
+
+
+def _compare_with_baseline(args: argparse.Namespace, baseline: Path, out: Path, rc: int) -> int:
+    """`vvplan compare BASELINE OUT` into compare.json and a table; the exit code `rc` becomes 1
+    on a difference for the default variant (other variants are expected to differ)."""
+    from eval.compare import compare_runs, format_table
+    from eval.manifest import write_json_atomic
+
+    report = compare_runs(baseline, out)
+    write_json_atomic(out / "compare.json", report.to_json())
+    print(f"\nCompared with the baseline {baseline}/ (vvplan compare {baseline} {out}):")
+    print(format_table(report))
+    if not report.ok and args.variant == "default":
+        return 1
+    if args.variant != "default":
+        print(f"(variant {args.variant}: differences from the default's baseline are expected "
+              "and do not fail the demo)")
     return rc
