@@ -72,8 +72,39 @@ def _remove(path: Path) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from eval.synth.generate import FORMAT_SUFFIX, synthesize
     from eval.synth.suites import get_suite
+
+    _check_arguments(args)
+    late = _late_requests(args)
+    _prepare_output(args.output, force=args.force)
+    if late:  # a short log for perception / replay tests is fine, but never silently
+        import warnings
+
+        warnings.warn(
+            f"--duration-s {args.duration_s:g} s leaves no log after request(s) "
+            f"{', '.join(late)}; the task file will not have them, so `vvplan replay` has "
+            "nothing to plan (give a --duration-s past the request time)",
+            UserWarning, stacklevel=1)
+    pattern = get_suite(args.sensors).pattern
+    if args.azimuth_step_deg is not None:
+        pattern = replace(pattern, az_step_deg=args.azimuth_step_deg)
+    knobs = _noise_knobs(args, pattern)
+    res = _synthesize_with_progress(args, knobs)
+    if not args.quiet:
+        out: Path = args.output
+        size = sum(f.stat().st_size for f in out.rglob("*")) if out.is_dir() else out.stat().st_size
+        print(
+            f"wrote {res.log_path} ({args.fmt}, {res.duration_s:g} s, {res.message_count} messages, "
+            f"{res.scan_count} scans, {res.point_count} points, {size / 1e6:.1f} MB)\n"
+            f"      {res.tasks_path}\n      {res.truth_path}"
+        )
+    return 0
+
+
+def _check_arguments(args: argparse.Namespace) -> None:
+    """The log format (from -o's suffix unless --format; sets args.fmt) and its file name,
+    --seed, --duration-s and --azimuth-step-deg; bad values: InputError."""
+    from eval.synth.generate import FORMAT_SUFFIX
 
     out: Path = args.output
     if args.fmt is None:
@@ -93,34 +124,35 @@ def run(args: argparse.Namespace) -> int:
         raise InputError("must be >= 0", field="--seed")
     if args.duration_s is not None and not args.duration_s > 0:
         raise InputError("must be > 0", field="--duration-s")
-    late: list[str] = []
-    if args.duration_s is not None:
-        from eval.synth.scenes import get_scene
-
-        for r in get_scene(args.scene).requests:
-            if float(r["t_s"]) > args.duration_s:  # eval/synth/generate.py drops these
-                late.append(f"{r['name']!r} at t_s {float(r['t_s']):g} s")
     if args.azimuth_step_deg is not None and not 0.01 <= args.azimuth_step_deg <= 10:
         raise InputError("must be between 0.01 and 10", field="--azimuth-step-deg")
+
+
+def _late_requests(args: argparse.Namespace) -> list[str]:
+    """The scene's requests after --duration-s (eval/synth/generate.py drops them), named."""
+    if args.duration_s is None:
+        return []
+    from eval.synth.scenes import get_scene
+
+    return [f"{r['name']!r} at t_s {float(r['t_s']):g} s"
+            for r in get_scene(args.scene).requests if float(r["t_s"]) > args.duration_s]
+
+
+def _prepare_output(out: Path, *, force: bool) -> None:
+    """An existing output is removed with --force, else refused; its folder must exist."""
     if out.exists() or (out.is_symlink()):
-        if not args.force:
+        if not force:
             raise InputError("exists already; remove it or pass --force", path=str(out))
         _remove(out)
     if not out.parent.is_dir():
         raise InputError("output folder does not exist", path=str(out.parent))
 
-    if late:  # a short log for perception / replay tests is fine, but never silently
-        import warnings
 
-        warnings.warn(
-            f"--duration-s {args.duration_s:g} s leaves no log after request(s) "
-            f"{', '.join(late)}; the task file will not have them, so `vvplan replay` has "
-            "nothing to plan (give a --duration-s past the request time)",
-            UserWarning, stacklevel=1)
-    pattern = get_suite(args.sensors).pattern
-    if args.azimuth_step_deg is not None:
-        pattern = replace(pattern, az_step_deg=args.azimuth_step_deg)
-    knobs = _noise_knobs(args, pattern)
+def _synthesize_with_progress(args: argparse.Namespace, knobs: dict[str, Any]) -> Any:
+    """synthesize() with a progress bar on a terminal stderr (unless -q); a half-written log is
+    removed on Ctrl-C or an error."""
+    from eval.synth.generate import synthesize
+
     bar = None
     if not args.quiet and sys.stderr.isatty():
         from tqdm import tqdm
@@ -136,25 +168,17 @@ def run(args: argparse.Namespace) -> int:
             bar.refresh()
 
     try:
-        res = synthesize(
-            args.scene, out, fmt=args.fmt, seed=args.seed, duration_s=args.duration_s,
+        return synthesize(
+            args.scene, args.output, fmt=args.fmt, seed=args.seed, duration_s=args.duration_s,
             ins_noise=args.ins_noise == "on", progress=progress, suite=args.sensors, **knobs,
         )
     except BaseException:
         # Never leave a half-written log behind (Ctrl-C or error).
-        _remove(out)
+        _remove(args.output)
         raise
     finally:
         if bar is not None:
             bar.close()
-    if not args.quiet:
-        size = sum(f.stat().st_size for f in out.rglob("*")) if out.is_dir() else out.stat().st_size
-        print(
-            f"wrote {res.log_path} ({args.fmt}, {res.duration_s:g} s, {res.message_count} messages, "
-            f"{res.scan_count} scans, {res.point_count} points, {size / 1e6:.1f} MB)\n"
-            f"      {res.tasks_path}\n      {res.truth_path}"
-        )
-    return 0
 
 
 def _noise_knobs(args: argparse.Namespace, pattern: Any) -> dict[str, Any]:
