@@ -214,8 +214,6 @@ def replan_request(
     """Replan one request at every tick (see the module docstring) with `planner` (a PlanFn:
     ReusingPlanner, or a stand-in in tests). `previous` = (obstacles, bounds) of the planner's
     last call (the request's own plan), so that the first tick can reuse it too."""
-    from eval.planning import plan_request
-
     wps = [Pose2D.from_seq(w) for w in (request.waypoints or [])]
     goal = wps[-1] if wps else Pose2D.from_seq(request.goal)
     remaining = list(wps)
@@ -248,33 +246,49 @@ def replan_request(
         chain = [start, *remaining] if remaining else [start, goal]
         bounds = _tick_bounds(prev_bounds, chain, polys, bounds_margin_m)
         reused = same and bounds == prev_bounds  # the planner's previous call had these
-        rp = plan_request(sub, obstacles=polys, start=start, params=params, budget_s=budget_s,
-                          bounds=bounds, planner=planner)
-        plan = rp.plan
-        check_ok, truth_ok = _tick_checks(rp, bounds, polys, params, truth_polys, truth_clear_m,
-                                          source=f"{request.name}@{t_s:.2f}s")
-        poses = np.asarray(plan["poses"], dtype=np.float64).reshape(-1, 3)
-        frechet = _frechet_to_previous(poses, prev_xy, start)
+        tick, poses = _plan_tick(
+            sub, k, t_s, int(t_ns), start=start, goal=goal, polys=polys, bounds=bounds,
+            params=params, budget_s=budget_s, planner=planner, truth_polys=truth_polys,
+            truth_clear_m=truth_clear_m, prev_xy=prev_xy, map_changed=changed, reused=reused)
+        out.ticks.append(tick)
         if len(poses):
             prev_xy = poses[:, :2]
-        found = bool(len(poses))
-        row = _row(
-            request.name, k, t_s, str(plan["status"]),
-            **_plan_figures(plan, rp.legs, budget_s, found=found),
-            frechet_prev_m=frechet,
-            map_changed=changed,
-            reused=reused,
-            n_obstacles=len(polys),
-            distance_to_goal_m=_dist(start, goal),
-            check_ok=check_ok if found else None,
-            truth_check_ok=truth_ok if found else None,
-        )
-        out.ticks.append(_Tick(row, [[float(v) for v in p] for p in poses],
-                               _rings_xy(polys), start, int(t_ns)))
         if _dist(start, goal) <= goal_tolerance_m and out.reached_goal_t_s is None:
             out.reached_goal_t_s = t_s
         prev_polys, prev_bounds = polys, bounds
     return out
+
+
+def _plan_tick(sub: _SubRequest, k: int, t_s: float, t_ns: int, *, start: Pose2D, goal: Pose2D,
+               polys: Sequence[Any], bounds: tuple[float, float, float, float],
+               params: PlannerParams, budget_s: float | None, planner: Callable[..., Any],
+               truth_polys: list[Any] | None, truth_clear_m: float,
+               prev_xy: np.ndarray | None, map_changed: bool, reused: bool
+               ) -> tuple[_Tick, np.ndarray]:
+    """Plan tick k from `start` on its map, check the plan (map and truth) and measure it
+    against the previous replan's path: (the tick, its poses (N, 3))."""
+    from eval.planning import plan_request
+
+    rp = plan_request(sub, obstacles=polys, start=start, params=params, budget_s=budget_s,
+                      bounds=bounds, planner=planner)
+    plan = rp.plan
+    check_ok, truth_ok = _tick_checks(rp, bounds, polys, params, truth_polys, truth_clear_m,
+                                      source=f"{sub.name}@{t_s:.2f}s")
+    poses = np.asarray(plan["poses"], dtype=np.float64).reshape(-1, 3)
+    found = bool(len(poses))
+    row = _row(
+        sub.name, k, t_s, str(plan["status"]),
+        **_plan_figures(plan, rp.legs, budget_s, found=found),
+        frechet_prev_m=_frechet_to_previous(poses, prev_xy, start),
+        map_changed=map_changed,
+        reused=reused,
+        n_obstacles=len(polys),
+        distance_to_goal_m=_dist(start, goal),
+        check_ok=check_ok if found else None,
+        truth_check_ok=truth_ok if found else None,
+    )
+    tick = _Tick(row, [[float(v) for v in p] for p in poses], _rings_xy(polys), start, t_ns)
+    return tick, poses
 
 
 def _tick_checks(rp: Any, bounds: tuple[float, float, float, float], polys: Sequence[Any],
