@@ -178,133 +178,28 @@ def evaluate_map(
     dets = list(obstacle_map.obstacles)
     det_polys = np.array([o.polygon for o in dets], dtype=object)
     tru_polys = np.array([t.polygon for t in truth], dtype=object)
-
-    def near_track(polys: NDArray) -> NDArray[np.float64]:
-        if track is None or len(polys) == 0:
-            return np.full(len(polys), np.inf if track is None else 0.0)
-        return shapely.distance(polys, track)
-
-    t_dist = near_track(tru_polys)
-    d_dist = near_track(det_polys)
+    t_dist = _distance_to_track(tru_polys, track)
+    d_dist = _distance_to_track(det_polys, track)
     d_cons = d_dist <= radius_m
-    # detection -> truth matches
-    match_pairs: list[tuple[int, int]] = []
-    if len(dets) and len(truth):
-        grown = shapely.buffer(tru_polys, match_margin_m)
-        tree = shapely.STRtree(grown)
-        di, ti = tree.query(det_polys, predicate="intersects")
-        match_pairs = list(zip(di.tolist(), ti.tolist(), strict=True))
-    det_matched = np.zeros(len(dets), bool)
-    by_truth: dict[int, list[int]] = {}
-    for d, t in match_pairs:
-        det_matched[d] = True
-        by_truth.setdefault(t, []).append(d)
-
-    objects = []
-    errs: list[float] = []
-    excesses: list[float] = []
-    n_cons = n_hit = n_contained = 0
-    for j, t in enumerate(truth):
-        nr = None if n_returns is None else int(n_returns[j])
-        in_view = nr is None or nr >= min_returns
-        considered = bool(t_dist[j] <= radius_m and in_view)
-        ds = sorted(by_truth.get(j, []))
-        err = contained = excess = intrusion = pocket_true = pocket_free = oversize = None
-        n_vert = None
-        if ds:
-            n_vert = sum(len(det_polys[d].exterior.coords) - 1 for d in ds)
-            union = shapely.union_all(det_polys[ds])
-            c_det = union.centroid
-            c_tru = t.polygon.centroid
-            err = float(np.hypot(c_det.x - c_tru.x, c_det.y - c_tru.y))
-            contained = bool(union.buffer(contain_margin_m, quad_segs=8).covers(t.polygon))
-            outside = t.polygon.difference(union)
-            excess = 0.0 if outside.is_empty else _max_distance_outside(outside, union)
-            intrusion = _concavity_intrusion(t.polygon, union)
-            pocket_true, pocket_free = _pocket_widths(t.polygon, union)
-            oversize = _max_distance_outside(union.difference(t.polygon), t.polygon)
-        if considered:
-            n_cons += 1
-            if ds:
-                n_hit += 1
-                errs.append(err)  # type: ignore[arg-type]
-                excesses.append(excess)  # type: ignore[arg-type]
-                n_contained += int(bool(contained))
-        objects.append(
-            ObjectResult(
-                truth_id=str(t.id),
-                kind=str(getattr(t, "kind", "")),
-                distance_to_track_m=float(t_dist[j]),
-                n_returns=nr,
-                considered=considered,
-                detected_ids=tuple(dets[d].id for d in ds),
-                centroid_error_m=err,
-                contained=contained,
-                excess_m=excess,
-                concavity_intrusion_m=intrusion,
-                pocket_width_true_m=pocket_true,
-                pocket_width_free_m=pocket_free,
-                oversize_m=oversize,
-                n_vertices=n_vert,
-            )
-        )
-    n_det_cons = int(d_cons.sum())
-    fp = tuple(dets[i].id for i in np.flatnonzero(d_cons & ~det_matched))
-    missed = tuple(o.truth_id for o in objects if o.considered and not o.detected_ids)
-    raw_v = sum(len(o.raw_polygon.exterior.coords) - 1 for o in dets)
-    simp_v = sum(len(o.polygon.exterior.coords) - 1 for o in dets)
-    haus = max(
-        (float(shapely.hausdorff_distance(o.raw_polygon.exterior, o.polygon.exterior, densify=0.05))
-         for o in dets),
-        default=0.0,
-    )
-    from perception.segment import outward_distance
-
-    outward = max((outward_distance(o.polygon, o.raw_polygon) for o in dets), default=0.0)
-    # Beyond the tolerance each polygon was simplified with (the budget may have grown it).
-    over = max((outward_distance(o.polygon, o.raw_polygon)
-                - (o.simplify_tolerance_m if o.simplify_tolerance_m is not None else (simplify_tolerance_m or 0.0))
-                for o in dets), default=0.0)
-    used_tol = max((o.simplify_tolerance_m for o in dets if o.simplify_tolerance_m is not None), default=None)
+    det_matched, by_truth = _matches(det_polys, tru_polys, match_margin_m)
+    objects = [
+        _score_object(t, sorted(by_truth.get(j, [])), dets, det_polys,
+                      distance_m=t_dist[j],
+                      n_returns=None if n_returns is None else int(n_returns[j]),
+                      radius_m=radius_m, min_returns=min_returns,
+                      contain_margin_m=contain_margin_m)
+        for j, t in enumerate(truth)
+    ]
     fp_idx = np.flatnonzero(d_cons & ~det_matched)
-    fp_track = float(np.min(d_dist[fp_idx])) if fp_idx.size and track is not None else None
+    fp = tuple(dets[i].id for i in fp_idx)
     return PerceptionMetrics(
-        max_simplify_outward_m=outward,
-        max_simplify_tolerance_used_m=used_tol,
-        simplify_excess_m=over,
-        min_false_positive_track_distance_m=fp_track,
-        all_valid=all(bool(o.polygon.is_valid) for o in dets),
         stamp_ns=obstacle_map.stamp_ns,
         n_truth=len(truth),
-        n_truth_considered=n_cons,
         n_detected=len(dets),
-        n_detected_considered=n_det_cons,
-        recall=n_hit / n_cons if n_cons else 1.0,
-        precision=(n_det_cons - len(fp)) / n_det_cons if n_det_cons else 1.0,
-        median_centroid_error_m=float(np.median(errs)) if errs else None,
-        max_centroid_error_m=float(np.max(errs)) if errs else None,
-        containment_rate=n_contained / n_hit if n_hit else 1.0,
-        max_excess_m=float(np.max(excesses)) if excesses else None,
-        max_concavity_intrusion_m=max(
-            (o.concavity_intrusion_m for o in objects
-             if o.considered and o.concavity_intrusion_m is not None),
-            default=None,
-        ),
-        min_pocket_width_free_m=min(
-            (o.pocket_width_free_m for o in objects
-             if o.considered and o.pocket_width_free_m is not None),
-            default=None,
-        ),
-        median_oversize_m=_median(
-            [o.oversize_m for o in objects if o.considered and o.oversize_m is not None]
-        ),
-        vertex_reduction=1.0 - simp_v / raw_v if raw_v else 0.0,
-        n_vertices_raw=raw_v,
-        n_vertices_simplified=simp_v,
-        max_simplify_hausdorff_m=haus,
+        min_false_positive_track_distance_m=(
+            float(np.min(d_dist[fp_idx])) if fp_idx.size and track is not None else None),
         simplify_tolerance_m=simplify_tolerance_m,
         false_positive_ids=fp,
-        missed_truth_ids=missed,
         objects=tuple(objects),
         settings={
             "radius_m": radius_m,
@@ -312,7 +207,132 @@ def evaluate_map(
             "match_margin_m": match_margin_m,
             "contain_margin_m": contain_margin_m,
         },
+        **_detection_scores(objects, n_det_cons=int(d_cons.sum()), n_fp=len(fp)),
+        **_simplification_scores(dets, simplify_tolerance_m),
     )
+
+
+def _distance_to_track(polys: NDArray[Any], track: Any) -> NDArray[np.float64]:
+    """Each polygon's distance to the track (inf for all without a track)."""
+    if track is None or len(polys) == 0:
+        return np.full(len(polys), np.inf if track is None else 0.0)
+    return shapely.distance(polys, track)
+
+
+def _matches(det_polys: NDArray[Any], tru_polys: NDArray[Any], match_margin_m: float
+             ) -> tuple[NDArray[np.bool_], dict[int, list[int]]]:
+    """Detection d matches truth t when d intersects t's footprint grown by match_margin_m:
+    (which detections match anything, truth index -> its matching detection indices)."""
+    match_pairs: list[tuple[int, int]] = []
+    if len(det_polys) and len(tru_polys):
+        grown = shapely.buffer(tru_polys, match_margin_m)
+        tree = shapely.STRtree(grown)
+        di, ti = tree.query(det_polys, predicate="intersects")
+        match_pairs = list(zip(di.tolist(), ti.tolist(), strict=True))
+    det_matched = np.zeros(len(det_polys), bool)
+    by_truth: dict[int, list[int]] = {}
+    for d, t in match_pairs:
+        det_matched[d] = True
+        by_truth.setdefault(t, []).append(d)
+    return det_matched, by_truth
+
+
+def _score_object(t: Any, ds: list[int], dets: list[Any], det_polys: NDArray[Any], *,
+                  distance_m: float, n_returns: int | None, radius_m: float, min_returns: int,
+                  contain_margin_m: float) -> ObjectResult:
+    """One true object against the union of its matching detections `ds` (indices in dets)."""
+    in_view = n_returns is None or n_returns >= min_returns
+    considered = bool(distance_m <= radius_m and in_view)
+    err = contained = excess = intrusion = pocket_true = pocket_free = oversize = None
+    n_vert = None
+    if ds:
+        n_vert = sum(len(det_polys[d].exterior.coords) - 1 for d in ds)
+        union = shapely.union_all(det_polys[ds])
+        c_det = union.centroid
+        c_tru = t.polygon.centroid
+        err = float(np.hypot(c_det.x - c_tru.x, c_det.y - c_tru.y))
+        contained = bool(union.buffer(contain_margin_m, quad_segs=8).covers(t.polygon))
+        outside = t.polygon.difference(union)
+        excess = 0.0 if outside.is_empty else _max_distance_outside(outside, union)
+        intrusion = _concavity_intrusion(t.polygon, union)
+        pocket_true, pocket_free = _pocket_widths(t.polygon, union)
+        oversize = _max_distance_outside(union.difference(t.polygon), t.polygon)
+    return ObjectResult(
+        truth_id=str(t.id),
+        kind=str(getattr(t, "kind", "")),
+        distance_to_track_m=float(distance_m),
+        n_returns=n_returns,
+        considered=considered,
+        detected_ids=tuple(dets[d].id for d in ds),
+        centroid_error_m=err,
+        contained=contained,
+        excess_m=excess,
+        concavity_intrusion_m=intrusion,
+        pocket_width_true_m=pocket_true,
+        pocket_width_free_m=pocket_free,
+        oversize_m=oversize,
+        n_vertices=n_vert,
+    )
+
+
+def _detection_scores(objects: list[ObjectResult], *, n_det_cons: int, n_fp: int
+                      ) -> dict[str, Any]:
+    """The PerceptionMetrics fields over the considered objects: recall, precision, centroid
+    errors, containment, pockets, oversize, the missed objects."""
+    cons = [o for o in objects if o.considered]
+    hit = [o for o in cons if o.detected_ids]
+    errs = [o.centroid_error_m for o in hit if o.centroid_error_m is not None]
+    excesses = [o.excess_m for o in hit if o.excess_m is not None]
+    n_contained = sum(int(bool(o.contained)) for o in hit)
+    return {
+        "n_truth_considered": len(cons),
+        "n_detected_considered": n_det_cons,
+        "recall": len(hit) / len(cons) if cons else 1.0,
+        "precision": (n_det_cons - n_fp) / n_det_cons if n_det_cons else 1.0,
+        "median_centroid_error_m": float(np.median(errs)) if errs else None,
+        "max_centroid_error_m": float(np.max(errs)) if errs else None,
+        "containment_rate": n_contained / len(hit) if hit else 1.0,
+        "max_excess_m": float(np.max(excesses)) if excesses else None,
+        "max_concavity_intrusion_m": max(
+            (o.concavity_intrusion_m for o in cons if o.concavity_intrusion_m is not None),
+            default=None),
+        "min_pocket_width_free_m": min(
+            (o.pocket_width_free_m for o in cons if o.pocket_width_free_m is not None),
+            default=None),
+        "median_oversize_m": _median([o.oversize_m for o in cons if o.oversize_m is not None]),
+        "missed_truth_ids": tuple(o.truth_id for o in cons if not o.detected_ids),
+    }
+
+
+def _simplification_scores(dets: list[Any], simplify_tolerance_m: float | None
+                           ) -> dict[str, Any]:
+    """The PerceptionMetrics fields on the simplified outlines against the raw ones: vertex
+    counts and reduction, Hausdorff and outward distances, the tolerances used, validity."""
+    from perception.segment import outward_distance
+
+    raw_v = sum(len(o.raw_polygon.exterior.coords) - 1 for o in dets)
+    simp_v = sum(len(o.polygon.exterior.coords) - 1 for o in dets)
+    haus = max(
+        (float(shapely.hausdorff_distance(o.raw_polygon.exterior, o.polygon.exterior, densify=0.05))
+         for o in dets),
+        default=0.0,
+    )
+    outward = max((outward_distance(o.polygon, o.raw_polygon) for o in dets), default=0.0)
+    # Beyond the tolerance each polygon was simplified with (the budget may have grown it).
+    over = max((outward_distance(o.polygon, o.raw_polygon)
+                - (o.simplify_tolerance_m if o.simplify_tolerance_m is not None else (simplify_tolerance_m or 0.0))
+                for o in dets), default=0.0)
+    used_tol = max((o.simplify_tolerance_m for o in dets if o.simplify_tolerance_m is not None), default=None)
+    return {
+        "vertex_reduction": 1.0 - simp_v / raw_v if raw_v else 0.0,
+        "n_vertices_raw": raw_v,
+        "n_vertices_simplified": simp_v,
+        "max_simplify_hausdorff_m": haus,
+        "max_simplify_outward_m": outward,
+        "max_simplify_tolerance_used_m": used_tol,
+        "simplify_excess_m": over,
+        "all_valid": all(bool(o.polygon.is_valid) for o in dets),
+    }
 
 
 def _concavity_intrusion(footprint: Polygon, detected: Any) -> float | None:
