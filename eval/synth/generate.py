@@ -292,96 +292,145 @@ def synthesize(
     sensors = get_suite(suite)
     if mounts is not None:  # e.g. the suite's lidars tilted (lidar.tilted)
         sensors = replace(sensors, mounts=tuple(mounts))
-    start_ns = sensors.start_ns
     duration = float(scene.default_duration_s if duration_s is None else duration_s)
     if not duration > 0:
         raise ValueError("duration_s must be > 0")
     pattern = pattern or sensors.pattern
     out = Path(out_path)
-    _, ss_lidar, ss_ins = np.random.SeedSequence(seed).spawn(3)
-    rng_lidar = np.random.default_rng(ss_lidar)
-    rng_ins = np.random.default_rng(ss_ins)
-    ori_error = OrientationError(rng_ins, step_s=1.0 / IMU_RATE_HZ) if ins_noise else None
-    gnss = gnss or GnssNoise(GPS_SIGMA_H_M, GPS_SIGMA_V_M)
-    default_sensors = gnss == GnssNoise(GPS_SIGMA_H_M, GPS_SIGMA_V_M) and mounts is None
-    # A correlated error starts in its stationary distribution (its own seed stream, so the
-    # default logs' draws are unchanged).
-    gnss_w0 = np.random.default_rng([seed, 11]).normal(size=3) if gnss.correlation_s > 0 else None
-    gnss_error = GnssError(gnss, step_s=1.0 / GPS_RATE_HZ, w0=gnss_w0)
-    motion = true_motion(scene, seed)
-    sim = LidarSimulator(scene.objects, pattern=pattern, mounts=sensors.mounts, clutter=clutter)
-    period_ns = int(round(1e9 / pattern.rate_hz))
-    duration_ns = int(round(duration * 1e9))
-    n_windows = -(-duration_ns // period_ns)
-    imu_step = 1_000_000_000 // IMU_RATE_HZ
-    gps_step = 1_000_000_000 // GPS_RATE_HZ
-    mount_offsets = [int(round(m.phase_s * 1e9)) for m in sensors.mounts]
-    # Scans after the last fix would have no pose to interpolate (readers do not extrapolate):
-    # the recorder stops the lidars with the last fix.
-    last_fix_ns = ((duration_ns - 1) // gps_step) * gps_step
-
-    scans = points = 0
-    next_progress_ns = 1_000_000_000
+    rec = _Recorder.create(scene, sensors, pattern, seed=seed, duration=duration,
+                           ins_noise=ins_noise, gnss=gnss, clutter=clutter)
     with open_writer(out, fmt, compression=compression, chunk_size=sensors.mcap_chunk_size) as w:
-        w.write_static_tf(sensors.static_transforms(start_ns), log_time_ns=start_ns)
+        scans, points = rec.write_log(w, progress)
+        message_count = w.message_count
+    default_sensors = rec.gnss == GnssNoise(GPS_SIGMA_H_M, GPS_SIGMA_V_M) and mounts is None
+    declare = not (default_sensors and suite == "vvplan" and pattern == get_suite("vvplan").pattern)
+    sensors_doc = sensors_document(rec.gnss, pattern) if declare or clutter is not None else None
+    tasks_path = tasks_path_for_output(out)
+    write_json(tasks_path, _tasks_document(scene, duration, sensors, sensors_doc))
+    truth_path = truth_path_for_output(out)
+    write_json(truth_path, rec.truth_document(
+        seed=seed, fmt=fmt, suite=suite, ins_noise=ins_noise, message_count=message_count,
+        with_noise=sensors_doc is not None))
+    return SynthResult(out, tasks_path, truth_path, duration, message_count, scans, points)
+
+
+@dataclass
+class _Recorder:
+    """One synthetic log's sources: the vessel motion, the lidar simulator and the random
+    streams (lidar noise; INS noise, None without ins_noise), and its window timing."""
+
+    scene: Scene
+    sensors: SensorSuite
+    pattern: BeamPattern
+    duration: float
+    gnss: GnssNoise
+    motion: VesselMotion
+    sim: LidarSimulator
+    rng_lidar: np.random.Generator
+    rng_ins: np.random.Generator | None
+    ori_error: OrientationError | None
+    gnss_error: GnssError
+
+    @classmethod
+    def create(cls, scene: Scene, sensors: SensorSuite, pattern: BeamPattern, *, seed: int,
+               duration: float, ins_noise: bool, gnss: GnssNoise | None,
+               clutter: Clutter | None) -> _Recorder:
+        _, ss_lidar, ss_ins = np.random.SeedSequence(seed).spawn(3)
+        rng_lidar = np.random.default_rng(ss_lidar)
+        rng_ins = np.random.default_rng(ss_ins)
+        ori_error = OrientationError(rng_ins, step_s=1.0 / IMU_RATE_HZ) if ins_noise else None
+        gnss = gnss or GnssNoise(GPS_SIGMA_H_M, GPS_SIGMA_V_M)
+        # A correlated error starts in its stationary distribution (its own seed stream, so the
+        # default logs' draws are unchanged).
+        gnss_w0 = (np.random.default_rng([seed, 11]).normal(size=3) if gnss.correlation_s > 0
+                   else None)
+        gnss_error = GnssError(gnss, step_s=1.0 / GPS_RATE_HZ, w0=gnss_w0)
+        motion = true_motion(scene, seed)
+        sim = LidarSimulator(scene.objects, pattern=pattern, mounts=sensors.mounts,
+                             clutter=clutter)
+        return cls(scene, sensors, pattern, duration, gnss, motion, sim, rng_lidar,
+                   rng_ins if ins_noise else None, ori_error, gnss_error)
+
+    def write_log(self, w: LogWriter, progress: Callable[[float], None] | None
+                  ) -> tuple[int, int]:
+        """/tf_static, then window by window (one lidar period) every message in log time
+        order; `progress(t_s)` after every written second. Returns (scans, points)."""
+        period_ns = int(round(1e9 / self.pattern.rate_hz))
+        duration_ns = int(round(self.duration * 1e9))
+        n_windows = -(-duration_ns // period_ns)
+        # Scans after the last fix would have no pose to interpolate (readers do not
+        # extrapolate): the recorder stops the lidars with the last fix.
+        gps_step = 1_000_000_000 // GPS_RATE_HZ
+        last_fix_ns = ((duration_ns - 1) // gps_step) * gps_step
+        scans = points = 0
+        next_progress_ns = 1_000_000_000
+        w.write_static_tf(self.sensors.static_transforms(self.sensors.start_ns),
+                          log_time_ns=self.sensors.start_ns)
         for k in range(n_windows):
             w0, w1 = k * period_ns, min((k + 1) * period_ns, duration_ns)
-            imu_t = np.arange(-(-w0 // imu_step) * imu_step, w1, imu_step, dtype=np.int64)
-            gps_t = np.arange(-(-w0 // gps_step) * gps_step, w1, gps_step, dtype=np.int64)
-            lid_t = np.array([w0 + off for off in mount_offsets], dtype=np.int64)
-            lid_ok = (lid_t < w1) & (lid_t <= last_fix_ns)
-            st_lid = motion.state(lid_t / 1e9)
-            events: list[Event] = []
-
-            # -- lidar (all mounts cast together) --
-            if lid_ok.any():
-                outs = sim.scan(list(st_lid.matrix()), rng_lidar)
-                for i, so in enumerate(outs):
-                    if not lid_ok[i]:
-                        continue
-                    t_ns = start_ns + int(lid_t[i])
-                    scan = LidarScan(t_ns, so.mount.frame_id, so.mount.topic, so.points)
-                    events.append((t_ns, 2 + i, partial(w.write_scan, scan.topic, scan, ring=so.ring)))
-                    scans += 1
-                    points += len(so.points)
-
-            events += _imu_events(w, imu_t, motion.state(imu_t / 1e9), rng_ins if ins_noise else None,
-                                  ori_error, sensors)
-            events += _gps_events(w, gps_t, sensors.antenna_state(motion.state(gps_t / 1e9)),
-                                  rng_ins if ins_noise else None, scene.datum, gnss_error, sensors)
+            events, n_scans, n_points = self._window_events(w, w0, w1, last_fix_ns)
+            scans += n_scans
+            points += n_points
             events.sort(key=lambda e: (e[0], e[1]))
             for _, _, write in events:
                 write()
             if progress is not None and w1 >= next_progress_ns:
                 progress(w1 / 1e9)
                 next_progress_ns += 1_000_000_000
-        message_count = w.message_count
+        return scans, points
 
-    # -- tasks + truth (small) --
-    tasks_path = tasks_path_for_output(out)
-    declare = not (default_sensors and suite == "vvplan" and pattern == get_suite("vvplan").pattern)
-    sensors_doc = sensors_document(gnss, pattern) if declare or clutter is not None else None
-    write_json(tasks_path, _tasks_document(scene, duration, sensors, sensors_doc))
-    t_truth = np.arange(0, duration_ns, 1_000_000_000 // TRUTH_RATE_HZ, dtype=np.int64) / 1e9
-    st = motion.state(t_truth)
-    traj = np.column_stack([t_truth, st.x, st.y, st.yaw_rad])
-    obstacles = [TruthObstacle(o.id, o.kind, o.footprint(), o.height_m) for o in scene.objects]
-    extra: dict[str, Any] = {
-        "vessel": {"length_m": VESSEL_LENGTH_M, "width_m": VESSEL_WIDTH_M,
-                   "speed_m_s": scene.speed_m_s, "frame": sensors.vessel_note()},
-        "lidars": _lidar_info(pattern, sensors.mounts),
-        "log": {"format": fmt, "start_ns": start_ns, "duration_s": duration,
-                "ins_noise": bool(ins_noise), "messages": message_count},
-        **({"sensor_suite": suite} if suite != "vvplan" else {}),
-        "scene_extra": scene.extra,
-        "notes": scene.notes,
-    }
-    if sensors_doc is not None:
-        extra["log"].update(gnss=asdict(gnss), clutter=asdict(sim.clutter))
-    truth_path = truth_path_for_output(out)
-    write_json(
-        truth_path,
-        truth_document(scene=scene.name, seed=seed, datum=scene.datum, obstacles=obstacles,
-                       trajectory=traj, extra=extra),
-    )
-    return SynthResult(out, tasks_path, truth_path, duration, message_count, scans, points)
+    def _window_events(self, w: LogWriter, w0: int, w1: int, last_fix_ns: int
+                       ) -> tuple[list[Event], int, int]:
+        """The messages of the window [w0, w1) ns: the lidar scans (all mounts cast together),
+        the IMU and the GPS; (events, scans, points)."""
+        imu_step = 1_000_000_000 // IMU_RATE_HZ
+        gps_step = 1_000_000_000 // GPS_RATE_HZ
+        start_ns = self.sensors.start_ns
+        imu_t = np.arange(-(-w0 // imu_step) * imu_step, w1, imu_step, dtype=np.int64)
+        gps_t = np.arange(-(-w0 // gps_step) * gps_step, w1, gps_step, dtype=np.int64)
+        lid_t = np.array([w0 + int(round(m.phase_s * 1e9)) for m in self.sensors.mounts],
+                         dtype=np.int64)
+        lid_ok = (lid_t < w1) & (lid_t <= last_fix_ns)
+        st_lid = self.motion.state(lid_t / 1e9)
+        events: list[Event] = []
+        scans = points = 0
+        if lid_ok.any():
+            outs = self.sim.scan(list(st_lid.matrix()), self.rng_lidar)
+            for i, so in enumerate(outs):
+                if not lid_ok[i]:
+                    continue
+                t_ns = start_ns + int(lid_t[i])
+                scan = LidarScan(t_ns, so.mount.frame_id, so.mount.topic, so.points)
+                events.append((t_ns, 2 + i, partial(w.write_scan, scan.topic, scan, ring=so.ring)))
+                scans += 1
+                points += len(so.points)
+        events += _imu_events(w, imu_t, self.motion.state(imu_t / 1e9), self.rng_ins,
+                              self.ori_error, self.sensors)
+        events += _gps_events(w, gps_t, self.sensors.antenna_state(self.motion.state(gps_t / 1e9)),
+                              self.rng_ins, self.scene.datum, self.gnss_error, self.sensors)
+        return events, scans, points
+
+    def truth_document(self, *, seed: int, fmt: str, suite: str, ins_noise: bool,
+                       message_count: int, with_noise: bool) -> dict[str, Any]:
+        """The truth file: footprints, the exact trajectory at TRUTH_RATE_HZ, the vessel, the
+        lidars and the log (with the GNSS and clutter models when the task file declares them)."""
+        scene, sensors = self.scene, self.sensors
+        duration_ns = int(round(self.duration * 1e9))
+        t_truth = np.arange(0, duration_ns, 1_000_000_000 // TRUTH_RATE_HZ, dtype=np.int64) / 1e9
+        st = self.motion.state(t_truth)
+        traj = np.column_stack([t_truth, st.x, st.y, st.yaw_rad])
+        obstacles = [TruthObstacle(o.id, o.kind, o.footprint(), o.height_m) for o in scene.objects]
+        extra: dict[str, Any] = {
+            "vessel": {"length_m": VESSEL_LENGTH_M, "width_m": VESSEL_WIDTH_M,
+                       "speed_m_s": scene.speed_m_s, "frame": sensors.vessel_note()},
+            "lidars": _lidar_info(self.pattern, sensors.mounts),
+            "log": {"format": fmt, "start_ns": sensors.start_ns, "duration_s": self.duration,
+                    "ins_noise": bool(ins_noise), "messages": message_count},
+            **({"sensor_suite": suite} if suite != "vvplan" else {}),
+            "scene_extra": scene.extra,
+            "notes": scene.notes,
+        }
+        if with_noise:
+            extra["log"].update(gnss=asdict(self.gnss), clutter=asdict(self.sim.clutter))
+        return truth_document(scene=scene.name, seed=seed, datum=scene.datum, obstacles=obstacles,
+                              trajectory=traj, extra=extra)

@@ -243,57 +243,17 @@ class LidarSimulator:
         water ray in the wake and one height per wake return when wake_fraction > 0,] then one
         range and one intensity normal per returned point.
         """
-        n = len(self._dirs)
-        m = len(self.mounts)
-        rays_w = np.empty((m * n, 6), dtype=np.float32)
-        rays_v = np.empty((m * n, 6), dtype=np.float32)
-        for i, (mount, wfv) in enumerate(zip(self.mounts, world_from_vessel, strict=True)):
-            vfs = mount.vessel_from_sensor()
-            wfs = wfv @ vfs
-            sl = slice(i * n, (i + 1) * n)
-            rays_v[sl, :3] = vfs[:3, 3]
-            rays_v[sl, 3:] = self._dirs @ vfs[:3, :3].T
-            rays_w[sl, :3] = wfs[:3, 3]
-            rays_w[sl, 3:] = self._dirs @ wfs[:3, :3].T
+        rays_w, rays_v = self._rays(world_from_vessel)
         t_obj, gid, n_obj = self._cast(self._world, rays_w)
         t_hull, _, n_hull = self._cast(self._hull, rays_v)
         oz, dz = rays_w[:, 2].astype(np.float64), rays_w[:, 5].astype(np.float64)
         with np.errstate(divide="ignore", invalid="ignore"):
             t_water = np.where(dz < -1e-9, -oz / dz, np.inf)
         t_water[~(t_water > 0)] = np.inf
-
         hull_first = t_hull < np.minimum(t_obj, t_water)
         obj_first = ~hull_first & (t_obj < t_water)
-        near_water = ~hull_first & ~obj_first & np.isfinite(t_water)
-        near_water &= t_water * np.hypot(rays_w[:, 3], rays_w[:, 4]) < self.spray_radius_m
-        near_idx = np.flatnonzero(near_water)
-        spray_idx = near_idx[rng.random(len(near_idx)) < self.spray_fraction]
-        spray = np.zeros(m * n, dtype=bool)
-        spray[spray_idx] = True
-        t_clutter = t_water.copy()
-        cl = self.clutter
-        if cl.spray_height_m > 0 and spray_idx.size:
-            # Airborne spray: the droplet sits on the ray at a uniform height below the sensor's
-            # and below spray_height_m.
-            h = rng.random(spray_idx.size) * np.minimum(cl.spray_height_m, oz[spray_idx])
-            t_clutter[spray_idx] = (h - oz[spray_idx]) / dz[spray_idx]
-        if cl.wake_fraction > 0:
-            water = ~hull_first & ~obj_first & np.isfinite(t_water) & ~spray
-            wake = np.zeros(m * n, dtype=bool)
-            for i, wfv in enumerate(world_from_vessel):
-                sl = slice(i * n, (i + 1) * n)
-                hit = rays_w[sl, :3].astype(np.float64) + rays_w[sl, 3:].astype(np.float64) * np.where(
-                    np.isfinite(t_water[sl]), t_water[sl], 0.0)[:, None]
-                v = (hit - wfv[:3, 3]) @ wfv[:3, :3]  # vessel frame (R^T (p - t))
-                behind = -v[:, 0] - HULL_BOXES_M[0][1]  # metres aft of the stern
-                wake[sl] = (behind >= 0) & (behind <= cl.wake_length_m) & (
-                    np.abs(v[:, 1]) <= HULL_BOXES_M[0][3] + 0.25 * behind)
-            wake_idx = np.flatnonzero(water & wake)
-            wake_idx = wake_idx[rng.random(wake_idx.size) < cl.wake_fraction]
-            if wake_idx.size:
-                h = rng.random(wake_idx.size) * np.minimum(cl.wake_height_m, oz[wake_idx])
-                t_clutter[wake_idx] = (h - oz[wake_idx]) / dz[wake_idx]
-                spray[wake_idx] = True
+        water = ~hull_first & ~obj_first & np.isfinite(t_water)
+        spray, t_clutter = self._clutter(rays_w, t_water, water, world_from_vessel, rng)
 
         idx = np.flatnonzero(hull_first | obj_first | spray)
         hf, sp = hull_first[idx], spray[idx]
@@ -308,10 +268,78 @@ class LidarSimulator:
         inten = np.where(sp, SPRAY_INTENSITY, 100.0 * refl * cos_inc)
         inten = np.clip(inten + rng.normal(0.0, 2.0, size=len(idx)), 0.0, 255.0)
         ok = (r >= self.pattern.min_range_m) & (r <= self.pattern.max_range_m)
-        idx, r, inten = idx[ok], r[ok], inten[ok]
+        return self._per_mount(idx[ok], r[ok], inten[ok])
 
+    def _rays(self, world_from_vessel: Sequence[NDArray[np.float64]]
+              ) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
+        """Every mount's beams as rays (origin, direction; mount i's at rows i*n..(i+1)*n), in
+        the world frame and in the vessel frame (for the hull)."""
+        n = len(self._dirs)
+        m = len(self.mounts)
+        rays_w = np.empty((m * n, 6), dtype=np.float32)
+        rays_v = np.empty((m * n, 6), dtype=np.float32)
+        for i, (mount, wfv) in enumerate(zip(self.mounts, world_from_vessel, strict=True)):
+            vfs = mount.vessel_from_sensor()
+            wfs = wfv @ vfs
+            sl = slice(i * n, (i + 1) * n)
+            rays_v[sl, :3] = vfs[:3, 3]
+            rays_v[sl, 3:] = self._dirs @ vfs[:3, :3].T
+            rays_w[sl, :3] = wfs[:3, 3]
+            rays_w[sl, 3:] = self._dirs @ wfs[:3, :3].T
+        return rays_w, rays_v
+
+    def _clutter(self, rays_w: NDArray[np.float32], t_water: NDArray[np.float64],
+                 water: NDArray[np.bool_], world_from_vessel: Sequence[NDArray[np.float64]],
+                 rng: np.random.Generator) -> tuple[NDArray[np.bool_], NDArray[np.float64]]:
+        """Which water rays (`water`: meeting the water first) return clutter, and the ray
+        parameter of every return: spray near the sensor (at the water, or airborne with
+        spray_height_m > 0), then wake crests behind the hull (wake_fraction > 0)."""
+        oz, dz = rays_w[:, 2].astype(np.float64), rays_w[:, 5].astype(np.float64)
+        near_water = water & (t_water * np.hypot(rays_w[:, 3], rays_w[:, 4]) < self.spray_radius_m)
+        near_idx = np.flatnonzero(near_water)
+        spray_idx = near_idx[rng.random(len(near_idx)) < self.spray_fraction]
+        spray = np.zeros(len(rays_w), dtype=bool)
+        spray[spray_idx] = True
+        t_clutter = t_water.copy()
+        cl = self.clutter
+        if cl.spray_height_m > 0 and spray_idx.size:
+            # Airborne spray: the droplet sits on the ray at a uniform height below the sensor's
+            # and below spray_height_m.
+            h = rng.random(spray_idx.size) * np.minimum(cl.spray_height_m, oz[spray_idx])
+            t_clutter[spray_idx] = (h - oz[spray_idx]) / dz[spray_idx]
+        if cl.wake_fraction > 0:
+            wake_idx = np.flatnonzero(water & ~spray & self._in_wake(rays_w, t_water,
+                                                                     world_from_vessel))
+            wake_idx = wake_idx[rng.random(wake_idx.size) < cl.wake_fraction]
+            if wake_idx.size:
+                h = rng.random(wake_idx.size) * np.minimum(cl.wake_height_m, oz[wake_idx])
+                t_clutter[wake_idx] = (h - oz[wake_idx]) / dz[wake_idx]
+                spray[wake_idx] = True
+        return spray, t_clutter
+
+    def _in_wake(self, rays_w: NDArray[np.float32], t_water: NDArray[np.float64],
+                 world_from_vessel: Sequence[NDArray[np.float64]]) -> NDArray[np.bool_]:
+        """Rays whose water point lies in the wake: a wedge from the stern, wake_length_m long,
+        widening from the hull width at 0.25 m per m."""
+        n = len(self._dirs)
+        wake = np.zeros(len(rays_w), dtype=bool)
+        for i, wfv in enumerate(world_from_vessel):
+            sl = slice(i * n, (i + 1) * n)
+            hit = rays_w[sl, :3].astype(np.float64) + rays_w[sl, 3:].astype(np.float64) * np.where(
+                np.isfinite(t_water[sl]), t_water[sl], 0.0)[:, None]
+            v = (hit - wfv[:3, 3]) @ wfv[:3, :3]  # vessel frame (R^T (p - t))
+            behind = -v[:, 0] - HULL_BOXES_M[0][1]  # metres aft of the stern
+            wake[sl] = (behind >= 0) & (behind <= self.clutter.wake_length_m) & (
+                np.abs(v[:, 1]) <= HULL_BOXES_M[0][3] + 0.25 * behind)
+        return wake
+
+    def _per_mount(self, idx: NDArray[np.int64], r: NDArray[np.float64],
+                   inten: NDArray[np.float64]) -> list[ScanOutput]:
+        """The returns (ray indices, ranges, intensities) split into one ScanOutput per mount,
+        points in the sensor frame."""
+        n = len(self._dirs)
         out = []
-        bounds = np.searchsorted(idx, np.arange(m + 1) * n)
+        bounds = np.searchsorted(idx, np.arange(len(self.mounts) + 1) * n)
         for i, mount in enumerate(self.mounts):
             sel = slice(bounds[i], bounds[i + 1])
             local = idx[sel] - i * n
