@@ -1,6 +1,8 @@
 """Unit tests of perception/: filters, evidence grid, segmentation, polygons, ids, perceive_scans.
 
-Scenes are simulated here (perception.simulate: analytic 16-beam lidars); no shipped log is used.
+Scenes are simulated here with the synthesizer's lidar simulator (eval/synth/lidar.py: 16-beam
+lidars ray cast against the objects, the vessel's hull and the water, with near-field spray); no
+shipped log is used.
 """
 
 from __future__ import annotations
@@ -14,31 +16,64 @@ import shapely
 from shapely.geometry import Polygon
 
 from eval.perception_eval import evaluate_map
+from eval.synth.lidar import DEFAULT_MOUNTS, BeamPattern, Clutter, LidarMount, LidarSimulator
+from eval.synth.scenes import Box, Cylinder, SceneObject
+from eval.synth.vessel import rpy_matrix
 from perception import ObstacleMap, ObstacleMapper, PerceptionParams, PosedScan, perceive_scans
 from perception.grid import EvidenceGrid
 from perception.segment import Segment, cells_polygon, complete_occlusion, simplify
-from perception.simulate import (
-    Cylinder,
-    LidarModel,
-    four_lidars,
-    h_dock,
-    pose_matrix,
-    simulate_scan,
-)
 from replay.types import LidarScan
 
 S = 1_000_000_000
-EXT = four_lidars()
-MODEL = LidarModel(az_step_deg=0.5)
+# Four 360 deg lidars 1.6 m up at the hull's ends and sides, facing outwards (like Minion).
+MOUNTS = (
+    LidarMount("front", (2.0, 0.0, 1.6), (0.0, 0.0, 0.0), 0.0),
+    LidarMount("left", (0.0, 1.0, 1.6), (0.0, 0.0, np.pi / 2), 0.0),
+    LidarMount("right", (0.0, -1.0, 1.6), (0.0, 0.0, -np.pi / 2), 0.0),
+    LidarMount("rear", (-2.0, 0.0, 1.6), (0.0, 0.0, np.pi), 0.0),
+)
+EXT = {m.frame_id: m.vessel_from_sensor() for m in MOUNTS}
+PATTERN = BeamPattern(hfov_deg=360.0, az_step_deg=0.5, max_range_m=100.0)
+SPRAY = Clutter(spray_fraction=0.036)  # ~55 spray returns per scan (the default 0.002: ~3)
 CYLS = (
-    Cylinder(-8.0, 4.0, 0.13, 0.9),  # can
-    Cylinder(-2.0, -5.0, 0.215, 0.3),  # A-3
-    Cylinder(3.0, 6.0, 0.345, 0.45),  # A-5
-    Cylinder(8.0, -4.5, 0.495, 0.6),  # A-7
-    Cylinder(14.0, 7.0, 0.75, 1.5),  # light buoy
+    Cylinder(-8.0, 4.0, 0.13, 0.0, 0.9),  # can
+    Cylinder(-2.0, -5.0, 0.215, 0.0, 0.3),  # A-3
+    Cylinder(3.0, 6.0, 0.345, 0.0, 0.45),  # A-5
+    Cylinder(8.0, -4.5, 0.495, 0.0, 0.6),  # A-7
+    Cylinder(14.0, 7.0, 0.75, 0.0, 1.5),  # light buoy
 )
 DOCK_X0, DOCK_Y0 = 22.0, -12.0
-DOCK = h_dock(DOCK_X0, DOCK_Y0)  # bays 3.2 m wide between arms of 2 m blocks
+
+
+def _pose(x: float, y: float, yaw_rad: float, *, roll_rad: float = 0.0,
+          pitch_rad: float = 0.0) -> np.ndarray:
+    """4x4 world_from_vessel at the waterline (ZYX: yaw, pitch, roll)."""
+    m = np.eye(4)
+    m[:3, :3] = rpy_matrix(roll_rad, pitch_rad, yaw_rad)
+    m[:3, 3] = (x, y, 0.0)
+    return m
+
+
+def _h_dock(x0: float, y0: float, *, block_m: float = 2.0, bay_m: float = 3.2,
+            height_m: float = 0.4) -> tuple[Box, ...]:
+    """An H-shaped dock of blocks: a spine along x with three arms along +y and -y, bays of
+    bay_m between arms. Lower-left corner of the spine at (x0, y0)."""
+
+    def block(xmin: float, ymin: float, xmax: float, ymax: float) -> Box:
+        return Box((xmin + xmax) / 2, (ymin + ymax) / 2, 0.0, xmax - xmin, ymax - ymin, 0.0,
+                   height_m)
+
+    arm_x = [x0, x0 + block_m + bay_m, x0 + 2 * (block_m + bay_m)]
+    boxes = [block(x0, y0, arm_x[-1] + block_m, y0 + block_m)]
+    for ax in arm_x:
+        boxes.append(block(ax, y0 + block_m, ax + block_m, y0 + 3 * block_m))
+        boxes.append(block(ax, y0 - 2 * block_m, ax + block_m, y0))
+    return tuple(boxes)
+
+
+OBJECTS = tuple(SceneObject(f"c{i}", "buoy", (c,), 0.6) for i, c in enumerate(CYLS)) + (
+    SceneObject("dock", "dock", _h_dock(DOCK_X0, DOCK_Y0), 0.5),  # bays 3.2 m between 2 m arms
+)
 
 
 @dataclass(frozen=True)
@@ -48,12 +83,7 @@ class _Truth:
     polygon: Polygon
 
 
-TRUTH = [
-    _Truth(f"c{i}", "buoy", shapely.Point(c.x, c.y).buffer(c.radius_m, quad_segs=16))
-    for i, c in enumerate(CYLS)
-] + [
-    _Truth("dock", "dock", shapely.union_all([shapely.box(b.xmin, b.ymin, b.xmax, b.ymax) for b in DOCK]))
-]
+TRUTH = [_Truth(o.id, o.kind, o.footprint()) for o in OBJECTS]
 
 
 def _track(n: int) -> list[tuple[float, float, float]]:
@@ -69,25 +99,28 @@ def _track(n: int) -> list[tuple[float, float, float]]:
     return out
 
 
-@pytest.fixture(scope="module")
-def drive() -> list[tuple[LidarScan, np.ndarray]]:
-    """A deterministic 4-lidar drive with spray and hull returns: (scan, world_from_vessel)."""
-    rng = np.random.default_rng(7)
+def _drive(clutter: Clutter, mounts: tuple[LidarMount, ...] = MOUNTS,
+           pattern: BeamPattern = PATTERN) -> list[tuple[LidarScan, np.ndarray]]:
+    """A deterministic 4-lidar drive (rolling and pitching a little): (scan, world_from_vessel)."""
+    sim = LidarSimulator(OBJECTS, pattern=pattern, mounts=mounts, clutter=clutter)
+    rng = np.random.default_rng(5)
     scans = []
     for k, (x, y, yaw) in enumerate(_track(70)):
-        wfv = pose_matrix(x, y, yaw, roll_rad=0.01 * np.sin(k), pitch_rad=0.005 * np.cos(k))
-        for frame, vfs in EXT.items():
-            scans.append(
-                (
-                    simulate_scan(
-                        cylinders=CYLS, boxes=DOCK, world_from_vessel=wfv, vessel_from_sensor=vfs,
-                        stamp_ns=k * S // 5, frame_id=frame, topic=f"/{frame}/points", model=MODEL,
-                        rng=rng, n_spray=60, n_self=80,
-                    ),
-                    wfv,
-                )
-            )
+        wfv = _pose(x, y, yaw, roll_rad=0.01 * np.sin(k), pitch_rad=0.005 * np.cos(k))
+        for so in sim.scan([wfv] * len(mounts), rng):
+            scan = LidarScan(k * S // 5, so.mount.frame_id, so.mount.topic, so.points)
+            scans.append((scan, wfv))
     return scans
+
+
+def _n_points(drive: list[tuple[LidarScan, np.ndarray]]) -> int:
+    return sum(len(scan.points) for scan, _ in drive)
+
+
+@pytest.fixture(scope="module")
+def drive() -> list[tuple[LidarScan, np.ndarray]]:
+    """The drive with near-field spray."""
+    return _drive(SPRAY)
 
 
 @pytest.fixture(scope="module")
@@ -160,7 +193,7 @@ def test_memory_is_bounded_on_a_long_drive() -> None:
     counts = []
     for k in range(1500):
         x = 2.0 * k
-        wfv = pose_matrix(x, 0.0, 0.0)
+        wfv = _pose(x, 0.0, 0.0)
         ox = np.arange(np.floor(x / 20) * 20 - 60, x + 60, 20.0)  # posts at 10 m abeam
         pts = np.column_stack([ox - x, np.full(ox.shape, 10.0), np.full(ox.shape, 0.5), ox * 0])
         m.add_scan(LidarScan(k * S // 2, "l", "/l", pts.astype(np.float32)), wfv)
@@ -189,13 +222,13 @@ def test_filters_drop_nan_self_water_far_and_count_them() -> None:
         dtype=np.float32,
     )
     scan = LidarScan(0, "lidar", "/lidar", pts)
-    stats = m.add_scan(scan, pose_matrix(5.0, 5.0, np.pi / 2))
+    stats = m.add_scan(scan, _pose(5.0, 5.0, np.pi / 2))
     assert (stats.n_points, stats.n_nonfinite, stats.n_range, stats.n_self, stats.n_height,
             stats.n_used) == (9, 2, 2, 1, 2, 2)
-    w = m.world_points(scan, pose_matrix(5.0, 5.0, np.pi / 2))
+    w = m.world_points(scan, _pose(5.0, 5.0, np.pi / 2))
     np.testing.assert_allclose(w, [[4.0, 15.0, 0.5], [2.0, -7.0, 1.0]], atol=1e-6)
     assert m.world_points(scan, None).shape == (0, 3)
-    assert m.world_points(scan, pose_matrix(0, 0, 0), height_filter=False).shape[0] == 4
+    assert m.world_points(scan, _pose(0, 0, 0), height_filter=False).shape[0] == 4
 
 
 def test_empty_scan_dropout_and_unknown_frame() -> None:
@@ -220,7 +253,7 @@ def test_gps_dropout_scans_are_skipped_not_smeared() -> None:
     m = ObstacleMapper(PerceptionParams(free_space=False, confirm_s=0.0), vessel_from_sensor={"l": np.eye(4)})
     obj = np.array([[10.0, 0.0, 0.5, 0], [10.1, 0.05, 0.6, 0], [10.05, -0.05, 0.4, 0]], np.float32)
     for k in range(30):
-        m.add_scan(LidarScan(k * S // 10, "l", "/l", obj), pose_matrix(0.1 * k, 0, 0) if k < 10 or k >= 20 else None)
+        m.add_scan(LidarScan(k * S // 10, "l", "/l", obj), _pose(0.1 * k, 0, 0) if k < 10 or k >= 20 else None)
     om = m.obstacle_map()
     # The vessel moved 1 m during the dropout: with held poses a second blob would appear.
     assert len(om) == 2
@@ -228,11 +261,30 @@ def test_gps_dropout_scans_are_skipped_not_smeared() -> None:
     assert xs[0] == pytest.approx(10.5, abs=0.6) and xs[1] == pytest.approx(12.5, abs=0.6)
     m2 = ObstacleMapper(PerceptionParams(free_space=False, confirm_s=0.0), vessel_from_sensor={"l": np.eye(4)})
     for k in range(30):
-        m2.add_scan(LidarScan(k * S // 10, "l", "/l", obj), None if 10 <= k < 20 else pose_matrix(0, 0, 0))
+        m2.add_scan(LidarScan(k * S // 10, "l", "/l", obj), None if 10 <= k < 20 else _pose(0, 0, 0))
     assert len(m2.obstacle_map()) == 1
 
 
 # -- whole scene -----------------------------------------------------------------------------
+
+
+def test_spray_and_hull_returns_make_no_objects(drive) -> None:
+    """Clutter is filtered, not mapped. The scene drive holds near-field spray (the same drive
+    without spray has that many fewer returns: no other return depends on the spray draws). The
+    shipped logs' mounts (eval/synth/lidar.py DEFAULT_MOUNTS: lower, 200 deg each) also see the
+    hull's pontoon tops: on that drive the self filter drops those returns, the height filter
+    the spray, and every detection is a true object."""
+    assert _n_points(drive) - _n_points(_drive(Clutter(spray_fraction=0.0))) > 50 * len(drive)
+    shipped = BeamPattern(az_step_deg=0.5, max_range_m=100.0)
+    wet = _drive(SPRAY, DEFAULT_MOUNTS, shipped)
+    n_spray = _n_points(wet) - _n_points(_drive(Clutter(spray_fraction=0.0), DEFAULT_MOUNTS, shipped))
+    assert n_spray > 50 * len(wet)
+    m = ObstacleMapper(vessel_from_sensor={mt.frame_id: mt.vessel_from_sensor() for mt in DEFAULT_MOUNTS})
+    stats = [m.add_scan(scan, wfv) for scan, wfv in wet]
+    assert sum(st.n_self for st in stats) > 20 * len(wet)
+    assert sum(st.n_height for st in stats) >= n_spray
+    met = evaluate_map(m.obstacle_map(), TRUTH, track_xy=_track_xy())
+    assert met.precision == 1.0 and met.recall == 1.0, (met.false_positive_ids, met.missed_truth_ids)
 
 
 def test_simulated_scene_against_truth(mapped) -> None:
