@@ -11,10 +11,8 @@ from __future__ import annotations
 
 import argparse
 import json
-import platform
 import resource
 import statistics
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -23,16 +21,8 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run from a checkout
 
+from eval.manifest import git_sha_text, provenance  # noqa: E402
 from planner.dubins import sample_batch, shortest_lengths  # noqa: E402
-
-
-def _git_sha() -> str | None:
-    try:
-        out = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True,
-                             cwd=Path(__file__).resolve().parents[1], check=True)
-        return out.stdout.strip()
-    except (OSError, subprocess.CalledProcessError):
-        return None
 
 
 def _median_s(fn, repeats: int) -> tuple[float, float]:  # type: ignore[no-untyped-def]
@@ -75,13 +65,11 @@ def main(argv: list[str] | None = None) -> int:
         lambda: sample_batch(starts, words, seg, turn_radius_m=r, step_m=args.step), args.repeats)
 
     peak_rss_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    prov = provenance()
     row = {
         "bench": "dubins",
-        "git_sha": _git_sha(),
-        "python": platform.python_version(),
-        "numpy": np.__version__,
-        "machine": platform.machine(),
-        "node": platform.node(),
+        "git_sha": git_sha_text(prov["git"]),
+        **prov,
         "seed": args.seed,
         "turn_radius_m": r,
         "repeats": args.repeats,

@@ -22,9 +22,7 @@ from __future__ import annotations
 
 import argparse
 import json
-import platform
 import statistics
-import subprocess
 import sys
 import tempfile
 import time
@@ -47,14 +45,6 @@ NOISE = {
                 "lidars": "one", "beams": 32, "tilt_deg": 3.0, "clutter": HARSH_CLUTTER},
 }
 BEGIN, END = "<!-- noise-matrix:begin -->", "<!-- noise-matrix:end -->"
-
-
-def _git_sha() -> str | None:
-    try:
-        return subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True, cwd=REPO,
-                              check=True).stdout.strip()
-    except (OSError, subprocess.CalledProcessError):
-        return None
 
 
 def _seeds(text: str) -> list[int]:
@@ -110,6 +100,7 @@ def gnss_bias_m(log: Path, at_s: float) -> float:
 
 
 def run_one(scene: str, noise: str, seed: int, folder: Path) -> dict[str, Any]:
+    from eval.manifest import git_sha_text, provenance
     from eval.perception_eval import evaluate_log
 
     log = synth(scene, noise, seed, folder)
@@ -118,6 +109,7 @@ def run_one(scene: str, noise: str, seed: int, folder: Path) -> dict[str, Any]:
     ev = evaluate_log(log, at_s=at_s)
     wall = time.perf_counter() - t0
     m, st = ev.metrics, ev.run.stats
+    prov = provenance()
     d_min = 1.5
     by_kind: dict[str, int] = {}
     for o in m.objects:
@@ -138,8 +130,7 @@ def run_one(scene: str, noise: str, seed: int, folder: Path) -> dict[str, Any]:
         "x_realtime_perception": st.log_s / st.perception_s if st.perception_s else None,
         "perception_s": st.perception_s, "log_s": st.log_s, "eval_wall_s": wall,
         "peak_grid_bytes": st.peak_grid_bytes, "gnss_bias_m": gnss_bias_m(log, at_s),
-        "git_sha": _git_sha(), "python": platform.python_version(), "numpy": np.__version__,
-        "machine": platform.machine(), "node": platform.node(),
+        "git_sha": git_sha_text(prov["git"]), **prov,
     }
     for p in folder.glob(f"{scene}-{noise}-{seed}*"):
         p.unlink()

@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import platform
 import resource
 import statistics
 import subprocess
@@ -41,27 +40,13 @@ from perception import ObstacleMapper, PerceptionParams  # noqa: E402
 DEFAULT_LOGS = [REPO / "data/logs/robotx2018_dock.mcap", REPO / "data/logs/robotx2018_field.mcap"]
 
 
-def _git_sha() -> str | None:
-    try:
-        out = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True,
-                             cwd=REPO, check=True)
-        return out.stdout.strip()
-    except (OSError, subprocess.CalledProcessError):
-        return None
-
-
 def _env() -> dict[str, Any]:
-    import shapely
+    """The rows' provenance: eval.manifest.provenance() (git, package versions, machine) and
+    the git SHA as the other benchmarks record it."""
+    from eval.manifest import git_sha_text, provenance
 
-    return {
-        "git_sha": _git_sha(),
-        "python": platform.python_version(),
-        "numpy": np.__version__,
-        "shapely": shapely.__version__,
-        "machine": platform.machine(),
-        "node": platform.node(),
-        "cpus": __import__("os").cpu_count(),
-    }
+    prov = provenance()
+    return {"git_sha": git_sha_text(prov["git"]), **prov}
 
 
 def _params(items: list[str]) -> PerceptionParams:

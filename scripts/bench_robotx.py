@@ -14,7 +14,7 @@ map). Figures, medians over --runs repetitions:
 - jagged_total_s      a 1000-vertex outline (±0.8 m radial noise, 24 m × 14 m), two queries
                       planned cold to optimal (sum) — tests/test_planner_fast.py's scene.
 
-Prints one JSON line (git SHA, load average, params) per invocation.
+Prints one JSON line (git SHA and eval.manifest.provenance, load average, params) per invocation.
 
     PYTHONPATH=$PWD python scripts/bench_robotx.py --runs 5
 """
@@ -26,7 +26,6 @@ import json
 import math
 import os
 import statistics
-import subprocess
 import sys
 import time
 import warnings
@@ -39,6 +38,7 @@ import numpy as np  # noqa: E402
 import shapely  # noqa: E402
 
 from eval.formats import load_scenario  # noqa: E402
+from eval.manifest import git_sha_text, provenance  # noqa: E402
 from planner.api import VVPlanner  # noqa: E402
 from planner.types import PlannerParams, Pose2D  # noqa: E402
 
@@ -109,9 +109,9 @@ def main() -> None:
             costs.setdefault("jagged", []).append(r.cost)
         rows["jagged_total_s"].append(time.perf_counter() - t0)
         costs["jagged"] = costs["jagged"][-len(JAGGED_QUERIES):]
-    sha = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=REPO, capture_output=True,
-                         text=True).stdout.strip()
-    out = {"git": sha, "runs": args.runs, "loadavg": os.getloadavg(),
+    prov = provenance()
+    out = {"git_sha": git_sha_text(prov["git"]), **prov, "runs": args.runs,
+           "loadavg": os.getloadavg(),
            **{k: round(statistics.median(v), 4) for k, v in rows.items()},
            "costs": {k: [None if c is None else round(c, 3) for c in v]
                      for k, v in costs.items()}}
