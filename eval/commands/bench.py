@@ -24,6 +24,10 @@ default 100,300,500; --scenarios per count, default 10), the RobotX 2018 scenes 
 families (--family-seeds per family, default 5) with the paper variant, the default and the
 default with each departure switched off; writes ablation.jsonl, ablation_summary.json and
 ablation.md (the README's tables) into --out and prints the tables.
+
+`--suite NAME -- ARGS` runs one of the other benchmarks instead (eval/bench/suites.py: dubins,
+perception, replay, robotx, noise-matrix; the code of scripts/bench_*.py) with its own flags
+ARGS; no other bench flag applies.
 """
 
 from __future__ import annotations
@@ -48,6 +52,8 @@ QUICK_SCENARIOS = 2
 OUTPUTS = ("manifest.json", "results.jsonl", "summary.json", "fig10_mean_times.png",
            "fig11_worst_case.png")
 ABLATE_OUTPUTS = ("manifest.json", "ablation.jsonl", "ablation_summary.json", "ablation.md")
+# eval/bench/suites.py SUITES (named here so that `vvplan --help` imports no benchmark code)
+SUITE_NAMES = ("dubins", "perception", "replay", "robotx", "noise-matrix")
 
 
 def _counts(text: str) -> tuple[int, ...]:
@@ -120,6 +126,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="also plan every scenario with OMPL's BIT* (Dubins space) for the "
                         "budget (--budget-ms, default 300 ms): peer_ompl.jsonl and a side-by-"
                         "side table (eval/bench/peer_ompl.py)")
+    p.add_argument("--suite", choices=SUITE_NAMES, default=None,
+                   help="run another benchmark instead (eval/bench/suites.py; the code of "
+                        "scripts/bench_*.py) with its own flags after --, e.g. `vvplan bench "
+                        "--suite dubins -- --repeats 9`; `-- --help` lists them")
+    p.add_argument("suite_args", nargs=argparse.REMAINDER, help=argparse.SUPPRESS)
 
 
 def _parse_option_value(name: str, kind: type, text: str) -> Any:
@@ -231,6 +242,27 @@ def _jobs(args: argparse.Namespace):  # -> list[BenchJob]
                      params=params, check=args.check, cap_s=args.cap_s)
 
 
+def _validate_suite(args: argparse.Namespace) -> None:
+    """--suite takes its own flags after --; a bench flag given with it, or an argument after
+    `vvplan bench` without it, is bad input."""
+    if args.suite_args[:1] == ["--"]:
+        args.suite_args = args.suite_args[1:]
+    if args.suite is None:
+        if args.suite_args:
+            raise InputError(f"unexpected argument {args.suite_args[0]!r}; arguments after -- "
+                             "are a --suite's flags")
+        return
+    defaults = argparse.ArgumentParser()
+    add_arguments(defaults)
+    for action in defaults._actions:
+        if action.dest in ("help", "suite", "suite_args") or not action.option_strings:
+            continue
+        if getattr(args, action.dest) != action.default:
+            raise InputError(f"{action.option_strings[0]} does not apply to --suite (give the "
+                             f"suite's own flags after --: `vvplan bench --suite {args.suite} -- "
+                             "--help`)", field="--suite")
+
+
 def _validate(args: argparse.Namespace) -> None:
     if args.scenarios is not None and args.scenarios < 1:
         raise InputError(f"must be >= 1, got {args.scenarios}", field="--scenarios")
@@ -284,6 +316,11 @@ def run(args: argparse.Namespace) -> int:
     from eval.bench.runner import environment_info
     from eval.manifest import finish_manifest, prepare_run_dir, write_json_atomic
 
+    _validate_suite(args)
+    if args.suite:
+        from eval.bench.suites import run_suite
+
+        return run_suite(args.suite, args.suite_args)
     _validate(args)
     if args.ablate:
         return _run_ablation(args)
