@@ -118,7 +118,7 @@ def _provenance() -> dict[str, Any]:
     return {"git_sha": git_sha_text(prov["git"]), **prov, "time_utc": utc_now_iso()}
 
 
-def main(argv: list[str] | None = None, prog: str | None = None) -> int:
+def _parser(prog: str | None) -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog=prog, description=__doc__.split("\n\n")[0])
     ap.add_argument("logs", nargs="*", type=Path, help="logs to replay (any format open_log reads)")
     ap.add_argument(
@@ -142,6 +142,32 @@ def main(argv: list[str] | None = None, prog: str | None = None) -> int:
     )
     ap.add_argument("--child", type=Path, help=argparse.SUPPRESS)
     ap.add_argument("--synth-child", nargs=2, metavar=("PATH", "MINUTES"), help=argparse.SUPPRESS)
+    return ap
+
+
+def _synthetic_logs(args: argparse.Namespace, workdir: Path) -> list[Path]:
+    """The --synth-minutes logs in workdir (written unless they exist already)."""
+    logs = []
+    for minutes in args.synth_minutes:
+        workdir.mkdir(parents=True, exist_ok=True)
+        p = workdir / f"synthetic_{minutes:g}min_{args.points}pts.mcap"
+        if not p.exists():
+            t = time.perf_counter()
+            # in a child process of its own: Linux carries a process's peak RSS over into the
+            # children it starts, so the parent stays small for the measurements below
+            subprocess.run([sys.executable, "-m", __name__, "--synth-child", str(p), str(minutes),
+                            "--points", str(args.points), "--seed", str(args.seed)], check=True,
+                           env=child_process_env())
+            print(
+                f"wrote {p} ({p.stat().st_size / 2**20:.1f} MiB) in {time.perf_counter() - t:.1f} s",
+                file=sys.stderr,
+            )
+        logs.append(p)
+    return logs
+
+
+def main(argv: list[str] | None = None, prog: str | None = None) -> int:
+    ap = _parser(prog)
     args = ap.parse_args(argv)
     if args.child:
         print(json.dumps(measure(args.child, repeat=args.repeat)))
@@ -158,22 +184,9 @@ def main(argv: list[str] | None = None, prog: str | None = None) -> int:
         tmp = tempfile.TemporaryDirectory(prefix="bench_replay_")
         workdir = Path(tmp.name)
     logs = list(args.logs)
-    for minutes in args.synth_minutes:
+    if args.synth_minutes:
         assert workdir is not None
-        workdir.mkdir(parents=True, exist_ok=True)
-        p = workdir / f"synthetic_{minutes:g}min_{args.points}pts.mcap"
-        if not p.exists():
-            t = time.perf_counter()
-            # in a child process of its own: Linux carries a process's peak RSS over into the
-            # children it starts, so the parent stays small for the measurements below
-            subprocess.run([sys.executable, "-m", __name__, "--synth-child", str(p), str(minutes),
-                            "--points", str(args.points), "--seed", str(args.seed)], check=True,
-                           env=child_process_env())
-            print(
-                f"wrote {p} ({p.stat().st_size / 2**20:.1f} MiB) in {time.perf_counter() - t:.1f} s",
-                file=sys.stderr,
-            )
-        logs.append(p)
+        logs += _synthetic_logs(args, workdir)
     prov = _provenance()
     rows = []
     for log in logs:
