@@ -16,12 +16,18 @@ A table (median, p90, p99, max per count, in ms) goes to stdout; a progress bar 
 is a terminal. Exit 0; 1 when a scenario raised an error or failed --check; 2 bad input; 130 on
 Ctrl-C (after writing the summary of the rows done).
 
-`--variant paper|default` plans with that option set (planner/types.py PlannerOptions).
+`--variant paper|default` plans with that option set (planner/types.py PlannerOptions);
+`--option NAME=VALUE` (repeatable) then sets one PlannerOptions field on top of it (a departure
+or a loop tuning constant), recorded in every row's params and in the manifest.
 `--ablate` runs the ablation study instead (eval/bench/ablation.py): the §5.2 scenes (--counts,
 default 100,300,500; --scenarios per count, default 10), the RobotX 2018 scenes and the hard
 families (--family-seeds per family, default 5) with the paper variant, the default and the
 default with each departure switched off; writes ablation.jsonl, ablation_summary.json and
 ablation.md (the README's tables) into --out and prints the tables.
+
+`--suite NAME -- ARGS` runs one of the other benchmarks instead (eval/bench/suites.py: dubins,
+perception, replay, robotx, noise-matrix; the code of scripts/bench_*.py) with its own flags
+ARGS; no other bench flag applies.
 """
 
 from __future__ import annotations
@@ -46,6 +52,8 @@ QUICK_SCENARIOS = 2
 OUTPUTS = ("manifest.json", "results.jsonl", "summary.json", "fig10_mean_times.png",
            "fig11_worst_case.png")
 ABLATE_OUTPUTS = ("manifest.json", "ablation.jsonl", "ablation_summary.json", "ablation.md")
+# eval/bench/suites.py SUITES (named here so that `vvplan --help` imports no benchmark code)
+SUITE_NAMES = ("dubins", "perception", "replay", "robotx", "noise-matrix")
 
 
 def _counts(text: str) -> tuple[int, ...]:
@@ -97,6 +105,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="minimum turn radius r (default 2.5)")
     p.add_argument("--variant", choices=("default", "paper"), default="default",
                    help="planner variant: ours (default) or the paper's algorithm as written")
+    p.add_argument("--option", action="append", default=None, metavar="NAME=VALUE",
+                   help="set one planner option (a PlannerOptions field, e.g. "
+                        "groups_per_step=1, defer_links=false) on top of --variant "
+                        "(repeatable)")
     p.add_argument("--ablate", action="store_true",
                    help="run the ablation study (paper, default, default minus each departure) "
                         "on the §5.2 scenes (--counts, default "
@@ -114,9 +126,71 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="also plan every scenario with OMPL's BIT* (Dubins space) for the "
                         "budget (--budget-ms, default 300 ms): peer_ompl.jsonl and a side-by-"
                         "side table (eval/bench/peer_ompl.py)")
+    p.add_argument("--suite", choices=SUITE_NAMES, default=None,
+                   help="run another benchmark instead (eval/bench/suites.py; the code of "
+                        "scripts/bench_*.py) with its own flags after --, e.g. `vvplan bench "
+                        "--suite dubins -- --repeats 9`; `-- --help` lists them")
+    p.add_argument("suite_args", nargs=argparse.REMAINDER, help=argparse.SUPPRESS)
+
+
+def _parse_option_value(name: str, kind: type, text: str) -> Any:
+    """One --option value as its field's type: bool true/false, int, float or str."""
+    from planner.types import PlannerOptions
+
+    hint = f"; e.g. --option {name}={str(getattr(PlannerOptions(), name)).lower()}"
+    if kind is bool:
+        if text.lower() in ("true", "false"):
+            return text.lower() == "true"
+        raise InputError(f"expected true or false, got {text!r}{hint}", field=f"--option {name}")
+    if kind is int or kind is float:
+        try:
+            return kind(text)
+        except ValueError:
+            what = "an integer" if kind is int else "a number"
+            raise InputError(f"expected {what}, got {text!r}{hint}",
+                             field=f"--option {name}") from None
+    return text
+
+
+def _option_overrides(texts: list[str] | None) -> dict[str, Any]:
+    """The --option NAME=VALUE pairs as {field: typed value} (a later pair for the same name
+    wins); an unknown name or a value of the wrong type is bad input."""
+    import typing
+
+    from planner.types import PlannerOptions
+
+    kinds = typing.get_type_hints(PlannerOptions)
+    out: dict[str, Any] = {}
+    for text in texts or ():
+        name, sep, value = text.partition("=")
+        name = name.strip()
+        if not sep or not name:
+            raise InputError(f"expected NAME=VALUE (e.g. groups_per_step=1), got {text!r}",
+                             field="--option")
+        if name not in kinds:
+            raise InputError(f"unknown planner option {name!r}; use one of "
+                             f"{', '.join(kinds)} (planner/types.py PlannerOptions)",
+                             field="--option")
+        out[name] = _parse_option_value(name, kinds[name], value.strip())
+    return out
+
+
+def _options(args: argparse.Namespace):  # -> PlannerOptions
+    """The --variant's option set with the --option overrides applied."""
+    from dataclasses import replace
+
+    from planner.types import PlannerOptions
+
+    try:
+        return replace(PlannerOptions.for_variant(args.variant), **args.option_overrides)
+    except ValueError as exc:
+        names = ", ".join(args.option_overrides)
+        raise InputError(f"{exc}; fix the value", field=f"--option {names}") from None
 
 
 def _params(args: argparse.Namespace):  # -> PlannerParams
+    from dataclasses import replace
+
     from planner.types import PlannerParams
 
     kw: dict[str, Any] = {}
@@ -126,9 +200,10 @@ def _params(args: argparse.Namespace):  # -> PlannerParams
         if v is not None:
             kw[name] = v
     try:
-        return PlannerParams.for_variant(args.variant, **kw)
+        params = PlannerParams.for_variant(args.variant, **kw)
     except ValueError as exc:
         raise InputError(f"{exc}; fix --d-min/--d-safe/--turn-radius", field="params") from None
+    return replace(params, options=_options(args))
 
 
 def _jobs(args: argparse.Namespace):  # -> list[BenchJob]
@@ -167,12 +242,35 @@ def _jobs(args: argparse.Namespace):  # -> list[BenchJob]
                      params=params, check=args.check, cap_s=args.cap_s)
 
 
+def _validate_suite(args: argparse.Namespace) -> None:
+    """--suite takes its own flags after --; a bench flag given with it, or an argument after
+    `vvplan bench` without it, is bad input."""
+    if args.suite_args[:1] == ["--"]:
+        args.suite_args = args.suite_args[1:]
+    if args.suite is None:
+        if args.suite_args:
+            raise InputError(f"unexpected argument {args.suite_args[0]!r}; arguments after -- "
+                             "are a --suite's flags")
+        return
+    defaults = argparse.ArgumentParser()
+    add_arguments(defaults)
+    for action in defaults._actions:
+        if action.dest in ("help", "suite", "suite_args") or not action.option_strings:
+            continue
+        if getattr(args, action.dest) != action.default:
+            raise InputError(f"{action.option_strings[0]} does not apply to --suite (give the "
+                             f"suite's own flags after --: `vvplan bench --suite {args.suite} -- "
+                             "--help`)", field="--suite")
+
+
 def _validate(args: argparse.Namespace) -> None:
     if args.scenarios is not None and args.scenarios < 1:
         raise InputError(f"must be >= 1, got {args.scenarios}", field="--scenarios")
     if args.workers < 1:
         raise InputError(f"must be >= 1, got {args.workers}", field="--workers")
     args.budget_ms = budget_ms(args.budget_ms)  # 0 = no budget, as in every command
+    args.option_overrides = _option_overrides(args.option)
+    _options(args)
     if args.cap_s is not None and not args.cap_s > 0:
         raise InputError(f"must be > 0 s, got {args.cap_s}", field="--cap-s")
     if args.peer and args.ablate:
@@ -193,7 +291,8 @@ def _validate(args: argparse.Namespace) -> None:
                           ("--mode batch", args.mode != "anytime"),
                           ("--scenario-file", bool(args.scenario_file)),
                           ("--robotx", args.robotx),
-                          ("--variant", args.variant != "default")):
+                          ("--variant", args.variant != "default"),
+                          ("--option", bool(args.option))):
             if bad:
                 raise InputError(f"{flag} does not apply to --ablate (it plans every variant "
                                  "anytime to completion, locally)", field="--ablate")
@@ -213,14 +312,15 @@ def _peak_rss_mb(rows: list[dict[str, Any]]) -> dict[str, float | None]:
 
 
 def run(args: argparse.Namespace) -> int:
-    from dataclasses import asdict
+    from eval.bench.report import summarize
+    from eval.bench.runner import environment_info
+    from eval.manifest import finish_manifest, prepare_run_dir, write_json_atomic
 
-    from tqdm import tqdm
+    _validate_suite(args)
+    if args.suite:
+        from eval.bench.suites import run_suite
 
-    from eval.bench.report import format_table, plot_figures, summarize
-    from eval.bench.runner import LocalExecutor, RayExecutor, environment_info, run_all
-    from eval.manifest import build_manifest, finish_manifest, prepare_run_dir, write_json_atomic
-
+        return run_suite(args.suite, args.suite_args)
     _validate(args)
     if args.ablate:
         return _run_ablation(args)
@@ -228,21 +328,52 @@ def run(args: argparse.Namespace) -> int:
     outputs = OUTPUTS + (("peer_ompl.jsonl",) if args.peer else ())
     prepare_run_dir(args.out, outputs, force=args.force)  # before any work
     env = environment_info()
+    manifest = _start_manifest(args, outputs)
+    rows, interrupted = _plan_rows(args, jobs, env)
+    peer_rows: list[dict[str, Any]] = []
+    if args.peer and not interrupted:
+        try:
+            peer_rows = _run_peer(args, jobs, rows)
+        except KeyboardInterrupt:
+            interrupted = True
+    write_json_atomic(args.out / "manifest.json", finish_manifest(
+        manifest, status="interrupted" if interrupted else "ok"))
+    summary = summarize(rows)
+    summary.update(config=_config(args, jobs), environment=env, peak_rss=_peak_rss_mb(rows),
+                   complete=not interrupted, rows=len(rows), jobs=len(jobs))
+    (args.out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
+    _print_report(args, summary, rows, peer_rows, len(jobs))
+    if interrupted:
+        raise KeyboardInterrupt
+    return _exit_code(rows)
+
+
+def _start_manifest(args: argparse.Namespace, outputs: tuple[str, ...]) -> dict[str, Any]:
+    """The run's manifest (variant, --option overrides, resolved options), written at once."""
+    from eval.manifest import build_manifest, write_json_atomic
+
     manifest = build_manifest(command=sys.argv, params={"budget_ms": args.budget_ms,
                                                         "variant": args.variant,
+                                                        "option_overrides": args.option_overrides,
+                                                        "options": _options(args).to_json(),
                                                         "peer": args.peer},
                               inputs=[Path(p) for p in args.scenario_file or ()],
                               outputs=outputs)
     write_json_atomic(args.out / "manifest.json", manifest)
-    executor = (RayExecutor(args.address, num_cpus=None if args.address else args.workers)
-                if args.executor == "ray" else LocalExecutor(args.workers))
-    config = {
+    return manifest
+
+
+def _config(args: argparse.Namespace, jobs: list[Any]) -> dict[str, Any]:
+    """The run configuration recorded in summary.json."""
+    return {
         "counts": sorted({j.count for j in jobs}),
         "scenarios_per_count": max(
             (sum(j.count == c for j in jobs) for c in {j.count for j in jobs}), default=0),
         "seed": args.seed,
         "mode": args.mode,
         "variant": args.variant,
+        "option_overrides": args.option_overrides,
+        "options": _options(args).to_json(),
         "budget_ms": args.budget_ms,
         "cap_s": args.cap_s,
         "workers": args.workers,
@@ -253,13 +384,26 @@ def run(args: argparse.Namespace) -> int:
         "check": args.check,
         "argv": sys.argv,
     }
+
+
+def _plan_rows(args: argparse.Namespace, jobs: list[Any], env: dict[str, Any]
+               ) -> tuple[list[dict[str, Any]], bool]:
+    """Plan every job on the chosen executor; each row (with the run metadata) is written to
+    results.jsonl and flushed as it completes. Returns (rows, interrupted by Ctrl-C)."""
+    from dataclasses import asdict
+
+    from tqdm import tqdm
+
+    from eval.bench.runner import LocalExecutor, RayExecutor, run_all
+
+    executor = (RayExecutor(args.address, num_cpus=None if args.address else args.workers)
+                if args.executor == "ray" else LocalExecutor(args.workers))
     rows: list[dict[str, Any]] = []
     interrupted = False
     bar = tqdm(total=len(jobs), desc="bench", unit="scen", disable=not sys.stderr.isatty(),
                file=sys.stderr, dynamic_ncols=True)
-    results_path = args.out / "results.jsonl"
     try:
-        with results_path.open("w", encoding="utf-8") as fh:
+        with (args.out / "results.jsonl").open("w", encoding="utf-8") as fh:
             for row in run_all(executor, jobs):
                 row.update(
                     seed=args.seed,
@@ -279,28 +423,26 @@ def run(args: argparse.Namespace) -> int:
         interrupted = True
     finally:
         bar.close()
-    peer_rows: list[dict[str, Any]] = []
-    if args.peer and not interrupted:
-        try:
-            peer_rows = _run_peer(args, jobs, rows)
-        except KeyboardInterrupt:
-            interrupted = True
-    write_json_atomic(args.out / "manifest.json", finish_manifest(
-        manifest, status="interrupted" if interrupted else "ok"))
-    summary = summarize(rows)
-    summary.update(config=config, environment=env, peak_rss=_peak_rss_mb(rows),
-                   complete=not interrupted, rows=len(rows), jobs=len(jobs))
-    (args.out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
+    return rows, interrupted
+
+
+def _print_report(args: argparse.Namespace, summary: dict[str, Any], rows: list[dict[str, Any]],
+                  peer_rows: list[dict[str, Any]], n_jobs: int) -> None:
+    """The table (and the peer table) on stdout, the figures, and the files written."""
+    from eval.bench.report import format_table, plot_figures
+
     print(format_table(summary))
     if peer_rows:
         from eval.bench.report import format_peer_table
 
         print(format_peer_table(rows, peer_rows))
     figs = [] if args.no_plots or not rows else plot_figures(summary, args.out)
-    print(f"wrote {results_path} ({len(rows)}/{len(jobs)} rows), {args.out / 'summary.json'}"
-          + "".join(f", {p}" for p in figs))
-    if interrupted:
-        raise KeyboardInterrupt
+    print(f"wrote {args.out / 'results.jsonl'} ({len(rows)}/{n_jobs} rows), "
+          f"{args.out / 'summary.json'}" + "".join(f", {p}" for p in figs))
+
+
+def _exit_code(rows: list[dict[str, Any]]) -> int:
+    """1 when a scenario raised an error or failed --check (the first ten named on stderr)."""
     bad = [r for r in rows if r.get("status") == "error" or r.get("check_ok") is False]
     for r in bad[:10]:
         what = r.get("error") or f"check failed: {', '.join(r.get('check_violations', []))}"
