@@ -308,22 +308,25 @@ class EvidenceGrid:
         self, stamp_ns: int | None = None, *, min_evidence: float | None = None
     ) -> OccupiedCells:
         """Cells with evidence ≥ min_evidence (default occupied_evidence) at stamp_ns (decayed
-        to it), in key order."""
+        to it), in key order. A query changes nothing: the grid decays only as scans and
+        prune() reach it, so a map does not depend on how often maps were taken before it
+        (float32 decay in two steps rounds differently from one)."""
         thr = np.float32(self.params.occupied_evidence if min_evidence is None else min_evidence)
         parts: list[tuple[NDArray, ...]] = []
         n = self.n
         for key in sorted(self.tiles):
             tile = self.tiles[key]
-            if stamp_ns is not None:
-                self._decay(tile, stamp_ns)
-            lx, ly = np.nonzero(tile.evidence >= thr)
+            ev = tile.evidence
+            if stamp_ns is not None and stamp_ns > tile.stamp_ns:
+                ev = ev * np.float32(np.exp(-self._decay_per_ns * (stamp_ns - tile.stamp_ns)))
+            lx, ly = np.nonzero(ev >= thr)
             if lx.size == 0:
                 continue
             parts.append(
                 (
                     lx.astype(np.int64) + key[0] * n,
                     ly.astype(np.int64) + key[1] * n,
-                    tile.evidence[lx, ly],
+                    ev[lx, ly],
                     tile.hits[lx, ly],
                     tile.first_ns[lx, ly],
                     tile.last_ns[lx, ly],

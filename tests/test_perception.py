@@ -124,6 +124,12 @@ def drive() -> list[tuple[LidarScan, np.ndarray]]:
 
 
 @pytest.fixture(scope="module")
+def shipped_drive() -> list[tuple[LidarScan, np.ndarray]]:
+    """The drive with near-field spray seen by the shipped logs' mounts (lower, 200° each)."""
+    return _drive(SPRAY, DEFAULT_MOUNTS, BeamPattern(az_step_deg=0.5, max_range_m=100.0))
+
+
+@pytest.fixture(scope="module")
 def mapped(drive) -> tuple[ObstacleMapper, list[ObstacleMap]]:
     m = ObstacleMapper(vessel_from_sensor=EXT)
     maps = []
@@ -268,7 +274,7 @@ def test_gps_dropout_scans_are_skipped_not_smeared() -> None:
 # -- whole scene -----------------------------------------------------------------------------
 
 
-def test_spray_and_hull_returns_make_no_objects(drive) -> None:
+def test_spray_and_hull_returns_make_no_objects(drive, shipped_drive) -> None:
     """Clutter is filtered, not mapped. The scene drive holds near-field spray (the same drive
     without spray has that many fewer returns: no other return depends on the spray draws). The
     shipped logs' mounts (eval/synth/lidar.py DEFAULT_MOUNTS: lower, 200 deg each) also see the
@@ -276,7 +282,7 @@ def test_spray_and_hull_returns_make_no_objects(drive) -> None:
     the spray, and every detection is a true object."""
     assert _n_points(drive) - _n_points(_drive(Clutter(spray_fraction=0.0))) > 50 * len(drive)
     shipped = BeamPattern(az_step_deg=0.5, max_range_m=100.0)
-    wet = _drive(SPRAY, DEFAULT_MOUNTS, shipped)
+    wet = shipped_drive
     n_spray = _n_points(wet) - _n_points(_drive(Clutter(spray_fraction=0.0), DEFAULT_MOUNTS, shipped))
     assert n_spray > 50 * len(wet)
     m = ObstacleMapper(vessel_from_sensor={mt.frame_id: mt.vessel_from_sensor() for mt in DEFAULT_MOUNTS})
@@ -368,6 +374,43 @@ def test_deterministic_and_geojson_round_trip(drive, mapped) -> None:
     assert [o.id for o in back.obstacles] == [o.id for o in a.obstacles]
     for p, q in zip(back.polygons(), a.polygons(), strict=True):
         assert shapely.hausdorff_distance(p, q) < 1e-3
+
+
+def test_a_grid_query_changes_nothing() -> None:
+    """occupied()/live() at a later stamp read the decayed evidence without storing it: the
+    grid, and so every later map, does not depend on how often maps were taken (it used to
+    decay in place, and float32 decay in several steps rounds differently from one)."""
+    p = PerceptionParams()
+    rng = np.random.default_rng(3)
+    grids = [EvidenceGrid(p), EvidenceGrid(p)]
+    for k in range(40):
+        xy = rng.uniform(-20.0, 20.0, size=(200, 2))
+        for n, g in enumerate(grids):
+            g.add_points(xy, k * S // 10)
+            if n == 1 and k % 3 == 2:
+                before = {key: t.evidence.copy() for key, t in g.tiles.items()}
+                g.live(k * S // 10 + S // 20)
+                g.occupied(k * S // 10 + S // 20)
+                assert all(np.array_equal(before[key], t.evidence) for key, t in g.tiles.items())
+    a, b = grids
+    assert sorted(a.tiles) == sorted(b.tiles)
+    for key, ta in a.tiles.items():
+        assert ta.stamp_ns == b.tiles[key].stamp_ns and np.array_equal(ta.evidence, b.tiles[key].evidence)
+
+
+def test_taking_maps_along_a_drive_changes_no_polygon(shipped_drive) -> None:
+    """The final map's polygons are the same whether maps were taken along the way or not (ids
+    and first_seen, the tracker's history, may differ)."""
+    ext = {mt.frame_id: mt.vessel_from_sensor() for mt in DEFAULT_MOUNTS}
+    polys = []
+    for every in (0, 20):
+        m = ObstacleMapper(vessel_from_sensor=ext)
+        for i, (scan, wfv) in enumerate(shipped_drive):
+            m.add_scan(scan, wfv)
+            if every and i % every == every - 1:
+                m.obstacle_map()
+        polys.append(sorted(json.dumps(f["geometry"]) for f in m.obstacle_map().to_geojson()["features"]))
+    assert polys[0] == polys[1] and len(polys[0]) >= 6
 
 
 def test_dbscan_segmentation_matches_components(drive) -> None:
