@@ -12,27 +12,14 @@ from __future__ import annotations
 import argparse
 import json
 import resource
-import statistics
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
 
+from eval.bench.suites import median_wall_cpu
 from eval.manifest import git_sha_text, provenance
 from planner.dubins import sample_batch, shortest_lengths
-
-
-def _median_s(fn, repeats: int) -> tuple[float, float]:
-    """Median wall time and median CPU time (process_time: less sensitive to a busy machine)."""
-    fn()  # warm-up
-    wall, cpu = [], []
-    for _ in range(repeats):
-        t0, c0 = time.perf_counter(), time.process_time()
-        fn()
-        wall.append(time.perf_counter() - t0)
-        cpu.append(time.process_time() - c0)
-    return statistics.median(wall), statistics.median(cpu)
 
 
 def main(argv: list[str] | None = None, prog: str | None = None) -> int:
@@ -52,14 +39,14 @@ def main(argv: list[str] | None = None, prog: str | None = None) -> int:
     start = np.array([0.0, 0.0, 0.3])
     goals = np.c_[rng.uniform(-args.span, args.span, (args.goals, 2)),
                   rng.uniform(-np.pi, np.pi, args.goals)]
-    t_len, c_len = _median_s(lambda: shortest_lengths(start, goals, turn_radius_m=r), args.repeats)
+    t_len, c_len = median_wall_cpu(lambda: shortest_lengths(start, goals, turn_radius_m=r), args.repeats)
 
     starts = np.c_[rng.uniform(-args.span, args.span, (args.paths, 2)),
                    rng.uniform(-np.pi, np.pi, args.paths)]
     ends = starts + np.c_[rng.uniform(-20, 20, (args.paths, 2)), rng.uniform(-3, 3, args.paths)]
     lengths, words, seg = shortest_lengths(starts, ends, turn_radius_m=r)
     n_points = len(sample_batch(starts, words, seg, turn_radius_m=r, step_m=args.step)[0])
-    t_smp, c_smp = _median_s(
+    t_smp, c_smp = median_wall_cpu(
         lambda: sample_batch(starts, words, seg, turn_radius_m=r, step_m=args.step), args.repeats)
 
     peak_rss_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0

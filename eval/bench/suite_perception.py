@@ -23,7 +23,6 @@ from __future__ import annotations
 import argparse
 import json
 import resource
-import statistics
 import subprocess
 import sys
 import time
@@ -32,7 +31,7 @@ from typing import Any
 
 import numpy as np
 
-from eval.bench.suites import child_process_env
+from eval.bench.suites import child_process_env, median_wall_cpu
 from perception import ObstacleMapper, PerceptionParams
 
 REPO = Path(__file__).resolve().parents[2]
@@ -79,15 +78,6 @@ def _task_file(log: Path) -> Path:
     return p
 
 
-def _time(fn: Any, repeats: int) -> tuple[float, float]:
-    fn()  # warm-up
-    wall, cpu = [], []
-    for _ in range(repeats):
-        t0, c0 = time.perf_counter(), time.process_time()
-        fn()
-        wall.append(time.perf_counter() - t0)
-        cpu.append(time.process_time() - c0)
-    return statistics.median(wall), statistics.median(cpu)
 
 
 def bench_speed(log: Path, params: PerceptionParams, repeats: int) -> dict[str, Any]:
@@ -112,8 +102,8 @@ def bench_speed(log: Path, params: PerceptionParams, repeats: int) -> dict[str, 
             perceive_scans(job.posed_scans(), vessel_from_sensor=job.vessel_from_scan,
                            params=params, snapshot_ns=req)
 
-    wall, cpu = _time(perception_only, repeats)
-    fwall, fcpu = _time(full_pass, max(1, repeats // 2))
+    wall, cpu = median_wall_cpu(perception_only, repeats)
+    fwall, fcpu = median_wall_cpu(full_pass, max(1, repeats // 2))
     m = ObstacleMapper(params, vessel_from_sensor=ext)
     for s, w in zip(scans, poses, strict=True):
         m.add_scan(s, w)
@@ -160,7 +150,7 @@ def compare_segmentation(log: Path, params: PerceptionParams, repeats: int) -> l
         m = ObstacleMapper(p, vessel_from_sensor=ext)
         for s, w in zip(scans, poses, strict=True):
             m.add_scan(s, w)
-        wall, cpu = _time(lambda p=p, m=m: m.obstacle_map(), repeats)
+        wall, cpu = median_wall_cpu(m.obstacle_map, repeats)
         q = evaluate_log(log, params=p, at_s=tasks.requests[0].t_s if tasks.requests else None).metrics
         rows.append({
             "bench": "perception_segmentation", "log": log.name, "segmentation": seg,
