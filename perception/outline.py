@@ -208,6 +208,16 @@ class _Simplifier:
             i = int(self.nxt[i])
         return ids
 
+    def _unlink(self, a: int, b: int, c: int) -> None:
+        """Drop vertex b from the ring a-b-c and queue the removals around the new edge a-c."""
+        self.alive[b] = False
+        self.nxt[a], self.prv[c] = c, a
+        self.count -= 1
+        for v in (a, c):
+            self.version[v] += 1
+        for v in (int(self.prv[a]), a, c):
+            self._push(v)
+
     def _remove_vertex(self, b: int) -> None:
         a, c = int(self.prv[b]), int(self.nxt[b])
         pa, pc = self.xy[a], self.xy[c]
@@ -216,13 +226,7 @@ class _Simplifier:
         # Not a spike back along the neighbouring edges.
         if not self._within([(pa, pc)]) or self._crosses([(pa, pc)], {int(self.prv[a]), a, b, c}):
             return
-        self.alive[b] = False
-        self.nxt[a], self.prv[c] = c, a
-        self.count -= 1
-        for v in (a, c):
-            self.version[v] += 1
-        for v in (int(self.prv[a]), a, c):
-            self._push(v)
+        self._unlink(a, b, c)
 
     def _cut_vertex(self, b: int) -> None:
         """Drop convex vertex b, cutting the triangle a-b-c off: only if every reference vertex
@@ -246,13 +250,7 @@ class _Simplifier:
                     return
         if self._crosses([(pa, pc)], {int(self.prv[a]), a, b, c}):
             return
-        self.alive[b] = False
-        self.nxt[a], self.prv[c] = c, a
-        self.count -= 1
-        for v in (a, c):
-            self.version[v] += 1
-        for v in (int(self.prv[a]), a, c):
-            self._push(v)
+        self._unlink(a, b, c)
 
     def _collapse_edge(self, b: int, c: int) -> None:
         a, d = int(self.prv[b]), int(self.nxt[c])
