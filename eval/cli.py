@@ -34,7 +34,7 @@ def version_text() -> str:
         text = f"vvplan {metadata.version('vvplan')}"
     except metadata.PackageNotFoundError:
         text = "vvplan (not installed)"
-    from eval.manifest import git_info
+    from eval.formats.manifest import git_info
 
     g = git_info()
     if g["sha"]:

@@ -14,7 +14,7 @@ Per log (`replay_log`):
    request (the lawn-mower) plans every consecutive pair [start,] w0 -> w1 -> ... separately,
    each leg with the full budget, and concatenates the legs into one plan (the shared waypoint
    pose appears once, so poses stay continuous with spacing <= the planner's sample step);
-4. every emitted plan is certified by eval.check.check_plan against the perceived obstacles
+4. every emitted plan is certified by eval.judges.check.check_plan against the perceived obstacles
    (clearance d_min) and, when a truth file lies beside the log, against the true obstacles
    with clearance d_min - `truth_margin_m` (perception error allowance, 0.3 m by default);
 5. outputs in the run directory: plans/<request>.json (plan format + "request", "start", "goal",
@@ -45,16 +45,17 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from eval.check import check_plan
 from eval.errors import InputError
-from eval.formats import Scenario, write_plan
-from eval.manifest import (
+from eval.formats.manifest import (
     build_manifest,
     finish_manifest,
     prepare_run_dir,
     write_json_atomic,
 )
-from eval.metrics import MetricsFile, plan_metrics, throughput
+from eval.formats.plans import Scenario, write_plan
+from eval.formats.recording import Recording, RecordingOptions
+from eval.judges.check import check_plan
+from eval.judges.metrics import MetricsFile, plan_metrics, throughput
 from eval.planning import (
     PlanFn,
     RequestPlan,
@@ -66,7 +67,6 @@ from eval.planning import (
     request_chain,
 )
 from eval.progress import progress_bar
-from eval.recording import Recording, RecordingOptions
 from planner.termination import MaxIterations, Never, TerminationCondition
 from planner.types import PlannerParams, PlanStatus, Pose2D
 
@@ -94,7 +94,7 @@ class ReplayConfig:
     variant:         planner variant, "default" or "paper" (planner.types.PlannerOptions).
     force:           a run folder that is not empty is refused unless force; with force only
                      the files an earlier vvplan run wrote (its manifest's "outputs") are
-                     replaced, never other files (eval.manifest.check_run_dir).
+                     replaced, never other files (eval.formats.manifest.check_run_dir).
     replan_hz:       replan along the log at this rate (eval/replan.py); None = off.
     """
 
@@ -403,7 +403,7 @@ class _LogInputs:
     log_path: Path
     tasks_path: Path
     spec: Any  # eval.tasks.TaskSpec
-    truth: Any | None  # eval.truth.Truth
+    truth: Any | None  # eval.formats.truth.Truth
     truth_path: Path | None
     params: PlannerParams  # the task file's; a request's own "params" override them
     budget_s: float | None
@@ -772,7 +772,7 @@ def _replan(
 
 
 def _load_truth_beside(log_path: Path) -> tuple[Any | None, Path | None]:
-    from eval.truth import load_truth, truth_file_for
+    from eval.formats.truth import load_truth, truth_file_for
 
     p = truth_file_for(log_path)
     if p is None or not Path(p).exists():

@@ -17,7 +17,7 @@ the coordinates), the previous polygon objects and planning bounds are passed ag
 ReusingPlanner (eval/planning.py) keeps its VVPlanner with the buffers and groups it built; the
 bounds are recomputed only when the start, the goal or an obstacle leaves them.
 
-Every replan plan is certified by eval.check.check_plan against the tick's perceived map
+Every replan plan is certified by eval.judges.check.check_plan against the tick's perceived map
 (d_min) and, with a truth file, against the true obstacles (d_min - truth margin).
 
 Outputs in the run folder (REPLAN_OUTPUTS):
@@ -28,7 +28,7 @@ Outputs in the run folder (REPLAN_OUTPUTS):
   check failures, plan stability = median / p90 / max Fréchet distance between consecutive
   plans, goal reached and when) and every replan with its poses (what `vvplan compare` reads).
 
-`frechet_prev_m` is the discrete Fréchet distance (eval.compare, paths resampled at 0.25 m)
+`frechet_prev_m` is the discrete Fréchet distance (eval.judges.compare, paths resampled at 0.25 m)
 between this plan and the part of the previous plan still ahead of the vessel: the previous
 plan cut at its pose nearest to this tick's start. It is how far the intended path moved.
 
@@ -296,8 +296,8 @@ def _tick_checks(rp: Any, bounds: tuple[float, float, float, float], polys: Sequ
                  source: str) -> tuple[bool, bool | None]:
     """The independent check of a replan against the perceived map, and against the truth with
     the truth clearance when there is one (None without)."""
-    from eval.check import check_plan
-    from eval.formats import Scenario
+    from eval.formats.plans import Scenario
+    from eval.judges.check import check_plan
 
     scen = Scenario(bounds=bounds, obstacles=tuple(polys), start=rp.start, goal=rp.goal,
                     params=params, extra={}, source=source)
@@ -323,7 +323,7 @@ def _frechet_to_previous(poses: np.ndarray, prev_xy: np.ndarray | None,
                          start: Pose2D) -> float | None:
     """Discrete Fréchet distance (m) between this plan and the part of the previous plan still
     ahead of the vessel; None for the first plan or without a path."""
-    from eval.compare import discrete_frechet_m, resample_polyline
+    from eval.judges.compare import discrete_frechet_m, resample_polyline
 
     if not len(poses) or prev_xy is None or not len(prev_xy):
         return None
@@ -435,8 +435,8 @@ def write_outputs(out_dir: Any, replans: Sequence[RequestReplans]) -> None:
     """Write replans.csv and replans.json atomically."""
     from pathlib import Path
 
-    from eval.formats import atomic_write_text
-    from eval.manifest import write_json_atomic
+    from eval.formats.manifest import write_json_atomic
+    from eval.formats.plans import atomic_write_text
 
     out = Path(out_dir)
     atomic_write_text(out / "replans.csv", csv_text([r for rp in replans for r in rp.rows]))

@@ -3,7 +3,7 @@ executor (eval.executor: in this process, local worker processes or Ray); DIR/me
 DIR/manifest.json summarise the run; `summary_table` and `exit_code` report it.
 
 Every output folder is checked before any work starts; a per-log run then only replaces what
-that check allowed (eval.manifest.check_run_dir). Ctrl-C: the workers finalise their run
+that check allowed (eval.formats.manifest.check_run_dir). Ctrl-C: the workers finalise their run
 folders, the logs not started are not started, and the top-level manifest says
 "interrupted".
 """
@@ -17,7 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from eval.errors import InputError
-from eval.manifest import (
+from eval.formats.manifest import (
     build_manifest,
     check_run_dir,
     finish_manifest,

@@ -120,7 +120,7 @@ def test_bad_arguments() -> None:
 
 
 def test_random_scenario_round_trips_through_the_scenario_format(tmp_path: Path) -> None:
-    from eval.formats import load_scenario, save_scenario
+    from eval.formats.plans import load_scenario, save_scenario
 
     params = PlannerParams(d_min_m=1.0, d_safe_m=4.0, turn_radius_m=2.0)
     scen = random_scenario(50, seed=11, params=params)
@@ -290,7 +290,7 @@ def test_safety_cap_marks_rows(tmp_path: Path) -> None:
 
 
 def test_bench_cli_scenario_file(tmp_path: Path) -> None:
-    from eval.formats import save_scenario
+    from eval.formats.plans import save_scenario
 
     files = []
     for i, n in enumerate((0, 15)):

@@ -16,7 +16,7 @@ LEGS = Path(__file__).parent / "data" / "field_legs"
 
 def test_bench_peer_ompl_rows_and_table(tmp_path: Path, capsys: pytest.CaptureFixture[str]
                                         ) -> None:
-    from eval.formats import save_scenario
+    from eval.formats.plans import save_scenario
 
     files = []
     for i, n in enumerate((0, 20)):

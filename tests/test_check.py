@@ -14,9 +14,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from shapely.geometry import Point, Polygon
 
-from eval.check import MAX_RUNS_PER_RULE, _clearance, check_plan
 from eval.cli import main
-from eval.formats import Scenario, save_scenario, write_plan
+from eval.formats.plans import Scenario, save_scenario, write_plan
+from eval.judges.check import MAX_RUNS_PER_RULE, _clearance, check_plan
 from planner.dubins import shortest_path
 from planner.types import PlannerParams, Pose2D
 
@@ -361,7 +361,7 @@ def test_cli_replay_plan_embeds_its_scenario(files: dict[str, Path],
 def test_planner_plans_on_shipped_scenarios_are_certified(data_dir: Path) -> None:
     """Cross-component: the planner's output on data/scenarios/simple_*.json passes the check
     (the checker shares no geometry code with the planner)."""
-    from eval.formats import load_scenario
+    from eval.formats.plans import load_scenario
     from planner.api import plan
 
     seen = set()
@@ -383,7 +383,7 @@ _head = st.floats(-7, 7, allow_nan=False, allow_infinity=False)
        st.floats(0.5, 8.0), st.floats(0.005, 0.1))
 def test_property_any_dubins_sampling_is_certified(a: Pose2D, b: Pose2D, r: float,
                                                    step: float) -> None:
-    """planner.dubins and eval.check are written independently: every shortest Dubins path,
+    """planner.dubins and eval.judges.check are written independently: every shortest Dubins path,
     sampled at any step <= 0.1 m, must pass every rule in open water."""
     p = shortest_path(a, b, turn_radius_m=r)
     sc = scenario(bounds=(-80.0, -80.0, 80.0, 80.0), obstacles=(), start=a, goal=b,

@@ -1,4 +1,4 @@
-"""eval.compare and `vvplan compare`: matching, tolerances, Fréchet distance, exit codes."""
+"""eval.judges.compare and `vvplan compare`: matching, tolerances, Fréchet distance, exit codes."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from eval.cli import main
-from eval.compare import (
+from eval.judges.compare import (
     CompareTolerances,
     compare_runs,
     discrete_frechet_m,

@@ -15,8 +15,8 @@ import pytest
 
 from eval.cli import main
 from eval.commands.demo import LOG_STEMS, _update_baseline
-from eval.compare import compare_runs
-from eval.metrics import docking_report
+from eval.judges.compare import compare_runs
+from eval.judges.metrics import docking_report
 from eval.pipeline import LogOutcome
 
 
@@ -50,9 +50,9 @@ def test_demo_passes_and_matches_baseline(demo_run, data_dir: Path) -> None:
 
 
 def test_demo_plans_meet_the_requirements(demo_run, data_dir: Path) -> None:
-    from eval.check import check_plan
-    from eval.formats import Scenario, load_plan
-    from eval.truth import load_truth
+    from eval.formats.plans import Scenario, load_plan
+    from eval.formats.truth import load_truth
+    from eval.judges.check import check_plan
     from planner.types import PlannerParams, Pose2D
 
     out, _, _ = demo_run
@@ -133,9 +133,9 @@ def test_update_baseline_writes_a_comparable_copy(demo_run, tmp_path: Path) -> N
 def test_update_baseline_refuses_a_dirty_tree(monkeypatch: pytest.MonkeyPatch, tmp_path: Path,
                                               capsys: pytest.CaptureFixture[str]) -> None:
     """A baseline no commit reproduces is refused before any work (and the baseline is kept)."""
-    import eval.manifest
+    import eval.formats.manifest
 
-    monkeypatch.setattr(eval.manifest, "git_info", lambda *a: {"sha": "abc", "dirty": True})
+    monkeypatch.setattr(eval.formats.manifest, "git_info", lambda *a: {"sha": "abc", "dirty": True})
     bl = tmp_path / "baseline"
     rc = main(["demo", "--update-baseline", "--baseline", str(bl), "--out", str(tmp_path / "o")])
     assert rc == 2

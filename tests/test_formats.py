@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from eval.errors import InputError
-from eval.formats import (
+from eval.formats.plans import (
     load_obstacles,
     load_plan,
     load_scenario,

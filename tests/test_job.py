@@ -357,8 +357,8 @@ def test_odometry_only_works_in_replay_perceive_and_eval(vrx_logs: dict[str, Pat
 
 def test_fix_alone_replays_with_a_course_over_ground_warning(vrx_logs: dict[str, Path],
                                                              tmp_path: Path) -> None:
+    from eval.formats.truth import load_truth
     from eval.job import open_job
-    from eval.truth import load_truth
     from replay.types import Attitude
 
     log = tmp_path / "fixonly.mcap"
@@ -407,8 +407,8 @@ def test_sandisland_nav_replays_with_tasks_auto(tmp_path: Path) -> None:
     """An independently generated VRX-style log (ros2 mcap bag, GPS dropout, sim noise), task
     file without topics or frames: a plan that keeps 1.2 m from the true obstacles, starting
     at the true vessel pose."""
-    from eval.check import check_plan
-    from eval.formats import load_scenario
+    from eval.formats.plans import load_scenario
+    from eval.judges.check import check_plan
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", LogWarning)

@@ -15,7 +15,7 @@ import pytest
 import shapely
 from shapely.geometry import Polygon
 
-from eval.perception_eval import evaluate_map
+from eval.judges.perception_eval import evaluate_map
 from eval.synth.lidar import DEFAULT_MOUNTS, BeamPattern, Clutter, LidarMount, LidarSimulator
 from eval.synth.scenes import Box, Cylinder, SceneObject
 from eval.synth.vessel import rpy_matrix

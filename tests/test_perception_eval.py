@@ -1,4 +1,4 @@
-"""Perception measured against truth: eval/perception_eval.py on hand-made maps, then the
+"""Perception measured against truth: eval/judges/perception_eval.py on hand-made maps, then the
 shipped synthetic logs (skipped, with the reason, while they are absent), and `vvplan perceive`."""
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ import shapely
 from shapely.geometry import Polygon
 
 from eval.cli import main
-from eval.perception_eval import ReturnCounter, evaluate_log, evaluate_map
+from eval.judges.perception_eval import ReturnCounter, evaluate_log, evaluate_map
 from perception import Obstacle, ObstacleMap
 
 LOGS = Path(__file__).resolve().parents[1] / "data" / "logs"
@@ -184,8 +184,8 @@ def test_fresh_dock_seed_contains_the_dock(seed: int, tmp_path: Path) -> None:
 @needs_logs
 def test_shipped_field_log_keeps_object_ids() -> None:
     """Maps every 2 s: each true object's main detection keeps its id from first sight on."""
+    from eval.formats.truth import load_truth
     from eval.job import open_job
-    from eval.truth import load_truth
     from perception import perceive_scans
 
     truth = load_truth(FIELD.with_name("robotx2018_field.truth.json"))

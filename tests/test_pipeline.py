@@ -18,6 +18,7 @@ import shapely
 
 from eval.cli import main
 from eval.errors import InputError
+from eval.formats.recording import RecordingOptions
 from eval.pipeline import (
     Components,
     LogOutcome,
@@ -31,7 +32,6 @@ from eval.planning import (
     plan_request,
     request_chain,
 )
-from eval.recording import RecordingOptions
 from eval.runs import exit_code, replay_logs
 from planner.types import (
     IterationEvent,
@@ -261,8 +261,8 @@ def test_request_chain_and_budget() -> None:
 
 
 def test_concatenated_lawnmower_is_a_valid_plan() -> None:
-    from eval.check import check_plan
-    from eval.formats import Scenario, validate_plan_json
+    from eval.formats.plans import Scenario, validate_plan_json
+    from eval.judges.check import check_plan
 
     class R:
         name, goal = "field", None
@@ -356,7 +356,7 @@ def test_exit_code() -> None:
 def test_replay_log_outputs(logdir: Path, tmp_path: Path) -> None:
     from rerun.chunk import RrdReader
 
-    from eval.formats import load_plan
+    from eval.formats.plans import load_plan
 
     out = tmp_path / "run"
     res = replay_log(logdir / "tiny.mcap", _cfg(out), components=FAKES)

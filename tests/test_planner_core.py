@@ -1,4 +1,4 @@
-"""Planner behaviour on hand-made scenes, certified by the independent checker (eval.check)."""
+"""Planner behaviour on hand-made scenes, certified by the independent checker (eval.judges.check)."""
 
 from __future__ import annotations
 
@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 import shapely
 
-from eval.check import check_plan
-from eval.formats import Scenario
+from eval.formats.plans import Scenario
+from eval.judges.check import check_plan
 from planner import VVPlanner, plan
 from planner.dubins import shortest_path
 from planner.termination import Cancel, Deadline, MaxIterations
@@ -264,7 +264,7 @@ def test_boxed_in_goal_gets_manoeuvre_nodes_and_an_early_first_path() -> None:
     Without manoeuvre nodes the first e_g edge appeared only after 92 objects (81 iterations);
     with them the first path comes within a few iterations."""
     from eval.bench.scenarios import random_scenario, scenario_seed
-    from eval.check import check_plan
+    from eval.judges.check import check_plan
     from planner.escape import turning_circles_blocked
     from planner.geometry import Obstacles
 

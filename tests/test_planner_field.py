@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 import shapely
 
-from eval.check import check_plan
-from eval.formats import Scenario, load_scenario
+from eval.formats.plans import Scenario, load_scenario
+from eval.judges.check import check_plan
 from planner import VVPlanner, plan
 from planner.types import PlannerParams, PlanStatus, Pose2D
 

@@ -15,7 +15,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
 from eval.bench.scenarios import random_scenario, scenario_seed
-from eval.formats import load_scenario
+from eval.formats.plans import load_scenario
 from planner.geometry import (
     _TOUCH_EPS_M,
     _TURNS,

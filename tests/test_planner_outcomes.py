@@ -10,8 +10,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from eval.check import check_plan
-from eval.formats import load_scenario
+from eval.formats.plans import load_scenario
+from eval.judges.check import check_plan
 from planner import PlannerOptions, plan
 from planner.smoothing import Smoother, SmoothResult
 from planner.termination import MaxIterations

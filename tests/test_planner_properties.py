@@ -1,5 +1,5 @@
 """Property tests of the REAL planner (planner.api.plan) certified by the independent checker
-(eval.check.check_plan), on seeded random scenarios of the paper's §5.2 distribution
+(eval.judges.check.check_plan), on seeded random scenarios of the paper's §5.2 distribution
 (issues 3 and 4, "How we will know it works"):
 
 - every plan on ≥ 300 random scenarios (500 m × 500 m, non-overlapping regular 16-gons of
@@ -26,7 +26,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from eval.bench.scenarios import random_scenario
-from eval.check import check_plan
+from eval.judges.check import check_plan
 from planner.api import plan
 from planner.dubins import shortest_path
 from planner.termination import Deadline
@@ -195,7 +195,7 @@ def test_goal_near_a_buoy_and_the_edge_regression() -> None:
     field. Structural, not timed."""
     from pathlib import Path
 
-    from eval.formats import load_scenario
+    from eval.formats.plans import load_scenario
 
     path = Path(__file__).parent / "data/planner_failures/slow_no_path_n500_bench_seed0_index1.json"
     scen = load_scenario(path)

@@ -9,8 +9,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from eval.check import check_plan
-from eval.formats import Scenario, load_scenario
+from eval.formats.plans import Scenario, load_scenario
+from eval.judges.check import check_plan
 from planner import VVPlanner
 from planner.roadmap import DubinsEdgeCache, dubins_capsules
 from planner.types import PlanResult, Pose2D

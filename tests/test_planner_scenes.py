@@ -9,9 +9,9 @@ import math
 import numpy as np
 import pytest
 
-from eval.check import check_plan
 from eval.cli import main
-from eval.formats import load_scenario
+from eval.formats.plans import load_scenario
+from eval.judges.check import check_plan
 from planner import plan
 from planner.types import PlanStatus
 

@@ -14,8 +14,8 @@ import shapely
 
 from eval.bench.families import family_scenario
 from eval.bench.scenarios import random_scenario
-from eval.check import check_plan
-from eval.formats import load_scenario
+from eval.formats.plans import load_scenario
+from eval.judges.check import check_plan
 from planner import VARIANTS, PlannerOptions, PlannerParams, plan
 from planner.geometry import Obstacles, channel_width_m, relief_region
 from planner.types import LOOP_TUNING_FIELDS, PlanStatus, Pose2D, TerminationReason

@@ -1,4 +1,4 @@
-"""eval.recording: write a recording, read the .rrd back with rerun's RrdReader + pyarrow and
+"""eval.formats.recording: write a recording, read the .rrd back with rerun's RrdReader + pyarrow and
 check entity paths, timelines, row values and the blueprint stored in the file."""
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ import rerun as rr
 import shapely
 from rerun.chunk import RrdReader
 
-from eval.recording import (
+from eval.formats.recording import (
     BAG_TIME,
     LIDAR_PALETTE,
     NORTH_UP,

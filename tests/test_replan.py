@@ -25,8 +25,8 @@ from test_pipeline import (
 )
 
 from eval.cli import main
-from eval.compare import compare_runs
 from eval.errors import InputError
+from eval.judges.compare import compare_runs
 from eval.pipeline import Components, replay_log
 from eval.replan import CSV_COLUMNS, replan_rate_hz, replan_ticks
 from planner.types import Pose2D

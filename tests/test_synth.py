@@ -10,11 +10,11 @@ import numpy as np
 import pytest
 import shapely
 
+from eval.formats.truth import Truth, TruthObstacle, load_truth, save_truth, truth_file_for
 from eval.synth import LOG_START_NS, get_scene, synthesize, true_motion
 from eval.synth.lidar import DEFAULT_MOUNTS, BeamPattern, build_raycasting_scene, object_mesh
 from eval.synth.scenes import DOCK_GOAL, DOCK_START, FIELD_WAYPOINTS
 from eval.synth.vessel import HULL_BOXES_M, FilletPath
-from eval.truth import Truth, TruthObstacle, load_truth, save_truth, truth_file_for
 
 COARSE = BeamPattern(az_step_deg=2.0)
 NAMES = {"mcap": "m.mcap", "ros1": "r1.bag", "ros2-db3": "r2_db3", "ros2-mcap": "r2_mcap"}

@@ -26,7 +26,7 @@ from test_pipeline import (
 
 from eval.cli import main
 from eval.errors import InputError, warning_channel
-from eval.manifest import BASELINE_README_HEAD, check_run_dir, owned_outputs
+from eval.formats.manifest import BASELINE_README_HEAD, check_run_dir, owned_outputs
 from eval.pipeline import Components
 from eval.runs import replay_logs
 

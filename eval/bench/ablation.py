@@ -20,7 +20,7 @@ Scenes (`ablation_scenes`), in three sets:
   narrow channel, boxed-in start).
 
 Every (scene, variant) is planned anytime to completion (a safety cap `cap_s` per plan, a
-capped row counts as interrupted) and certified with eval.check.check_plan (not timed). A row
+capped row counts as interrupted) and certified with eval.judges.check.check_plan (not timed). A row
 records status, termination, cost, time to first path, time to the optimal path (the last
 iteration that improved the cost), total time, objects added and the share of the path length
 within d_safe of an obstacle (segment midpoints, exact distances). Rows come back in job order
@@ -97,7 +97,7 @@ class SceneSpec:
     seed: int = 0
     family: str | None = None
 
-    def scenario(self):  # -> eval.formats.Scenario
+    def scenario(self):  # -> eval.formats.plans.Scenario
         if self.kind == "random":
             from eval.bench.scenarios import random_scenario, scenario_seed
 
@@ -106,7 +106,7 @@ class SceneSpec:
         if self.kind == "file":
             import warnings
 
-            from eval.formats import load_scenario
+            from eval.formats.plans import load_scenario
 
             with warnings.catch_warnings():     # a perceived outline repaired on every load
                 warnings.simplefilter("ignore", UserWarning)
@@ -180,7 +180,7 @@ def _time_to_best(iterations: Sequence[Any], total_s: float) -> float:
 
 
 def run_ablation_job(job: AblationJob) -> dict[str, Any]:
-    from eval.check import check_plan
+    from eval.judges.check import check_plan
     from planner.api import plan
     from planner.termination import Deadline
 

@@ -47,8 +47,8 @@ def _buoy(x: float, y: float, r: float) -> shapely.Polygon:
 
 def _scenario(name: str, seed: int, bounds: tuple[float, float, float, float],
               obstacles: list[shapely.Polygon], start: Pose2D, goal: Pose2D,
-              params: PlannerParams | None):  # -> eval.formats.Scenario
-    from eval.formats import Scenario
+              params: PlannerParams | None):  # -> eval.formats.plans.Scenario
+    from eval.formats.plans import Scenario
 
     return Scenario(bounds=bounds, obstacles=tuple(obstacles), start=start, goal=goal,
                     params=params if params is not None else PlannerParams(),
@@ -171,7 +171,7 @@ FAMILIES: dict[str, Callable[..., Any]] = {
 
 
 def family_scenario(name: str, seed: int, *, params: PlannerParams | None = None):
-    """The scene `seed` of the family `name` (an eval.formats.Scenario)."""
+    """The scene `seed` of the family `name` (an eval.formats.plans.Scenario)."""
     try:
         make = FAMILIES[name]
     except KeyError:

@@ -7,7 +7,7 @@ the polygonal buffer and the motion-check resolution, `_RESOLUTION_M`); path len
 `ompl.geometric.BITstar` with OMPL's defaults. BIT* is anytime without an end, so it runs for
 the whole budget; it is called in `_STEP_S` slices so that the time of its first exact solution
 is seen (the Python bindings take no intermediate-solution callback). The path is interpolated
-to ≤ 0.1 m and certified by eval.check like vvplan's (its d_min clearance is then checked
+to ≤ 0.1 m and certified by eval.judges.check like vvplan's (its d_min clearance is then checked
 exactly). OMPL's random generator takes one seed per process (the bench's --seed, before the
 first scenario), so a run reproduces as a whole when the scenarios come in the same order.
 
@@ -44,9 +44,9 @@ def available() -> bool:
 
 
 def plan_ompl(scenario: Any, *, budget_s: float, seed: int = 0) -> dict[str, Any]:
-    """Plan `scenario` (eval.formats.Scenario) with BIT* for `budget_s` seconds; a result row."""
+    """Plan `scenario` (eval.formats.plans.Scenario) with BIT* for `budget_s` seconds; a result row."""
     from eval.bench.ablation import inside_share
-    from eval.check import check_plan
+    from eval.judges.check import check_plan
 
     _seed_once(seed)
     p = scenario.params

@@ -61,7 +61,7 @@ class BenchJob:
     count/index: object count and scenario index (for a scenario file: its obstacle count and
     position in the file list); seed: the benchmark's base seed; scenario_path: a JSON scenario
     file instead of a random draw; budget_ms: None = run to completion; check: also certify the
-    plan with eval.check.check_plan (not timed); cap_s: a safety cap on one plan's run time
+    plan with eval.judges.check.check_plan (not timed); cap_s: a safety cap on one plan's run time
     (seconds, a Deadline like the budget; a row that hits it has status "interrupted" and
     capped = true, so pathological scenarios cannot stall a benchmark — and are visible).
     """
@@ -98,11 +98,11 @@ def make_jobs(
     ]
 
 
-def _job_scenario(job: BenchJob):  # -> eval.formats.Scenario
+def _job_scenario(job: BenchJob):  # -> eval.formats.plans.Scenario
     from eval.bench.scenarios import random_scenario, scenario_seed
 
     if job.scenario_path is not None:
-        from eval.formats import load_scenario
+        from eval.formats.plans import load_scenario
 
         return load_scenario(job.scenario_path), None
     s = scenario_seed(job.seed, job.count, job.index)
@@ -211,7 +211,7 @@ def run_job(job: BenchJob) -> dict[str, Any]:
     row["d_safe_share"] = (inside_share(res.poses, scenario.obstacles, scenario.params.d_safe_m)
                            if found else None)
     if job.check:
-        from eval.check import check_plan
+        from eval.judges.check import check_plan
 
         rep = check_plan(scenario, res.to_json())
         row["check_ok"] = bool(rep.ok)
@@ -231,8 +231,8 @@ def _finish(row: dict[str, Any]) -> dict[str, Any]:
 @lru_cache(maxsize=1)
 def environment_info() -> dict[str, Any]:
     """Where and with what a benchmark ran (git SHA, package versions, CPU model, host): the
-    run manifests' provenance (eval.manifest.provenance) in the benchmark rows' shape."""
-    from eval.manifest import git_sha_text, provenance
+    run manifests' provenance (eval.formats.manifest.provenance) in the benchmark rows' shape."""
+    from eval.formats.manifest import git_sha_text, provenance
 
     prov = provenance()
     machine = prov["machine"]

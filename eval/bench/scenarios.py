@@ -202,12 +202,12 @@ def random_scenario(
     sides: int = 16,
     params: PlannerParams | None = None,
     start_goal_clearance_m: float = 0.0,
-):  # -> eval.formats.Scenario
-    """One random §5.2 scenario as an `eval.formats.Scenario` (bounds (0, 0, size_m, size_m)).
+):  # -> eval.formats.plans.Scenario
+    """One random §5.2 scenario as an `eval.formats.plans.Scenario` (bounds (0, 0, size_m, size_m)).
 
     `extra` records the generator arguments so a saved scenario says where it came from.
     """
-    from eval.formats import Scenario
+    from eval.formats.plans import Scenario
 
     lay = random_layout(
         n_objects,

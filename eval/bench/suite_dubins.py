@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from eval.bench.suites import median_wall_cpu
-from eval.manifest import git_sha_text, provenance
+from eval.formats.manifest import git_sha_text, provenance
 from planner.dubins import sample_batch, shortest_lengths
 
 

@@ -3,7 +3,7 @@ runtime × real time, over fresh synthetic seeds (issue #12).
 
 Every (scene, noise, seed) is synthesized with `vvplan synth`'s knobs into a temporary folder,
 perceived with the parameters its task file declares (PerceptionParams.from_task: the
-"sensors" key the synthesizer writes) and scored with eval.perception_eval at the scene's
+"sensors" key the synthesizer writes) and scored with eval.judges.perception_eval at the scene's
 request time, within 40 m of the track so far. One JSON line per run goes to --out (git SHA,
 versions, seed, noise, params digest, machine); --readme rewrites the table between the
 `<!-- noise-matrix:begin -->` / `<!-- noise-matrix:end -->` markers of README.md.
@@ -83,8 +83,8 @@ def synth(scene: str, noise: str, seed: int, folder: Path) -> Path:
 def gnss_bias_m(log: Path, at_s: float) -> float:
     """|mean GNSS position error| (m) over the log up to at_s (truth trajectory vs the job's
     pose track, lever arm applied)."""
+    from eval.formats.truth import load_truth, truth_file_for
     from eval.job import open_job
-    from eval.truth import load_truth, truth_file_for
 
     truth = truth_file_for(log)
     if truth is None:
@@ -101,8 +101,8 @@ def gnss_bias_m(log: Path, at_s: float) -> float:
 
 
 def run_one(scene: str, noise: str, seed: int, folder: Path) -> dict[str, Any]:
-    from eval.manifest import git_sha_text, provenance
-    from eval.perception_eval import evaluate_log
+    from eval.formats.manifest import git_sha_text, provenance
+    from eval.judges.perception_eval import evaluate_log
 
     log = synth(scene, noise, seed, folder)
     at_s = SCENES[scene][1]

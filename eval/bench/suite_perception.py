@@ -40,9 +40,9 @@ DEFAULT_LOGS = [REPO / "data/logs/robotx2018_dock.mcap", REPO / "data/logs/robot
 
 
 def _env() -> dict[str, Any]:
-    """The rows' provenance: eval.manifest.provenance() (git, package versions, machine) and
+    """The rows' provenance: eval.formats.manifest.provenance() (git, package versions, machine) and
     the git SHA as the other benchmarks record it."""
-    from eval.manifest import git_sha_text, provenance
+    from eval.formats.manifest import git_sha_text, provenance
 
     prov = provenance()
     return {"git_sha": git_sha_text(prov["git"]), **prov}
@@ -82,7 +82,7 @@ def _task_file(log: Path) -> Path:
 
 def bench_speed(log: Path, params: PerceptionParams, repeats: int) -> dict[str, Any]:
     from eval.job import open_job
-    from eval.perception_eval import evaluate_log
+    from eval.judges.perception_eval import evaluate_log
     from perception import perceive_scans
 
     tasks, scans, poses, ext, req, dur_s = _load(log)
@@ -141,7 +141,7 @@ def bench_speed(log: Path, params: PerceptionParams, repeats: int) -> dict[str, 
 def compare_segmentation(log: Path, params: PerceptionParams, repeats: int) -> list[dict[str, Any]]:
     from dataclasses import replace
 
-    from eval.perception_eval import evaluate_log
+    from eval.judges.perception_eval import evaluate_log
 
     tasks, scans, poses, ext, req, dur_s = _load(log)
     rows = []
@@ -212,7 +212,7 @@ def dock_accuracy(log: Path, base: dict[str, Any]) -> list[dict[str, Any]]:
     over the last 5 m, with the issue-6 metrics, for each lever in ACCURACY_VARIANTS."""
     import shapely
 
-    from eval.perception_eval import evaluate_log
+    from eval.judges.perception_eval import evaluate_log
 
     gx, gy, gh = DOCK_GOAL
     back = np.linspace(0.0, 5.0, 51)

@@ -111,8 +111,8 @@ def measure(log: Path, *, repeat: int) -> dict[str, Any]:
 
 
 def _provenance() -> dict[str, Any]:
-    """The run manifests' provenance (eval.manifest.provenance) plus the time of this run."""
-    from eval.manifest import git_sha_text, provenance, utc_now_iso
+    """The run manifests' provenance (eval.formats.manifest.provenance) plus the time of this run."""
+    from eval.formats.manifest import git_sha_text, provenance, utc_now_iso
 
     prov = provenance()
     return {"git_sha": git_sha_text(prov["git"]), **prov, "time_utc": utc_now_iso()}

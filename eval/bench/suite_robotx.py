@@ -14,7 +14,7 @@ map). Figures, medians over --runs repetitions:
 - jagged_total_s      a 1000-vertex outline (±0.8 m radial noise, 24 m × 14 m), two queries
                       planned cold to optimal (sum) — tests/test_planner_fast.py's scene.
 
-Prints one JSON line (git SHA and eval.manifest.provenance, load average, params) per invocation.
+Prints one JSON line (git SHA and eval.formats.manifest.provenance, load average, params) per invocation.
 
     PYTHONPATH=$PWD python scripts/bench_robotx.py --runs 5
     vvplan bench --suite robotx -- --runs 5
@@ -36,8 +36,8 @@ from typing import Any
 import numpy as np
 import shapely
 
-from eval.formats import load_scenario
-from eval.manifest import git_sha_text, provenance
+from eval.formats.manifest import git_sha_text, provenance
+from eval.formats.plans import load_scenario
 from planner.api import VVPlanner
 from planner.types import PlannerParams, Pose2D
 

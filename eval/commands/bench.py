@@ -220,7 +220,7 @@ def _jobs(args: argparse.Namespace):  # -> list[BenchJob]
     if files:
         import warnings
 
-        from eval.formats import load_scenario
+        from eval.formats.plans import load_scenario
 
         jobs = []
         for i, path in enumerate(files):
@@ -314,7 +314,7 @@ def _peak_rss_mb(rows: list[dict[str, Any]]) -> dict[str, float | None]:
 def run(args: argparse.Namespace) -> int:
     from eval.bench.report import summarize
     from eval.bench.runner import environment_info
-    from eval.manifest import finish_manifest, prepare_run_dir, write_json_atomic
+    from eval.formats.manifest import finish_manifest, prepare_run_dir, write_json_atomic
 
     _validate_suite(args)
     if args.suite:
@@ -350,7 +350,7 @@ def run(args: argparse.Namespace) -> int:
 
 def _start_manifest(args: argparse.Namespace, outputs: tuple[str, ...]) -> dict[str, Any]:
     """The run's manifest (variant, --option overrides, resolved options), written at once."""
-    from eval.manifest import build_manifest, write_json_atomic
+    from eval.formats.manifest import build_manifest, write_json_atomic
 
     manifest = build_manifest(command=sys.argv, params={"budget_ms": args.budget_ms,
                                                         "variant": args.variant,
@@ -484,7 +484,12 @@ def _run_ablation(args: argparse.Namespace) -> int:
         summarize_ablation,
     )
     from eval.bench.runner import environment_info
-    from eval.manifest import build_manifest, finish_manifest, prepare_run_dir, write_json_atomic
+    from eval.formats.manifest import (
+        build_manifest,
+        finish_manifest,
+        prepare_run_dir,
+        write_json_atomic,
+    )
 
     counts = args.counts if args.counts is not None else ABLATE_COUNTS
     n = args.scenarios if args.scenarios is not None else ABLATE_SCENARIOS

@@ -31,9 +31,9 @@ def _fmt(v: float | None, spec: str = ".3f") -> str:
 def run(args: argparse.Namespace) -> int:
     import warnings
 
-    from eval.check import check_plan
     from eval.errors import InputError
-    from eval.formats import load_obstacles, load_plan, load_scenario
+    from eval.formats.plans import load_obstacles, load_plan, load_scenario
+    from eval.judges.check import check_plan
 
     if args.min_clearance is not None and not (math.isfinite(args.min_clearance)
                                                and args.min_clearance >= 0):

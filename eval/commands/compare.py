@@ -58,7 +58,7 @@ def _check_compare_json(path: Path) -> None:
     import json
 
     from eval.errors import InputError
-    from eval.manifest import owned_outputs
+    from eval.formats.manifest import owned_outputs
 
     if not path.exists() and not path.is_symlink():
         return
@@ -74,9 +74,9 @@ def _check_compare_json(path: Path) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from eval.compare import CompareTolerances, compare_runs, format_table
     from eval.errors import InputError
-    from eval.manifest import dumps_json, write_json_atomic
+    from eval.formats.manifest import dumps_json, write_json_atomic
+    from eval.judges.compare import CompareTolerances, compare_runs, format_table
 
     for name in ("cost_rtol", "max_deviation_m", "time_ratio"):
         v = getattr(args, name)

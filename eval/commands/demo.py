@@ -95,8 +95,8 @@ def demo_checks(outcomes: list[Any]) -> list[tuple[str, bool, str]]:
     plan passes between the gate buoys and enters the bay."""
     import json
 
-    from eval.metrics import docking_report
-    from eval.truth import load_truth, truth_file_for
+    from eval.formats.truth import load_truth, truth_file_for
+    from eval.judges.metrics import docking_report
 
     rows: list[tuple[str, bool, str]] = []
     for o in outcomes:
@@ -189,7 +189,7 @@ def paper_table(outcomes: list[Any]) -> str:
 def _update_baseline(out: Path, baseline: Path, outcomes: list[Any]) -> None:
     import shutil
 
-    from eval.manifest import git_info, utc_now_iso
+    from eval.formats.manifest import git_info, utc_now_iso
 
     tmp = baseline.with_name(baseline.name + ".new")
     if tmp.exists():
@@ -276,7 +276,7 @@ def _check_update_baseline(args: argparse.Namespace) -> None:
     if args.update_baseline and args.variant != "default":
         raise InputError("the baseline holds the default variant's plans; drop --variant")
     if args.update_baseline:
-        from eval.manifest import git_info
+        from eval.formats.manifest import git_info
 
         if git_info()["dirty"]:
             raise InputError(
@@ -324,8 +324,8 @@ def _update_baseline_if_sound(out: Path, baseline: Path, outcomes: list[Any],
 def _compare_with_baseline(args: argparse.Namespace, baseline: Path, out: Path, rc: int) -> int:
     """`vvplan compare BASELINE OUT` into compare.json and a table; the exit code `rc` becomes 1
     on a difference for the default variant (other variants are expected to differ)."""
-    from eval.compare import compare_runs, format_table
-    from eval.manifest import write_json_atomic
+    from eval.formats.manifest import write_json_atomic
+    from eval.judges.compare import compare_runs, format_table
 
     report = compare_runs(baseline, out)
     write_json_atomic(out / "compare.json", report.to_json())

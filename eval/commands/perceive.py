@@ -92,7 +92,7 @@ class _Perceived(NamedTuple):
 
     run: Any                # perception.PerceptionRun
     omap: Any               # the ObstacleMap written
-    metrics: Any | None     # eval.perception_eval metrics (--eval), else None
+    metrics: Any | None     # eval.judges.perception_eval metrics (--eval), else None
     t_s: float              # the map's time after the log's first message
 
 
@@ -150,7 +150,7 @@ def _inputs(args: argparse.Namespace) -> tuple[Any, Any, Any, Any]:
 def _perceive_and_evaluate(args: argparse.Namespace, log_path: Any, tasks_path: Any,
                            params: Any) -> _Perceived:
     """--eval: the map at --at (or the end) scored against the truth file."""
-    from eval.perception_eval import evaluate_log
+    from eval.judges.perception_eval import evaluate_log
 
     ev = evaluate_log(log_path, tasks_path=tasks_path, truth_path=args.truth,
                       params=params, at_s=args.at)

@@ -39,8 +39,8 @@ def run(args: argparse.Namespace) -> int:
     from dataclasses import replace
 
     from eval.commands._common import budget_ms
-    from eval.formats import load_scenario, write_plan
-    from eval.manifest import check_output_file
+    from eval.formats.manifest import check_output_file
+    from eval.formats.plans import load_scenario, write_plan
     from planner.api import plan
     from planner.termination import Deadline
     from planner.types import PlannerOptions, PlanStatus

@@ -83,7 +83,7 @@ def run(args: argparse.Namespace) -> int:
 
     from eval.commands._common import budget_ms, check_ray_address
     from eval.errors import InputError
-    from eval.manifest import dumps_json
+    from eval.formats.manifest import dumps_json
     from eval.pipeline import ReplayConfig
     from eval.runs import exit_code, replay_logs, summary_table
 

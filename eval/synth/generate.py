@@ -37,6 +37,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from eval.formats.truth import TruthObstacle, truth_document, truth_path_for_output, write_json
 from eval.synth.lidar import DEFAULT_MOUNTS, BeamPattern, Clutter, LidarMount, LidarSimulator
 from eval.synth.scenes import Scene, get_scene
 from eval.synth.suites import VVPLAN_START_NS, SensorSuite, get_suite
@@ -50,7 +51,6 @@ from eval.synth.vessel import (
     VesselState,
     rpy_quaternion,
 )
-from eval.truth import TruthObstacle, truth_document, truth_path_for_output, write_json
 from replay.types import Attitude, LidarScan, NavFix, StaticTransform
 from replay.writers import LogWriter, open_writer
 

@@ -42,7 +42,7 @@ import numpy as np
 import shapely
 from numpy.typing import NDArray
 
-from eval.formats import Scenario
+from eval.formats.plans import Scenario
 
 __all__ = ["CheckReport", "Violation", "check_plan", "MAX_SPACING_M"]
 

@@ -204,7 +204,7 @@ def dumps_json(obj: Any) -> str:
 
 def write_json_atomic(path: str | Path, obj: Any) -> None:
     """Write JSON to `path` atomically (temporary file in the same directory + os.replace)."""
-    from eval.formats import atomic_write_text
+    from eval.formats.plans import atomic_write_text
 
     atomic_write_text(path, dumps_json(obj))
 

@@ -1,4 +1,4 @@
-"""Perceived obstacle maps measured against a truth file (eval/truth.py).
+"""Perceived obstacle maps measured against a truth file (eval/formats/truth.py).
 
 Which objects count ("considered"):
   - a true object is considered when its footprint is within radius_m (40 m) of the vessel's
@@ -172,7 +172,7 @@ def evaluate_map(
     simplify_tolerance_m: float | None = None,
 ) -> PerceptionMetrics:
     """Score one map (see module docstring). truth_obstacles: objects with .id, .kind, .polygon
-    (eval.truth.TruthObstacle); n_returns aligned with them (ReturnCounter.counts)."""
+    (eval.formats.truth.TruthObstacle); n_returns aligned with them (ReturnCounter.counts)."""
     truth = list(truth_obstacles)
     track = _track_geometry(track_xy)
     dets = list(obstacle_map.obstacles)
@@ -402,9 +402,9 @@ def evaluate_log(
     end) and score it with evaluate_map; the vessel track is the truth trajectory up to that
     time, and "in view" counts returns with an auxiliary mapper (same filters minus height)."""
     from eval.errors import InputError
+    from eval.formats.truth import load_truth, truth_file_for
     from eval.job import open_job, perception_params_for, resolve_tasks_path
     from eval.tasks import load_tasks
-    from eval.truth import load_truth, truth_file_for
     from perception import ObstacleMapper, perceive_scans
 
     tp = resolve_tasks_path(Path(log_path), tasks_path, required=True)

@@ -26,7 +26,7 @@ from numpy.typing import NDArray
 from shapely.geometry import Polygon
 
 from eval.errors import InputError
-from eval.formats import atomic_write_text
+from eval.formats.plans import atomic_write_text
 
 _LOG_SUFFIXES = (".mcap", ".bag", ".db3")
 

@@ -336,7 +336,7 @@ def _check_optional_number(v: Any, *, source: str, fld: str) -> None:
 def validate_plan_json(obj: Any, *, source: str) -> dict[str, Any]:
     """Check the structure of a decoded plan (types, finiteness); returns it unchanged.
 
-    Semantic rules (poses vs status, clearance, curvature, ...) are `eval.check`'s job.
+    Semantic rules (poses vs status, clearance, curvature, ...) are `eval.judges.check`'s job.
     """
     if not isinstance(obj, dict):
         raise InputError(f"expected a JSON object with keys status, cost, poses, got "

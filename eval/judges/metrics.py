@@ -21,7 +21,7 @@ import numpy as np
 import shapely
 from numpy.typing import ArrayLike
 
-from eval.manifest import write_json_atomic
+from eval.formats.manifest import write_json_atomic
 
 
 def min_clearance_m(poses: ArrayLike, polygons: Sequence[Any]) -> float | None:
@@ -40,7 +40,7 @@ def min_clearance_m(poses: ArrayLike, polygons: Sequence[Any]) -> float | None:
 
 
 def check_summary(report: Any | None, *, max_violations: int = 5) -> dict[str, Any] | None:
-    """A compact JSON view of an eval.check CheckReport (None stays None)."""
+    """A compact JSON view of an eval.judges.check CheckReport (None stays None)."""
     if report is None:
         return None
     violations = list(getattr(report, "violations", ()))
