@@ -78,8 +78,6 @@ def _task_file(log: Path) -> Path:
     return p
 
 
-
-
 def bench_speed(log: Path, params: PerceptionParams, repeats: int) -> dict[str, Any]:
     from eval.job import open_job
     from eval.judges.perception_eval import evaluate_log
