@@ -83,6 +83,7 @@ from planner.geometry import (
     _never,
     working_outlines,
 )
+from planner.quick import grid_route
 from planner.roadmap import DubinsEdgeCache, Roadmap
 from planner.search import shortest_path
 from planner.smoothing import Smoother, SmoothResult
@@ -253,7 +254,8 @@ class _Query:
         self.events: list[IterationEvent] = []
         self.best_cost = math.inf          # roadmap cost of the emitted path
         self.best_edges = np.empty(0, np.int64)
-        self.emitted: SmoothResult | None = None
+        self.emitted: SmoothResult | None = None   # the roadmap's path (rank_by_smoothed)
+        self.quick: SmoothResult | None = None     # PlannerOptions.quick_route's path
         self.first_path_s: float | None = None
         self.iteration = 0
         self.objects_added = 0
@@ -271,7 +273,7 @@ class _Query:
                  "edges": 0 if rm is None else rm.n_edges,
                  "iterations": self.iteration,
                  "manoeuvre_nodes": self.manoeuvre_nodes}
-        em = self.emitted
+        em = self._best()
         found = em is not None
         if status in (PlanStatus.OPTIMAL, PlanStatus.NO_PATH):
             status = PlanStatus.OPTIMAL if found else PlanStatus.NO_PATH
@@ -320,6 +322,8 @@ class _Query:
         self.rm = Roadmap(obs, self.checker, p, self.start, self.goal, profile=self.profile,
                           clock=self.clock, edge_cache=pl.edge_cache)
         self.smoother = Smoother(obs.polys, p, self.checker.in_bounds)
+        if p.options.quick_route:
+            self._quick()
         t = self.clock()
         for key, pose in ((0, self.start), (1, self.goal)):
             if p.options.manoeuvre_nodes and turning_circles_blocked(
@@ -333,6 +337,38 @@ class _Query:
         if self.mode == "batch":
             return self._run_batch()
         return self._run_anytime()
+
+    def _quick(self) -> None:
+        """PlannerOptions.quick_route: before the roadmap, the direct Dubins curve, else one
+        grid route (planner/quick.py) joined by Dubins curves through its corners, else that
+        route smoothed; checked like every path. A valid one is the first path; the result is
+        the shorter of it and the roadmap's (`_best`). The roadmap does not see it."""
+        t = self.clock()
+        cancel = self.cond if self.mode == "anytime" else _never
+
+        through = self.smoother.through
+        sm = through(np.array([self.start.as_tuple(), self.goal.as_tuple()]))
+        if not sm.ok and not cancel():
+            route = grid_route(self.obs.polys, self.smoother.tree, self.p, self.start,
+                               self.goal, self.pl.bounds, cancel, self.checker.in_bounds)
+            if route is not None and not cancel():
+                if route.poses is not None:
+                    sm = through(route.poses)
+                if not sm.ok and not cancel():
+                    sm = self.smoother.smooth(route.pieces, self._smoothing_cancel())
+        self.profile["quick"] = self.clock() - t
+        if sm.ok and sm.cost is not None:
+            self.quick = sm
+            self.first_path_s = self._elapsed()
+
+    def _best(self) -> SmoothResult | None:
+        """The path returned: the roadmap's emitted path, or the quick route where that is
+        strictly shorter (or the roadmap has none)."""
+        em, q = self.emitted, self.quick
+        if q is not None and (em is None or em.cost is None
+                              or (q.cost is not None and q.cost < em.cost)):
+            return q
+        return em
 
     def _inside(self, pose: Pose2D) -> bool:
         b = self.pl.bounds

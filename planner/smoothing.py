@@ -223,29 +223,62 @@ class Smoother:
         starts = cand[[p[0] for p in pieces]]
         words = np.array([p[3] for p in pieces], dtype=np.int8)
         segs = np.array([p[4] for p in pieces], dtype=np.float64).reshape(-1, 3)
+        res, bad_piece = self._final(starts, words, segs, cand[0], cand[-1],
+                                     float(sum(p[2] for p in pieces)))
+        if bad_piece >= 0:
+            return SmoothResult(False, np.empty((0, 3)), None,
+                                int(edge_of[pieces[bad_piece][0]]))
+        if not res.ok:
+            return SmoothResult(False, np.empty((0, 3)), None, int(edge_of[0]))
+        return res
+
+    def _final(self, starts: NDArray[np.float64], words: NDArray[np.int8],
+               segs: NDArray[np.float64], first: NDArray[np.float64],
+               last: NDArray[np.float64], cost: float, margin_m: float = _FINAL_MARGIN_M
+               ) -> tuple[SmoothResult, int]:
+        """Sample the chained Dubins pieces (start poses `starts`) at sample_step_m and check
+        them: exact clearance of the final samples, piece by piece (> d_min + margin_m), and the
+        operating area. Returns (result, index of the first piece too close, or −1)."""
         pts, off = dubins.sample_batch(starts, words, segs, turn_radius_m=self.r,
                                        step_m=self.p.sample_step_m)
-        # exact clearance of the final samples, connection by connection (> d_min + 1e-6 m)
         bad = np.empty(0, dtype=np.int64)
         if self.tree is not None:
             lines, owner = _chunks(pts[:, :2], off, _FINAL_CHUNK)
             near = self.tree.query(lines, predicate="dwithin",
-                                   distance=self.p.d_min_m + _FINAL_MARGIN_M)
+                                   distance=self.p.d_min_m + margin_m)
             bad = np.unique(owner[near[0]])
+        fail = SmoothResult(False, np.empty((0, 3)), None, -1)
         if len(bad):
-            return SmoothResult(False, np.empty((0, 3)), None, int(edge_of[pieces[bad[0]][0]]))
+            return fail, int(bad[0])
         keep = np.ones(len(pts), dtype=bool)
         keep[off[1:-1]] = False          # drop each later piece's first (duplicate) sample
         out = pts[keep].copy()
-        out[0] = cand[0]
-        out[-1] = cand[-1]
+        out[0] = first
+        out[-1] = last
         out[:, 2] = _wrap(out[:, 2])
-        out[0, 2] = cand[0, 2]
-        out[-1, 2] = cand[-1, 2]
+        out[0, 2] = first[2]
+        out[-1, 2] = last[2]
         if not self.in_bounds(out[:, :2]).all():
-            return SmoothResult(False, np.empty((0, 3)), None, int(edge_of[0]))
-        cost = float(sum(p[2] for p in pieces))
-        return SmoothResult(True, out, cost, -1)
+            return fail, -1
+        return SmoothResult(True, out, cost, -1), -1
+
+    def through(self, poses: NDArray[np.float64]) -> SmoothResult:
+        """The chain of shortest Dubins curves through the waypoint poses (k, 3), checked like
+        a smoothed path (`_final`) but with the coarse margin `_HARD_MARGIN_M` on the final
+        samples: these connections were not checked before (a smoothed path's were, with that
+        margin), and the sampled curve may miss an arc's extreme by the chord error. fail_edge
+        is the first failing connection (−1 if none)."""
+        if len(poses) < 2:
+            return SmoothResult(False, np.empty((0, 3)), None, -1)
+        length, words, segs = dubins.shortest_lengths(poses[:-1], poses[1:],
+                                                      turn_radius_m=self.r)
+        if not np.isfinite(length).all():
+            return SmoothResult(False, np.empty((0, 3)), None, -1)
+        res, bad = self._final(poses[:-1], words, segs, poses[0], poses[-1],
+                               float(length.sum()), margin_m=_HARD_MARGIN_M)
+        if bad >= 0:
+            return SmoothResult(False, np.empty((0, 3)), None, bad)
+        return res
 
     def _candidates(self, raw: list[NDArray[np.float64]]
                     ) -> tuple[NDArray[np.float64], NDArray[np.int64], NDArray[np.float64]]:

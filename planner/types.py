@@ -93,6 +93,13 @@ class PlannerOptions:
                        relief and the e_s / e_g edges, searches, and only then (the next step)
                        the bitangents and port curves of cases 2–4, pruned by the bound of the
                        path found meanwhile: a fast first path, and the same optimum.
+    quick_route        default True | paper False (not in the paper). Before the roadmap, one
+                       cheap route (planner/quick.py: a clearance-weighted grid search,
+                       string-pulled, joined by Dubins curves and checked like any path) is
+                       tried; if it is valid it is the first path, and it stays the result
+                       unless a roadmap path smooths shorter. The roadmap itself, its bound c
+                       and its schedule are unchanged (batch runs the same route, so anytime
+                       == batch at completion still holds).
     outline_tolerance_m default 0.01 | paper 0.0 (the paper's objects are given polygons).
                        An object of more than 64 vertices (a perceived outline) is planned
                        around the Douglas–Peucker simplification at this tolerance grown by
@@ -125,6 +132,7 @@ class PlannerOptions:
     terminal_edges: str = "tangent"
     rank_by_smoothed: bool = True
     defer_links: bool = True
+    quick_route: bool = True
     outline_tolerance_m: float = 0.01
     vprime_defer_factor: float = 2.0
     max_smoothing_fallbacks: int = 8
@@ -176,7 +184,8 @@ class PlannerOptions:
                    object_order="segment", deferred_vprime=False, manoeuvre_nodes=False,
                    channel_width_m=0.0, concavity_vprime=False, groups_per_step=1,
                    directed_vprime=False, edge_pruning=False, terminal_edges="all",
-                   rank_by_smoothed=False, defer_links=False, outline_tolerance_m=0.0)
+                   rank_by_smoothed=False, defer_links=False, quick_route=False,
+                   outline_tolerance_m=0.0)
 
     @classmethod
     def for_variant(cls, name: str) -> PlannerOptions:

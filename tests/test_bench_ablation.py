@@ -94,7 +94,7 @@ def test_ablation_variants() -> None:
     assert v["default"] == PlannerOptions.default() and v["paper"] == PlannerOptions.paper()
     assert v["default, sg_diameter_r=3.0"].sg_diameter_r == 3.0
     assert v["default, termination=paper"].termination == "paper"
-    assert len(v) == 2 + 14                               # one row per departure
+    assert len(v) == 2 + 15                               # one row per departure
 
 
 def test_inside_share() -> None:
@@ -115,7 +115,7 @@ def test_bench_ablate_tiny_run(tmp_path: Path, capsys) -> None:
     rows = [json.loads(x) for x in (out / "ablation.jsonl").read_text().splitlines()]
     variants = [name for name, _ in ablation_variants()]
     scenes = ablation_scenes((15,), 1, 1, robotx=False)
-    assert len(rows) == len(variants) * len(scenes) == 16 * 4
+    assert len(rows) == len(variants) * len(scenes) == 17 * 4
     assert [(r["scene"], r["variant"]) for r in rows] == [(s.name, v) for s in scenes
                                                          for v in variants]
     for r in rows:

@@ -65,7 +65,8 @@ def test_smoothing_failure_has_its_own_status(monkeypatch: pytest.MonkeyPatch, m
         return SmoothResult(ok=False, poses=np.empty((0, 3)), cost=None, fail_edge=0)
 
     monkeypatch.setattr(Smoother, "smooth", failing)
-    sc, res = _dock(mode=mode)
+    # the roadmap's paths only (the quick route would smooth its own route once more)
+    sc, res = _dock(dataclasses.replace(PlannerOptions(), quick_route=False), mode=mode)
     assert calls, "the roadmap had paths, so smoothing was tried"
     assert res.status is PlanStatus.SMOOTHING_FAILED
     assert res.cost is None and len(res.poses) == 0

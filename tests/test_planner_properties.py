@@ -119,8 +119,12 @@ def _assert_monotone(res: PlanResult) -> None:
     t = [ev.t_s for ev in res.iterations]
     assert t == sorted(t)
     assert [ev.iteration for ev in res.iterations] == list(range(1, len(t) + 1)) or not t
-    if res.found and costs:
+    # the events carry the ROADMAP's cost (the bound c); a path found only by the quick route
+    # (PlannerOptions.quick_route, planner/quick.py) has no roadmap cost
+    if res.roadmap_cost is not None and costs:
         assert costs[-1] is not None
+    if res.found and res.roadmap_cost is None:
+        assert res.profile.get("quick", 0.0) > 0.0 and res.first_path_s is not None
 
 
 @pytest.mark.parametrize("case", CHECK_CASES, ids=_id)
@@ -149,8 +153,13 @@ def test_anytime_equals_batch_to_completion(case: tuple[str, int, int, float]) -
     if batch.cost is None:
         assert anytime.cost is None
     else:
-        # same roadmap optimum; the path emitted (shortest smoothed) is never longer
-        assert anytime.roadmap_cost == pytest.approx(batch.roadmap_cost, rel=1e-6)
+        # same roadmap optimum (or none in both: the path is the quick route's, the same in
+        # both modes); the path emitted (shortest smoothed) is never longer
+        if batch.roadmap_cost is None:
+            assert anytime.roadmap_cost is None
+            assert anytime.cost == batch.cost
+        else:
+            assert anytime.roadmap_cost == pytest.approx(batch.roadmap_cost, rel=1e-6)
         assert anytime.cost <= batch.cost * (1 + 1e-6)
 
 

@@ -174,7 +174,9 @@ def test_field_leg3_has_no_path_in_the_paper_variant_but_in_ours() -> None:
     assert (res.status, res.termination) == (PlanStatus.SMOOTHING_FAILED,
                                              TerminationReason.COMPLETED)
     assert res.stats["smoothing_failures"] > 0
-    no_channels = _with(sc.params, dataclasses.replace(PlannerOptions(), channel_width_m=0.0))
+    # (the roadmap's answer: without the quick route, which finds a path here on its own)
+    no_channels = _with(sc.params, dataclasses.replace(PlannerOptions(), channel_width_m=0.0,
+                                                       quick_route=False))
     res = plan(list(sc.obstacles), sc.start, sc.goal, params=no_channels, bounds=sc.bounds)
     assert res.status is PlanStatus.NO_PATH
     ours = plan(list(sc.obstacles), sc.start, sc.goal, params=sc.params, bounds=sc.bounds)

@@ -1,0 +1,121 @@
+"""Issue 13 part 3: the quick first route (PlannerOptions.quick_route, planner/quick.py).
+
+What it must keep: every path it yields passes the independent checker; the roadmap (its cost,
+its schedule) is the same with and without it, so the result is never longer than without it;
+the same input gives the same path; the paper variant does not use it. Timings are in
+scripts/bench_robotx.py and `vvplan bench`, not here."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+import shapely
+
+from eval.formats.plans import Scenario, load_scenario
+from eval.judges.check import check_plan
+from planner import PlannerOptions, PlannerParams, plan
+from planner.quick import grid_route
+from planner.smoothing import Smoother
+from planner.termination import Deadline
+from planner.types import PlanStatus, Pose2D
+
+LEGS = Path(__file__).parent / "data" / "field_legs"
+
+
+def _quick(params: PlannerParams, on: bool) -> PlannerParams:
+    return dataclasses.replace(params, options=dataclasses.replace(params.options,
+                                                                    quick_route=on))
+
+
+def _scene(leg: int) -> Scenario:
+    return load_scenario(LEGS / f"field_leg{leg}.json")
+
+
+@pytest.mark.parametrize("leg", range(1, 10))
+def test_quick_route_leaves_the_roadmap_alone_and_never_lengthens(leg: int) -> None:
+    sc = _scene(leg)
+    on = plan(list(sc.obstacles), sc.start, sc.goal, params=_quick(sc.params, True),
+              bounds=sc.bounds)
+    off = plan(list(sc.obstacles), sc.start, sc.goal, params=_quick(sc.params, False),
+               bounds=sc.bounds)
+    assert on.status is PlanStatus.OPTIMAL and off.status is PlanStatus.OPTIMAL
+    assert check_plan(sc, on.to_json()).ok
+    assert on.roadmap_cost == off.roadmap_cost            # the roadmap did not see it
+    assert on.stats["nodes"] == off.stats["nodes"] and on.stats["edges"] == off.stats["edges"]
+    assert on.cost is not None and off.cost is not None
+    assert on.cost <= off.cost                              # the shorter of the two
+    if on.cost < off.cost:
+        assert on.profile["quick"] > 0.0
+    assert "quick" in on.profile and "quick" not in off.profile
+
+
+def test_quick_route_is_deterministic() -> None:
+    sc = _scene(3)
+    a = plan(list(sc.obstacles), sc.start, sc.goal, params=sc.params, bounds=sc.bounds)
+    b = plan(list(sc.obstacles), sc.start, sc.goal, params=sc.params, bounds=sc.bounds)
+    assert a.cost == b.cost and np.array_equal(a.poses, b.poses)
+
+
+def test_paper_variant_has_no_quick_route() -> None:
+    assert PlannerOptions.paper().quick_route is False
+    assert PlannerOptions().quick_route is True
+    sc = _scene(2)
+    p = dataclasses.replace(sc.params, options=PlannerOptions.paper())
+    res = plan(list(sc.obstacles), sc.start, sc.goal, params=p, bounds=sc.bounds)
+    assert "quick" not in res.profile
+
+
+def test_a_first_path_under_a_tight_budget_is_checked() -> None:
+    """Leg 3: the roadmap's first path takes tens of ms; with 25 ms the quick route's path is
+    what comes back, and it passes the checker like any other."""
+    sc = _scene(3)
+    res = plan(list(sc.obstacles), sc.start, sc.goal, params=sc.params, bounds=sc.bounds,
+               termination=Deadline(0.025))
+    if res.found:                                  # a loaded machine may miss even this
+        assert check_plan(sc, res.to_json()).ok
+
+
+def _grid(obstacles: list[shapely.Polygon], s: Pose2D, g: Pose2D,
+          bounds: tuple[float, float, float, float] | None = None):  # noqa: ANN202
+    polys = np.asarray(obstacles, dtype=object)
+    tree = shapely.STRtree(polys) if len(polys) else None
+    return grid_route(polys, tree, PlannerParams(), s, g, bounds)
+
+
+def test_grid_route_goes_around_an_object_and_keeps_away() -> None:
+    buoy = shapely.Point(0.0, 0.0).buffer(1.0, quad_segs=8)
+    s, g = Pose2D(-30.0, 0.0, 0.0), Pose2D(30.0, 0.0, 0.0)
+    route = _grid([buoy], s, g)
+    assert route is not None
+    assert np.allclose(route.poses[0], s.as_tuple()) and np.allclose(route.poses[-1],
+                                                                      g.as_tuple())
+    line = shapely.LineString(route.poses[:, :2])
+    assert line.distance(buoy) > PlannerParams().d_min_m        # the guide keeps d_min
+    for piece in route.pieces:                                 # raw pieces sampled ≤ 0.5 m
+        assert np.all(np.hypot(*np.diff(piece[:, :2], axis=0).T) <= 0.5 + 1e-9)
+    # chained Dubins curves through its corners: valid like any path
+    sm = Smoother(np.asarray([buoy], dtype=object), PlannerParams(),
+                  lambda xy: np.ones(len(xy), dtype=bool)).through(route.poses)
+    assert sm.ok and sm.cost is not None and sm.cost >= 60.0
+
+
+def test_grid_route_is_none_when_the_goal_is_walled_in() -> None:
+    box = shapely.box(-10, -10, 10, 10).difference(shapely.box(-8, -8, 8, 8))
+    assert _grid([box], Pose2D(-30.0, 0.0, 0.0), Pose2D(0.0, 0.0, 0.0)) is None
+
+
+def test_through_rejects_a_curve_that_grazes_d_min() -> None:
+    """A left turn whose arc comes exactly d_min from a wall: the 0.05 m samples miss the arc's
+    extreme by ~1e-4 m, so `through` checks with the coarse margin, not 1e-6 m."""
+    wall = shapely.box(4, -30, 6, 30)
+    sm = Smoother(np.asarray([wall], dtype=object), PlannerParams(),
+                  lambda xy: np.ones(len(xy), dtype=bool))
+    r = PlannerParams().turn_radius_m
+    poses = np.array([[0.0, 0.0, 0.0], [0.0, 2.0 * r, math.pi]])    # a half circle, x ≤ r
+    assert not sm.through(poses).ok
+    poses_far = poses - np.array([0.5, 0.0, 0.0])
+    assert sm.through(poses_far).ok
