@@ -77,6 +77,7 @@ from numpy.typing import NDArray
 
 from planner.escape import can_escape, manoeuvres, near_groups, turning_circles_blocked
 from planner.geometry import (
+    BoundsTest,
     BuildCancelled,
     CollisionChecker,
     Obstacles,
@@ -273,7 +274,8 @@ class _Query:
                  "edges": 0 if rm is None else rm.n_edges,
                  "iterations": self.iteration,
                  "manoeuvre_nodes": self.manoeuvre_nodes}
-        em = self._best()
+        invalid = status in (PlanStatus.INVALID_START, PlanStatus.INVALID_GOAL)
+        em = None if invalid else self._best()
         found = em is not None
         if status in (PlanStatus.OPTIMAL, PlanStatus.NO_PATH):
             status = PlanStatus.OPTIMAL if found else PlanStatus.NO_PATH
@@ -292,6 +294,12 @@ class _Query:
         self.cond.start()
         p = self.p
         pl = self.pl
+        # the smoother (and the quick route) need only the outlines and the operating area:
+        # the quick route runs before the buffers and groups are built
+        self.smoother = Smoother(np.asarray(pl._outlines, dtype=object), p,
+                                 BoundsTest(pl.bounds))
+        if p.options.quick_route and self._valid(self.start) and self._valid(self.goal):
+            self._quick()
         t = self.clock()
         if pl._base is None:
             pl._base = Obstacles(pl._outlines, p, self.start, self.goal)
@@ -321,9 +329,6 @@ class _Query:
         self.profile["buffer"] += self.clock() - t
         self.rm = Roadmap(obs, self.checker, p, self.start, self.goal, profile=self.profile,
                           clock=self.clock, edge_cache=pl.edge_cache)
-        self.smoother = Smoother(obs.polys, p, self.checker.in_bounds)
-        if p.options.quick_route:
-            self._quick()
         t = self.clock()
         for key, pose in ((0, self.start), (1, self.goal)):
             if p.options.manoeuvre_nodes and turning_circles_blocked(
@@ -349,8 +354,8 @@ class _Query:
         through = self.smoother.through
         sm = through(np.array([self.start.as_tuple(), self.goal.as_tuple()]))
         if not sm.ok and not cancel():
-            route = grid_route(self.obs.polys, self.smoother.tree, self.p, self.start,
-                               self.goal, self.pl.bounds, cancel, self.checker.in_bounds)
+            route = grid_route(self.smoother.polys, self.smoother.tree, self.p, self.start,
+                               self.goal, self.pl.bounds, cancel, self.smoother.in_bounds)
             if route is not None and not cancel():
                 if route.poses is not None:
                     sm = through(route.poses)
@@ -369,6 +374,15 @@ class _Query:
                               or (q.cost is not None and q.cost < em.cost)):
             return q
         return em
+
+    def _valid(self, pose: Pose2D) -> bool:
+        """Start / goal test of `_run_query` (clearance > d_min, inside the area), before the
+        obstacle set is built: a quick route is only tried between valid terminals."""
+        if not self._inside(pose):
+            return False
+        tree = self.smoother.tree
+        return tree is None or not len(tree.query(shapely.Point(pose.x, pose.y),
+                                                  predicate="dwithin", distance=self.p.d_min_m))
 
     def _inside(self, pose: Pose2D) -> bool:
         b = self.pl.bounds

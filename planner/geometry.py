@@ -624,6 +624,24 @@ class Obstacles:
         return grp
 
 
+class BoundsTest:
+    """xy (n, 2) → inside the operating area (xmin, ymin, xmax, ymax), 1e-9 m slack; all True
+    without bounds."""
+
+    def __init__(self, bounds: tuple[float, float, float, float] | None) -> None:
+        self.bounds = bounds
+        if bounds is not None:
+            tol = 1e-9
+            x0, y0, x1, y1 = bounds
+            self._lo = np.array([x0 - tol, y0 - tol])
+            self._hi = np.array([x1 + tol, y1 + tol])
+
+    def __call__(self, xy: NDArray[np.float64]) -> NDArray[np.bool_]:
+        if self.bounds is None:
+            return np.ones(len(xy), dtype=bool)
+        return np.asarray(((xy >= self._lo) & (xy <= self._hi)).all(axis=1))
+
+
 class CollisionChecker:
     """Edge validity against B′ with lazy AABB → polygon refinement (Alg. 3, CD).
 
@@ -643,10 +661,7 @@ class CollisionChecker:
                  bounds: tuple[float, float, float, float] | None):
         self.obs = obstacles
         self.bounds = bounds
-        if bounds is not None:
-            tol = 1e-9
-            x0, y0, x1, y1 = bounds
-            self._bounds_lo_hi = (np.array([x0 - tol, y0 - tol]), np.array([x1 + tol, y1 + tol]))
+        self.in_bounds = BoundsTest(bounds)
         self._aabb_tree = obstacles.aabb_tree
         self.piece_m = max(10.0, 5.0 * obstacles.db)   # measured best of 10 / 25 / 50 m
         self._refined = np.zeros(obstacles.n_groups, dtype=bool)
@@ -668,12 +683,6 @@ class CollisionChecker:
         self._refined[new] = True
         self._poly_tree = None
         self.refinements += len(new)
-
-    def in_bounds(self, xy: NDArray[np.float64]) -> NDArray[np.bool_]:
-        if self.bounds is None:
-            return np.ones(len(xy), dtype=bool)
-        lo, hi = self._bounds_lo_hi
-        return np.asarray(((xy >= lo) & (xy <= hi)).all(axis=1))
 
     def free_polylines(self, points_xy: NDArray[np.float64], offsets: NDArray[np.int64]
                        ) -> NDArray[np.bool_]:
