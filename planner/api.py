@@ -298,7 +298,13 @@ class _Query:
         # the quick route runs before the buffers and groups are built
         self.smoother = Smoother(np.asarray(pl._outlines, dtype=object), p,
                                  BoundsTest(pl.bounds))
-        if p.options.quick_route and self._valid(self.start) and self._valid(self.goal):
+        # invalid terminals are answered before the obstacle set is built (same test as
+        # `_run_query`'s, on the outlines' STRtree)
+        if not self._valid(self.start):
+            return self._result(PlanStatus.INVALID_START, TerminationReason.COMPLETED)
+        if not self._valid(self.goal):
+            return self._result(PlanStatus.INVALID_GOAL, TerminationReason.COMPLETED)
+        if p.options.quick_route:
             self._quick()
         t = self.clock()
         if pl._base is None:
@@ -320,10 +326,6 @@ class _Query:
         p = self.p
         pl = self.pl
         obs = self.obs
-        if obs.clearance(self.start.x, self.start.y) <= p.d_min_m or not self._inside(self.start):
-            return self._result(PlanStatus.INVALID_START, TerminationReason.COMPLETED)
-        if obs.clearance(self.goal.x, self.goal.y) <= p.d_min_m or not self._inside(self.goal):
-            return self._result(PlanStatus.INVALID_GOAL, TerminationReason.COMPLETED)
         t = self.clock()
         self.checker = CollisionChecker(obs, refine_all=self.mode == "batch", bounds=pl.bounds)
         self.profile["buffer"] += self.clock() - t
@@ -376,8 +378,8 @@ class _Query:
         return em
 
     def _valid(self, pose: Pose2D) -> bool:
-        """Start / goal test of `_run_query` (clearance > d_min, inside the area), before the
-        obstacle set is built: a quick route is only tried between valid terminals."""
+        """Start / goal test (clearance to the outlines > d_min, inside the area), before the
+        obstacle set is built."""
         if not self._inside(pose):
             return False
         tree = self.smoother.tree
