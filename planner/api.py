@@ -306,6 +306,8 @@ class _Query:
             return self._result(PlanStatus.INVALID_GOAL, TerminationReason.COMPLETED)
         if p.options.quick_route:
             self._quick()
+            if self.mode == "anytime" and self.cond():
+                return self._interrupted()     # out of time: the quick path (if any)
         t = self.clock()
         if pl._base is None:
             pl._base = Obstacles(pl._outlines, p, self.start, self.goal)

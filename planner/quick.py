@@ -6,7 +6,9 @@ deadline wants *a* valid path in a few milliseconds (OMPL's BIT* has one in 2–
 the roadmap the planner tries one cheap route:
 
 1. an occupancy grid over the bounding box of n_s and n_g padded by `_PAD_DSAFE` · d_safe
-   + 2r (clipped to the operating area), cell size h chosen so the box has ≤ `_MAX_CELLS` cells
+   + 2r (clipped to the operating area), the search confined to a corridor around the segment
+   n_s – n_g (half-width `_CORRIDOR` · |n_s n_g|, at least the padding), cell size h chosen
+   so the corridor has ≤ `_MAX_CELLS` cells
    (never below `_MIN_CELL_M`); obstacle boundaries are sampled every h/2 and their cells
    marked; a Euclidean distance transform gives each cell's clearance, under-estimated by h
    (sample spacing and cell size), so a free cell is one whose estimated clearance exceeds
@@ -49,9 +51,10 @@ from planner import dubins
 from planner.geometry import collision_step_m, dubins_polylines
 from planner.types import PlannerParams, Pose2D
 
-_MAX_CELLS = 8_000       # cells in the search box (the cell size grows with the box)
+_MAX_CELLS = 5_000       # cells in the corridor (the cell size grows with it)
 _MIN_CELL_M = 0.2        # finest cell (m)
 _PAD_DSAFE = 2.0         # box padding: _PAD_DSAFE · d_safe + 2r around the route's ends
+_CORRIDOR = 0.3          # corridor half-width as a share of |n_s n_g| (at least the padding)
 _MARGIN_M = 0.05         # clearance above d_min a grid cell needs to be free (m)
 _AWAY = 4.0              # weight of the d_safe band in the step cost
 _LEAD_R = 1.0            # lead-out / lead-in straight length, in turn radii
@@ -114,10 +117,18 @@ def _headings(xy: NDArray[np.float64], fixed: NDArray[np.float64], r: float,
     inb = in_bounds(pts)
     if not inb.all():
         ok[np.repeat(np.arange(len(a)), np.diff(off))[~inb]] = False
-    if tree is not None:
-        lines = shapely.linestrings(pts, indices=np.repeat(np.arange(len(a)), np.diff(off)))
-        hit = tree.query(lines, predicate="dwithin", distance=d_m)[0]
-        ok[hit] = False
+    cnt = np.diff(off)
+    if tree is not None and (cnt >= 2).any():
+        long = np.repeat(cnt >= 2, cnt)              # a zero-length curve is its point
+        curve, dense = np.unique(np.repeat(np.arange(len(a)), cnt)[long], return_inverse=True)
+        hit = tree.query(shapely.linestrings(pts[long], indices=dense), predicate="dwithin",
+                         distance=d_m)[0]
+        ok[curve[hit]] = False
+        short = np.flatnonzero(cnt < 2)
+        if len(short):
+            near = tree.query(shapely.points(pts[off[short]]), predicate="dwithin",
+                              distance=d_m)[0]
+            ok[short[near]] = False
     L = np.where(ok, length, np.inf).reshape(n - 1, 3, 3)
     cost = np.zeros(3)
     back = np.zeros((n - 1, 3), dtype=np.int64)
@@ -178,6 +189,17 @@ class _Grid:
         # centre of its cell, and boundary samples are h/2 apart); obstacles outside the box
         # are ignored here (the smoother's exact check sees them)
         self.clear = dist - h
+
+    def segment_distance(self, p: NDArray[np.float64], q: NDArray[np.float64]
+                         ) -> NDArray[np.float64]:
+        """Distance (m) of every cell centre to the segment p–q."""
+        x = self.lo[0] + (np.arange(self.shape[0]) + 0.5) * self.h
+        y = self.lo[1] + (np.arange(self.shape[1]) + 0.5) * self.h
+        dx, dy = x[:, None] - p[0], y[None, :] - p[1]
+        d = q - p
+        dd = float(d @ d)
+        t = np.clip((dx * d[0] + dy * d[1]) / dd, 0.0, 1.0) if dd > 0 else np.zeros_like(dx)
+        return np.asarray(np.hypot(dx - t * d[0], dy - t * d[1]))
 
     def cell(self, xy: NDArray[np.float64]) -> tuple[int, int]:
         ij = np.floor((xy - self.lo) / self.h).astype(np.int64)
@@ -310,12 +332,16 @@ def grid_route(polys: NDArray[np.object_], tree: shapely.STRtree | None, params:
         hi = np.minimum(hi, [bounds[2], bounds[3]])
         if not (lo < hi).all():
             return None
-    area = float(np.prod(hi - lo))
+    # the search is confined to a corridor around the segment n_s – n_g (half-width
+    # max(pad, _CORRIDOR · |n_s n_g|)); the cell size comes from the corridor's area
+    dist_sg = float(np.hypot(*(g - s)))
+    half_w = max(pad, _CORRIDOR * dist_sg)
+    area = min(float(np.prod(hi - lo)), 2.0 * half_w * (dist_sg + 2.0 * half_w))
     h = max(_MIN_CELL_M, math.sqrt(area / _MAX_CELLS))
     grid = _Grid(polys, tree, lo, hi, h)
     if cancelled is not None and cancelled():
         return None
-    free = grid.clear > d_need
+    free = (grid.clear > d_need) & (grid.segment_distance(s, g) <= half_w)
     d_lead = params.d_min_m + _LEAD_MARGIN_M
     ps = _lead(grid, free, tree, s, us, r, d_lead)
     pg = _lead(grid, free, tree, g, -ug, r, d_lead)

@@ -274,6 +274,21 @@ class Smoother:
                                                       turn_radius_m=self.r)
         if not np.isfinite(length).all():
             return SmoothResult(False, np.empty((0, 3)), None, -1)
+        if self.tree is not None:
+            # coarse first (straights exact, arcs as chords of sagitta ≤ 1 cm): most blocked
+            # chains fail here, before the 0.05 m samples are made
+            pts, off = dubins_polylines(poses[:-1], words, segs, turn_radius_m=self.r,
+                                        step_m=self.step)
+            cnt = np.diff(off)
+            long = np.repeat(cnt >= 2, cnt)           # a zero-length piece is its point
+            owner = np.repeat(np.arange(len(segs)), cnt)[long]
+            if len(owner):
+                piece, dense = np.unique(owner, return_inverse=True)
+                lines = shapely.linestrings(pts[long], indices=dense)
+                hit = self.tree.query(lines, predicate="dwithin",
+                                      distance=self.p.d_min_m + _HARD_MARGIN_M - 0.01)[0]
+                if len(hit):
+                    return SmoothResult(False, np.empty((0, 3)), None, int(piece[hit.min()]))
         res, bad = self._final(poses[:-1], words, segs, poses[0], poses[-1],
                                float(length.sum()), margin_m=_HARD_MARGIN_M)
         if bad >= 0:
