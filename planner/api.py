@@ -2,6 +2,13 @@
 
 Batch: every group is refined and added at once, then A* and smoothing.
 
+Both modes first test the terminals (clearance to the outlines > d_min, inside the area) and,
+with options.quick_route, try one cheap route before the obstacle set is built (planner/quick.py:
+the direct Dubins curve, else a grid route joined by Dubins curves; checked like any path). A
+valid one is the first path; the roadmap below never sees it, and the result is the shorter of
+it and the roadmap's smoothed path (`_best`), so the roadmap, its bound c and anytime == batch
+at completion are as without it.
+
 Every departure from the paper below is a PlannerOptions field (planner/types.py: ours and the
 paper's value side by side); `PlannerParams.for_variant("paper")` switches them all off.
 
