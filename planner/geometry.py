@@ -80,7 +80,10 @@ _FIRST_GROW_M = 0.3
 # Groups of more objects than this unite their buffers chunk by chunk, polling the termination
 # condition in between (issue 13 part 4: a 1500-object group of a 2000-object map takes ~0.25 s
 # per union, which a 300 ms budget cannot wait for).
-_UNION_CHUNK = 128
+_UNION_SINGLE = 128    # a group of up to this many objects is united in one call (exactly as
+                       # one union_all: same rings, same plans)
+_UNION_CHUNK = 32      # objects per piece of a larger group's union (a few ms each)
+_UNION_FAN = 4         # pieces united at a time, level by level
 
 
 class BuildCancelled(Exception):
@@ -221,36 +224,55 @@ class Group:
             self._static[key] = make()
         return cast(_T, self._static[key])
 
-    def _union(self, key: str, parts: NDArray[np.object_]) -> shapely.Geometry:
-        """union_all(parts); for a group of many objects in chunks of `_UNION_CHUNK`, polling
-        `Obstacles.cancelled` between them (raises BuildCancelled; the chunks done are kept
-        in `static`, so the next query on the map goes on from there)."""
-        if len(parts) <= _UNION_CHUNK:
-            return shapely.union_all(parts) if len(parts) > 1 else parts[0]
-        done = cast(list[shapely.Geometry], self._static.setdefault(key + "_chunks", []))
-        for c0 in range(len(done) * _UNION_CHUNK, len(parts), _UNION_CHUNK):
-            if self._obs.cancelled():
+    def _union(self, key: str, n: int, part: Callable[[int, int], NDArray[np.object_]]
+               ) -> shapely.Geometry:
+        """union_all of the n parts `part(0, n)`. A group of more than `_UNION_SINGLE` objects
+        is united in pieces so that `Obstacles.cancelled` is polled every few ms (raises
+        BuildCancelled): parts are made and united `_UNION_CHUNK` at a time, then those unions
+        `_UNION_FAN` at a time, level by level, until one is left. The levels done are kept in
+        `static`, so the next query on the map goes on from there."""
+        if n <= _UNION_SINGLE:
+            parts = part(0, n)
+            return shapely.union_all(parts) if n > 1 else parts[0]
+        st = cast(dict[str, Any], self._static.setdefault(key + "_chunks",
+                                                         {"pos": 0, "levels": [[]]}))
+        levels = cast(list[list[shapely.Geometry]], st["levels"])
+        cancelled = self._obs.cancelled
+        while st["pos"] < n:
+            if cancelled():
                 raise BuildCancelled
-            done.append(shapely.union_all(parts[c0:c0 + _UNION_CHUNK]))
-        if self._obs.cancelled():
-            raise BuildCancelled
-        out = shapely.union_all(np.asarray(done, dtype=object))
+            lo = int(st["pos"])
+            hi = min(n, lo + _UNION_CHUNK)
+            levels[0].append(shapely.union_all(part(lo, hi)))
+            st["pos"] = hi
+        k = 0
+        while len(levels[k]) > 1:
+            if k + 1 == len(levels):
+                levels.append([])
+            cur, nxt = levels[k], levels[k + 1]
+            while len(nxt) < -(-len(cur) // _UNION_FAN):
+                if cancelled():
+                    raise BuildCancelled
+                i = len(nxt) * _UNION_FAN
+                nxt.append(shapely.union_all(np.asarray(cur[i:i + _UNION_FAN], dtype=object)))
+            k += 1
         del self._static[key + "_chunks"]
-        return out
+        return levels[k][0]
 
     @property
     def b(self) -> shapely.Geometry:
         """Union of the objects' d_safe buffers."""
         def make() -> shapely.Geometry:
-            return self._union("b", self._obs.b_of(self.objects))
+            return self._union("b", len(self.objects),
+                               lambda lo, hi: self._obs.b_of(self.objects[lo:hi]))
         return self._get("b", make)
 
     @property
     def k(self) -> shapely.Geometry:
         """Union of the K buffers (Voronoi sites)."""
         obs = self._obs
-        return self._get("k", lambda: self._union("k", grow(
-            obs.polys[self.objects], obs.dk, obs.params.buffer_quad_segs)))
+        return self._get("k", lambda: self._union("k", len(self.objects), lambda lo, hi: grow(
+            obs.polys[self.objects[lo:hi]], obs.dk, obs.params.buffer_quad_segs)))
 
     @cached_property
     def k_relieved(self) -> shapely.Geometry:

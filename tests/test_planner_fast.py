@@ -95,7 +95,7 @@ def test_first_paths_found_before_the_links_pass_the_checker() -> None:
 
 
 def _grid() -> list[shapely.Polygon]:
-    """150 small squares 3 m apart: their d_safe buffers make ONE group (> _UNION_CHUNK)."""
+    """150 small squares 3 m apart: their d_safe buffers make ONE group (> _UNION_SINGLE)."""
     return [shapely.box(x, y, x + 0.6, y + 0.6)
             for x in np.arange(0.0, 30.0, 3.0) for y in np.arange(0.0, 45.0, 3.0)]
 
@@ -105,21 +105,25 @@ def test_a_large_group_is_built_in_chunks_that_poll_the_deadline() -> None:
     an interrupted build keeps its chunks, and the next query on the map finishes it and plans
     exactly what a cold planner plans."""
     from planner import VVPlanner
-    from planner.geometry import _UNION_CHUNK
+    from planner.geometry import _UNION_SINGLE
     from planner.termination import Deadline
 
     polys = _grid()
-    assert len(polys) > _UNION_CHUNK
+    assert len(polys) > _UNION_SINGLE
     box = (-60.0, -60.0, 90.0, 110.0)
     s, g = Pose2D(-30.0, 20.0, 0.0), Pose2D(60.0, 20.0, 0.0)
-    warm = VVPlanner(polys, bounds=box)
+    # the roadmap's build is what is tested: without the quick route, which would spend the
+    # 0.5 ms before the obstacle set is built
+    warm = VVPlanner(polys, PlannerParams(options=PlannerOptions(quick_route=False)),
+                     bounds=box)
     cut = warm.plan(s, g, termination=Deadline(0.0005))
     assert cut.status is PlanStatus.INTERRUPTED
     static = warm._base._group_static[0] if warm._base is not None else {}
     # the direct curve crosses the grid, so its check builds the group: cancelled in there
     assert "b" not in static and "b_chunks" in static   # the union was not finished ...
     full = warm.plan(s, g)                         # ... and is finished by the next query
-    cold = VVPlanner(polys, bounds=box).plan(s, g)
+    cold = VVPlanner(polys, PlannerParams(options=PlannerOptions(quick_route=False)),
+                     bounds=box).plan(s, g)
     assert full.status is cold.status is PlanStatus.OPTIMAL
     assert full.cost == cold.cost and np.array_equal(full.poses, cold.poses)
     assert "b" in static and "b_chunks" not in static
