@@ -107,7 +107,13 @@ def _free(obs: Obstacles, p: Pose2D, turn_radius_m: float,
         blocked[np.unique(owner_pt[out])] = True
     gids = near_groups(obs, p, rho + 1.0)
     if len(gids):
-        polys = [obs.group(int(g)).b_prime.buffer(-extra) for g in gids]
+        # B′ cut to the square of half-side ρ + 1 m around p before it is shrunk: every
+        # motion lies within ρ of p, and the clip edges (≥ ρ + 1 − extra away) stay out of
+        # reach, so the test is the same while a large group's B′ is not shrunk whole
+        x, y, h = p.x, p.y, rho + 1.0
+        box = shapely.box(x - h, y - h, x + h, y + h)
+        polys = [shapely.intersection(obs.group(int(g)).b_prime, box).buffer(-extra)
+                 for g in gids]
         polys = [q for q in polys if not q.is_empty]
         if polys:
             tree = shapely.STRtree(polys)
