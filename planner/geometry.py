@@ -268,6 +268,11 @@ class Group:
         return self._get("b", make)
 
     @property
+    def b_boundary(self) -> shapely.Geometry:
+        """∂b (kept with b: V′ ports are the V′ points on it)."""
+        return self._get("b_boundary", lambda: self.b.boundary)
+
+    @property
     def k(self) -> shapely.Geometry:
         """Union of the K buffers (Voronoi sites)."""
         obs = self._obs

@@ -388,7 +388,7 @@ def _finish(group: Group, a: NDArray[np.float64], b: NDArray[np.float64],
         seg, bridge = seg[ok], bridge[ok]
     if not len(seg):
         return EMPTY
-    on_b = _on_boundary(group.b, pts, np.unique(seg))
+    on_b = _on_boundary(group.b, pts, np.unique(seg), group.b_boundary)
     if bridge.any():
         seg, bridge = _prune_bridges(pts, seg, bridge, on_b)
     if not len(seg):
@@ -421,12 +421,20 @@ def _unique_rows(key: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray
     return srt[new], inv
 
 
-def _on_boundary(geom: shapely.Geometry, pts: NDArray[np.float64], idx: NDArray[np.int64]
-                 ) -> NDArray[np.bool_]:
-    """distance(∂geom, pts[i]) < 1e-6 for i in idx, False elsewhere."""
+def _on_boundary(geom: shapely.Geometry, pts: NDArray[np.float64], idx: NDArray[np.int64],
+                 boundary: shapely.Geometry | None = None) -> NDArray[np.bool_]:
+    """distance(∂geom, pts[i]) < 1e-6 for i in idx, False elsewhere (`boundary`: ∂geom if
+    known). A prepared `dwithin` screens the points; the exact distance decides the few near."""
     out = np.zeros(len(pts), dtype=bool)
     if len(idx):
-        out[idx] = shapely.distance(geom.boundary, shapely.points(pts[idx])) < 1e-6
+        bd = geom.boundary if boundary is None else boundary
+        shapely.prepare(bd)
+        p = shapely.points(pts[idx])
+        near = shapely.dwithin(bd, p, 2e-6)
+        sel = np.flatnonzero(near)
+        if len(sel):
+            near[sel] = shapely.distance(bd, p[sel]) < 1e-6
+        out[idx] = near
     return out
 
 
