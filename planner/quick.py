@@ -8,8 +8,7 @@ the roadmap the planner tries one cheap route:
 1. an occupancy grid over the bounding box of n_s and n_g padded by `_PAD_DSAFE` · d_safe
    + 2r (clipped to the operating area), the search confined to a corridor around the segment
    n_s – n_g (half-width `_CORRIDOR` · |n_s n_g|, at least the padding), cell size h chosen
-   so the corridor has ≤ `_MAX_CELLS` cells
-   (never below `_MIN_CELL_M`); obstacle boundaries are sampled every h/2 and their cells
+   so the corridor has ≤ `_MAX_CELLS` cells (never below `_MIN_CELL_M`); obstacle boundaries are sampled every h/2 and their cells
    marked; a Euclidean distance transform gives each cell's clearance, under-estimated by h
    (sample spacing and cell size), so a free cell is one whose estimated clearance exceeds
    d_min + `_MARGIN_M`;
@@ -25,11 +24,13 @@ the roadmap the planner tries one cheap route:
    straight pieces, like the roadmap's bitangents;
 5. corner headings for a chain of shortest Dubins curves through the corners (`_headings`).
 
-The result is a list of raw sampled pieces (x, y, ψ) for `planner.smoothing.Smoother`, which
-joins them by Dubins curves and checks the final samples with exact distances to the original
-obstacles: the first path is checked like any other. The grid is only a guide; nothing here is
-trusted for validity. `None` when no route exists on the grid (a gap narrower than the grid
-resolves, a start boxed in): the roadmap then finds the first path as before.
+The result (`Route`) is the corner poses for `planner.smoothing.Smoother.through` (a chain of
+Dubins curves, checked on its final samples with exact distances to the obstacles), or — when
+no chain through the corners is clear — the raw sampled pieces (x, y, ψ) for
+`Smoother.smooth`: the first path is checked like any other. The grid is only a guide; nothing
+here is trusted for validity. `None` when no route exists on the grid (a gap narrower than the
+grid resolves, a start boxed in): the roadmap then finds the first path as before. Parameters
+were chosen on the RobotX scenes and random draws other than the benchmark's seeds.
 
 Deterministic: a fixed grid, scipy's Dijkstra on a fixed node order.
 """
