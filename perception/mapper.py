@@ -36,6 +36,7 @@ from perception.segment import (
     persistent_cells,
     planning_polygon,
     segment_cells,
+    with_pose_margin,
 )
 from perception.tracking import IdTracker
 from perception.types import Obstacle, ObstacleMap, ScanStats
@@ -269,7 +270,7 @@ class ObstacleMapper:
         segments = segment_cells(cells, p)
         confirm_ns = int(p.confirm_s * 1e9)
         segments = [s for s in segments if t - s.first_ns >= confirm_ns]
-        raws = [complete_occlusion(self._outline(s), s, p) for s in segments]
+        raws = [with_pose_margin(complete_occlusion(self._outline(s), s, p), s, p) for s in segments]
         ids, firsts = self._tracker.assign(raws, [s.first_ns for s in segments], t)
         planned = [planning_polygon(raw, p, large=self._is_large(s)) for raw, s in zip(raws, segments, strict=True)]
         obstacles = [

@@ -119,6 +119,11 @@ class PerceptionParams:
     lidar_hfov_deg: float = 200.0
     """Horizontal field of view centred on the sensor's x axis (degrees): our four lidars 200°,
     a spinning lidar 360°. Outside it no ray was cast, so nothing there is seen through."""
+    lidar_azimuth_step_deg: float = 0.4
+    """Azimuth step between a ring's samples (degrees; our lidars and VRX's: 0.4°). Sets how
+    many returns one ring crossing of a solid surface leaves in a cell at range r,
+    cell_size_m / (r · step): 5.7 at 5 m, 1 at 29 m (the unrepeated-returns test below).
+    Declared as sensors.lidar.azimuth_step_deg."""
 
     # --- segmentation and polygons ----------------------------------------------------------
     segmentation: Segmentation = "components"
@@ -131,6 +136,19 @@ class PerceptionParams:
     """Components with fewer occupied cells are dropped."""
     min_object_hits: int = 5
     """Components with fewer lidar returns in total are dropped (stray persistent noise)."""
+    unrepeated_returns_test: bool = True
+    """Drop an object whose occupied cells hold on average fewer returns than ONE ring crossing
+    of a solid surface leaves in a cell at the object's mean range r̄ (cell_size_m / (r̄ ·
+    lidar_azimuth_step_deg)): no surface, only single returns that never repeated in place
+    (perception.segment.unrepeated_returns). Why it is needed: airborne spray ahead of or
+    beside the vessel is hit by the lowest beams at the edge of their blind zone (a column of
+    height z at horizontal range d is crossed by no beam when d < (sensor height − z) /
+    tan(−lowest elevation): 3-6 m for the VRX lidar at 1.8 m), and as the vessel closes in it
+    is neither hit again nor seen through, so neither free space nor confirm_s removes it.
+    Measured on the noise matrix's tuning seeds 1-10 (harshest row, maps every second, dock +
+    field): 136 such phantoms, all within 5 m of the track, 1.0-1.7 returns per cell at 3-16 m;
+    the real objects that hold as few returns per cell are the dock top's and far buoys'
+    fragments seen at 17-80 m, where one ring crossing leaves fewer than 1.7 returns."""
     occlusion_completion: bool = True
     """Sweep small objects' outlines away from the sensor to cover their unseen far side
     (perception.segment.complete_occlusion): without it a Ø 0.99 m ball seen from one side is
@@ -199,6 +217,18 @@ class PerceptionParams:
     Measured on the dock logs (same seed with INS noise on and off): the bay walls' returns
     moved by σ 0.016-0.034 m, position and heading error in about equal parts, at most 0.05-0.13
     m into the bay; without pose noise they lay within 0.024 m of the walls."""
+    pose_margin_sigmas: float = 3.0
+    """Planning polygons are grown by this many standard deviations of the map offset an
+    object inherits from the pose error (perception.segment.pose_margin_m): an object seen for
+    T seconds is placed at the mean of the pose error over T, which for a Gauss-Markov GNSS
+    (σ = pose_sigma_m, correlation τ = pose_correlation_s) has per-axis standard deviation
+    σ_δ = σ · sqrt(g(T/τ)), g(x) = 2/x − 2(1 − e^(−x))/x² (≈ 2τ/T for T ≫ τ; a white GNSS
+    is taken as τ = 0.05 s, half the 10 Hz fix period). 3 σ_δ covers 99 % of a 2-D Gaussian
+    offset (Rayleigh radius 3.03 σ_δ). Harshest noise row (σ 0.3 m, τ 10 s): 0.47 m for the
+    dock seen 60 s, 0.38 m for a buoy seen 100 s; the shipped RTK logs (σ 0.02 m, white):
+    ≤ 0.003 m for anything seen over 1 s. Chosen on the noise matrix's tuning seeds 1-10 (dock
+    containment, polygon + 0.2 m: the dock outline missed its footprint by 0.35-0.67 m, of which
+    the offset explains part and the face trim's spread the rest). 0: no margin."""
     pose_correlation_s: float = 0.0
     """Correlation time of the GNSS position error (s; 0: white per fix, our RTK logs). A
     standalone GNSS wanders over ~10 s: the returns of a face seen for T seconds then hold only
@@ -256,6 +286,7 @@ class PerceptionParams:
             "miss_range_m",
             "miss_azimuth_bin_deg",
             "lidar_hfov_deg",
+            "lidar_azimuth_step_deg",
         )
         for name in positive:
             if not getattr(self, name) > 0:
@@ -285,6 +316,7 @@ class PerceptionParams:
             "wake_max_height_m",
             "miss_evidence",
             "miss_margin_m",
+            "pose_margin_sigmas",
         )
         for name in nonneg:
             if not getattr(self, name) >= 0:
@@ -343,9 +375,10 @@ class PerceptionParams:
         lidar = sensors.get("lidar") or {}
         if not isinstance(lidar, dict):
             raise ValueError("sensors.lidar must be an object {beams, vfov_deg, hfov_deg}")
-        bad = sorted(set(lidar) - {"beams", "vfov_deg", "hfov_deg", "range_sigma_m"})
+        bad = sorted(set(lidar) - {"beams", "vfov_deg", "hfov_deg", "range_sigma_m", "azimuth_step_deg"})
         if bad:
-            raise ValueError(f"unknown sensors.lidar key(s) {bad}; known: beams, vfov_deg, hfov_deg, range_sigma_m")
+            raise ValueError(f"unknown sensors.lidar key(s) {bad}; known: beams, vfov_deg, hfov_deg, "
+                             "range_sigma_m, azimuth_step_deg")
         if "beams" in lidar:
             values["lidar_beams"] = int(lidar["beams"])
         if "vfov_deg" in lidar:
@@ -353,6 +386,8 @@ class PerceptionParams:
             values["lidar_vfov_min_deg"], values["lidar_vfov_max_deg"] = lo, hi
         if "hfov_deg" in lidar:
             values["lidar_hfov_deg"] = float(lidar["hfov_deg"])
+        if "azimuth_step_deg" in lidar:
+            values["lidar_azimuth_step_deg"] = float(lidar["azimuth_step_deg"])
         values.update(overrides)
         return cls.from_dict(values)
 

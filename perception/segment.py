@@ -162,6 +162,10 @@ def segment_cells(cells: OccupiedCells, params: PerceptionParams) -> list[Segmen
             n_hits = int(cells.hits[osel].sum())
             if n_hits < params.min_object_hits:
                 continue
+            if params.unrepeated_returns_test and unrepeated_returns(
+                n_hits, int(osel.size), float(cells.range_sum[osel].sum()), params
+            ):
+                continue
             ext, sup = records(fx[fsel].astype(np.int64) + x0, fy[fsel].astype(np.int64) + y0)
             segments.append(
                 Segment(
@@ -179,6 +183,21 @@ def segment_cells(cells: OccupiedCells, params: PerceptionParams) -> list[Segmen
             )
     segments.sort(key=lambda s: (int(s.cells_ix.min()), int(s.cells_iy.min())))
     return segments
+
+
+def unrepeated_returns(n_hits: int, n_cells: int, range_sum_m: float, params: PerceptionParams) -> bool:
+    """True when an object's occupied cells hold on average fewer returns than one ring
+    crossing of a solid surface leaves in a cell at the object's mean horizontal range r̄:
+    cell_size_m / (r̄ · lidar_azimuth_step_deg) (≥ 1 return). A surface seen for confirm_s is
+    crossed by a ring scan after scan and piles up many times that; single returns that never
+    repeated in place (airborne spray the vessel closes in on, unseen under its lowest beams)
+    do not. Far objects (beyond ~29 m at 0.4°, 0.2 m cells) are never dropped by it: there one
+    crossing leaves at most one return per cell."""
+    if n_hits <= 0 or n_cells <= 0:
+        return False
+    mean_range = max(range_sum_m / n_hits, 1e-6)
+    per_crossing = params.cell_size_m / (mean_range * np.radians(params.lidar_azimuth_step_deg))
+    return n_hits / n_cells < max(per_crossing, 1.0)
 
 
 def _bbox_slices(x: NDArray, y: NDArray, pad: int, shape: tuple[int, int]) -> tuple[slice, slice]:
@@ -458,6 +477,42 @@ def complete_occlusion(poly: Polygon, seg: Segment, params: PerceptionParams) ->
         return poly
     moved = ring + (ux * shift, uy * shift)
     return Polygon(shapely.convex_hull(shapely.multipoints(np.vstack([ring, moved]))).exterior)
+
+
+_WHITE_TAU_S = 0.05
+"""A white GNSS (pose_correlation_s 0) is taken as Gauss-Markov with τ = half the 10 Hz fix
+period: its mean over T then has the variance of the mean of T · 10 independent fixes."""
+
+
+def pose_offset_sigma_m(seen_s: float, params: PerceptionParams) -> float:
+    """Per-axis standard deviation (m) of the map offset of an object seen for seen_s seconds:
+    the pose error averaged over that time. For a Gauss-Markov error (σ = pose_sigma_m,
+    τ = pose_correlation_s) the variance of its mean over T is σ² · g(T/τ),
+    g(x) = 2/x − 2(1 − e^(−x))/x² (1 at T = 0, ≈ 2τ/T for T ≫ τ)."""
+    tau = max(params.pose_correlation_s, _WHITE_TAU_S)
+    x = max(seen_s, 0.0) / tau
+    g = 1.0 if x < 1e-6 else 2.0 / x - 2.0 * (1.0 - np.exp(-x)) / (x * x)
+    return float(params.pose_sigma_m * np.sqrt(min(max(g, 0.0), 1.0)))
+
+
+def pose_margin_m(seg: Segment, params: PerceptionParams) -> float:
+    """How far the planning polygon of `seg` is grown: pose_margin_sigmas × the standard
+    deviation of its map offset over the span its returns came from (params.pose_margin_sigmas)."""
+    seen_s = max(seg.last_ns - seg.first_ns, 0) * 1e-9
+    return params.pose_margin_sigmas * pose_offset_sigma_m(seen_s, params)
+
+
+def with_pose_margin(poly: Polygon, seg: Segment, params: PerceptionParams) -> Polygon:
+    """`poly` grown by pose_margin_m (a mitred buffer, bevelled beyond twice the margin: it
+    covers the Minkowski sum with the disc and adds at most one vertex per sharp corner),
+    holes dropped; unchanged below 1 mm."""
+    m = pose_margin_m(seg, params)
+    if m < 1e-3:
+        return poly
+    grown = poly.buffer(m, join_style="mitre", mitre_limit=2.0)
+    if grown.geom_type != "Polygon" or grown.is_empty:  # pragma: no cover - a positive buffer is one polygon
+        return poly
+    return Polygon(grown.exterior)
 
 
 def simplify(poly: Polygon, tolerance_m: float, *, outward: bool = True) -> Polygon:

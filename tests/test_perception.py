@@ -255,8 +255,10 @@ def test_gps_dropout_scans_are_skipped_not_smeared() -> None:
     """During a dropout the caller has no pose (None): those scans must leave no trace, so a
     wrong (e.g. held) pose can never smear the object. The "object" moves with the sensor, so
     free space (which would see through its old place) is off here, and the blob seen
-    0.9 s before the map is reported at once (confirm_s 0)."""
-    m = ObstacleMapper(PerceptionParams(free_space=False, confirm_s=0.0), vessel_from_sensor={"l": np.eye(4)})
+    0.9 s before the map is reported at once (confirm_s 0). Three returns a scan at 10 m are
+    far fewer than a real surface leaves there, so the unrepeated-returns test is off too."""
+    m = ObstacleMapper(PerceptionParams(free_space=False, confirm_s=0.0, unrepeated_returns_test=False),
+                       vessel_from_sensor={"l": np.eye(4)})
     obj = np.array([[10.0, 0.0, 0.5, 0], [10.1, 0.05, 0.6, 0], [10.05, -0.05, 0.4, 0]], np.float32)
     for k in range(30):
         m.add_scan(LidarScan(k * S // 10, "l", "/l", obj), _pose(0.1 * k, 0, 0) if k < 10 or k >= 20 else None)
@@ -617,3 +619,47 @@ def test_perceive_scans_snapshots_hold_only_earlier_scans(drive) -> None:
     assert json.dumps(ref.to_geojson()) == json.dumps(mid.to_geojson())
     assert len(run.final) > 0 and len(mid) > 0
     assert run.stats.perception_s > 0 and run.stats.points_used > 0
+
+
+def test_unrepeated_returns_drop_near_single_returns_but_keep_far_sparse_ones() -> None:
+    from perception.segment import unrepeated_returns
+
+    p = PerceptionParams()  # 0.2 m cells, 0.4 deg azimuth step: one crossing = 1 return at 28.6 m
+    # Spray the vessel closed in on: 6 returns in 6 cells at 5 m (one crossing leaves 5.7).
+    assert unrepeated_returns(6, 6, 6 * 5.0, p)
+    assert unrepeated_returns(10, 6, 10 * 12.0, p)  # 1.7 per cell at 12 m (2.4 per crossing)
+    # A buoy at 5 m seen for seconds: dozens of returns per cell.
+    assert not unrepeated_returns(600, 12, 600 * 5.0, p)
+    # The dock top at 60-80 m: one return per cell is all a crossing leaves there.
+    assert not unrepeated_returns(40, 40, 40 * 70.0, p)
+    assert not unrepeated_returns(0, 0, 0.0, p)
+    # A coarser lidar leaves fewer returns per crossing: the same cloud passes.
+    assert not unrepeated_returns(10, 6, 10 * 12.0, PerceptionParams(lidar_azimuth_step_deg=2.0))
+
+
+def test_pose_margin_follows_the_declared_gnss_and_the_time_seen() -> None:
+    from perception.segment import pose_margin_m, pose_offset_sigma_m, with_pose_margin
+
+    harsh = PerceptionParams.from_task({"sensors": {"gnss_sigma_m": 0.3, "gnss_correlation_s": 10.0}})
+    # The mean of a Gauss-Markov error over T: sigma at T = 0, ~ sigma sqrt(2 tau / T) for T >> tau.
+    assert pose_offset_sigma_m(0.0, harsh) == pytest.approx(0.3)
+    assert pose_offset_sigma_m(1000.0, harsh) == pytest.approx(0.3 * np.sqrt(20.0 / 1000.0), rel=0.02)
+    rng = np.random.default_rng(1)  # against a simulated AR(1) at 10 Hz over 60 s
+    a = np.exp(-0.1 / 10.0)
+    e = np.zeros((4000, 600))
+    e[:, 0] = rng.normal(0.0, 0.3, 4000)
+    for k in range(1, 600):
+        e[:, k] = a * e[:, k - 1] + rng.normal(0.0, 0.3 * np.sqrt(1 - a * a), 4000)
+    assert pose_offset_sigma_m(60.0, harsh) == pytest.approx(e.mean(axis=1).std(), rel=0.05)
+    # The shipped logs' RTK GNSS (0.02 m, white): a few mm for an object seen a minute.
+    rtk = PerceptionParams()
+    seg = Segment(np.array([0]), np.array([0]), 1, 10, 0, 60 * S)
+    assert pose_margin_m(seg, rtk) < 0.003
+    assert pose_margin_m(seg, harsh) == pytest.approx(3.0 * pose_offset_sigma_m(60.0, harsh))
+    assert pose_margin_m(seg, PerceptionParams(pose_sigma_m=0.3, pose_margin_sigmas=0.0)) == 0.0
+    # The grown polygon covers the disc-grown one, stays valid and adds no vertex on a box.
+    box = shapely.box(0.0, 0.0, 4.0, 2.0)
+    grown = with_pose_margin(Polygon(box.exterior), seg, harsh)
+    m = pose_margin_m(seg, harsh)
+    assert grown.is_valid and grown.covers(box.buffer(m - 1e-9))
+    assert len(grown.exterior.coords) == len(box.exterior.coords)
