@@ -145,10 +145,13 @@ class PerceptionParams:
     height z at horizontal range d is crossed by no beam when d < (sensor height − z) /
     tan(−lowest elevation): 3-6 m for the VRX lidar at 1.8 m), and as the vessel closes in it
     is neither hit again nor seen through, so neither free space nor confirm_s removes it.
-    Measured on the noise matrix's tuning seeds 1-10 (harshest row, maps every second, dock +
-    field): 136 such phantoms, all within 5 m of the track, 1.0-1.7 returns per cell at 3-16 m;
-    the real objects that hold as few returns per cell are the dock top's and far buoys'
-    fragments seen at 17-80 m, where one ring crossing leaves fewer than 1.7 returns."""
+    Measured on the noise matrix's tuning seeds 1-10 only (harshest row, dock + field, maps
+    every second; none at the request time): 136 phantom detections, all within 5 m of the
+    track, 4-12 returns from 4-13 scans at 3-16 m range and 0.2-1.0 m height, 1.0-1.7 returns
+    per cell, every cell's evidence ≤ 2.9; the real objects with as few returns per cell are
+    the dock top's and far buoys' fragments 17-80 m away, where one crossing leaves ≤ 1.7. With
+    the test, maps every 2 s: no phantom left (67 before); in 3 of 830 maps a young (t ≤ 7 s)
+    true fragment was dropped; recall at the request time unchanged (1.0)."""
     occlusion_completion: bool = True
     """Sweep small objects' outlines away from the sensor to cover their unseen far side
     (perception.segment.complete_occlusion): without it a Ø 0.99 m ball seen from one side is
