@@ -355,25 +355,23 @@ class _Query:
         return self._run_anytime()
 
     def _quick(self) -> None:
-        """PlannerOptions.quick_route: before the roadmap, the direct Dubins curve, else one
-        grid route (planner/quick.py) joined by Dubins curves through its corners, else that
-        route smoothed; checked like every path. A valid one is the first path; the result is
+        """PlannerOptions.quick_route: before the roadmap, the direct Dubins curve or one grid
+        route (planner/quick.py) joined by Dubins curves through its corners, else that route
+        smoothed; checked like every path. A valid one is the first path; the result is
         the shorter of it and the roadmap's (`_best`). The roadmap does not see it."""
         t = self.clock()
         cancel = self.cond if self.mode == "anytime" else _never
 
-        through = self.smoother.through
-        sm = through(np.array([self.start.as_tuple(), self.goal.as_tuple()]))
-        if not sm.ok and not cancel():
-            route = grid_route(self.smoother.polys, self.smoother.tree, self.p, self.start,
-                               self.goal, self.pl.bounds, cancel, self.smoother.in_bounds)
-            if route is not None and not cancel():
-                if route.poses is not None:
-                    sm = through(route.poses)
-                if not sm.ok and not cancel():
-                    sm = self.smoother.smooth(route.pieces, self._smoothing_cancel())
+        sm: SmoothResult | None = None
+        route = grid_route(self.smoother.polys, self.smoother.tree, self.p, self.start,
+                           self.goal, self.pl.bounds, cancel, self.smoother.in_bounds)
+        if route is not None and not cancel():
+            if route.poses is not None:
+                sm = self.smoother.through(route.poses)
+            if (sm is None or not sm.ok) and not cancel():
+                sm = self.smoother.smooth(route.pieces, self._smoothing_cancel())
         self.profile["quick"] = self.clock() - t
-        if sm.ok and sm.cost is not None:
+        if sm is not None and sm.ok and sm.cost is not None:
             self.quick = sm
             self.first_path_s = self._elapsed()
 

@@ -5,6 +5,8 @@ path; on one-group scenes such as the RobotX field that is 50–140 ms. A user p
 deadline wants *a* valid path in a few milliseconds (OMPL's BIT* has one in 2–7 ms), so before
 the roadmap the planner tries one cheap route:
 
+0. the direct Dubins curve n_s → n_g, under the clearance rule of step 5 (relative to the
+   straight segment n_s – n_g); else
 1. an occupancy grid over the bounding box of n_s and n_g padded by `_PAD_DSAFE` · d_safe
    + 2r (clipped to the operating area), the search confined to a corridor around the segment
    n_s – n_g (half-width `_CORRIDOR` · |n_s n_g|, at least the padding), cell size h chosen
@@ -57,9 +59,10 @@ _MIN_CELL_M = 0.2        # finest cell (m)
 _PAD_DSAFE = 2.0         # box padding: _PAD_DSAFE · d_safe + 2r around the route's ends
 _CORRIDOR = 0.3          # corridor half-width as a share of |n_s n_g| (at least the padding)
 _MARGIN_M = 0.05         # clearance above d_min a grid cell needs to be free (m)
-_AWAY = 4.0              # weight of the d_safe band in the step cost
+_AWAY = 12.0              # weight of the d_safe band in the step cost
 _LEAD_R = 1.0            # lead-out / lead-in straight length, in turn radii
 _CHAIN_MARGIN_M = 0.015  # chords of sagitta ≤ 1 cm checked at d_min + this (the curve: + 5 mm)
+_CHAIN_TOLS_M = (0.05, 0.5)  # how much closer than its straight piece a chain curve may come
 _LEAD_MARGIN_M = 0.02    # the leads are checked exactly: a margin over d_min for the final
                          # check's (planner.smoothing._HARD_MARGIN_M, 0.015 m) alone
 _PIECE_STEP_M = 0.5      # sample spacing of the raw pieces (the smoother's waypoint step)
@@ -86,16 +89,27 @@ def _lead(grid: _Grid, free: NDArray[np.bool_], tree: shapely.STRtree | None,
     return best
 
 
+def _clearance(tree: shapely.STRtree, geoms: NDArray[np.object_], cap_m: float
+               ) -> NDArray[np.float64]:
+    """min(cap_m, exact distance of each geometry to the nearest obstacle of `tree`)."""
+    out = np.full(len(geoms), cap_m)
+    g, o = tree.query(geoms, predicate="dwithin", distance=cap_m)
+    if len(g):
+        np.minimum.at(out, g, shapely.distance(geoms[g], tree.geometries[o]))
+    return out
+
+
 def _headings(xy: NDArray[np.float64], fixed: NDArray[np.float64], r: float,
-              tree: shapely.STRtree | None, d_m: float,
+              tree: shapely.STRtree | None, d_m: float, d_safe: float,
               in_bounds: Callable[[NDArray[np.float64]], NDArray[np.bool_]]
               ) -> NDArray[np.float64] | None:
     """Headings at the route's corners for a chain of shortest Dubins curves: each free corner
     (`fixed` NaN) takes the direction of the piece in, the bisector, or the direction of the
     piece out. All 9 curves of every connection are checked at once (arcs as chords of
-    sagitta ≤ 1 cm, `collision_step_m`; clearance > d_m on the chords; inside the bounds), then
-    dynamic programming over the corners picks the shortest chain of valid curves. None when
-    no chain is valid (the smoother may still join the route)."""
+    sagitta ≤ 1 cm, `collision_step_m`; clearance > d_m on the chords and within
+    `_CHAIN_TOLS_M` of the straight piece's clearance below d_safe, the tighter tier first;
+    inside the bounds), then dynamic programming over the corners picks the shortest chain of
+    valid curves. None when no chain is valid (the smoother may still join the route)."""
     n = len(xy)
     d = np.diff(xy, axis=0)
     ang = np.arctan2(d[:, 1], d[:, 0])
@@ -119,18 +133,38 @@ def _headings(xy: NDArray[np.float64], fixed: NDArray[np.float64], r: float,
     if not inb.all():
         ok[np.repeat(np.arange(len(a)), np.diff(off))[~inb]] = False
     cnt = np.diff(off)
-    if tree is not None and (cnt >= 2).any():
+    if tree is not None:
+        # clearance of every curve (its chords) and of the straight piece it replaces, both
+        # capped at d_safe: a curve must keep > d_m, and stay within a tier of _CHAIN_TOLS_M of
+        # the piece's own clearance below d_safe (the smoother's tiers), so the chain keeps the
+        # route's distance from the obstacles instead of cutting every corner to d_min
+        geoms = np.empty(len(a), dtype=object)
         long = np.repeat(cnt >= 2, cnt)              # a zero-length curve is its point
         curve, dense = np.unique(np.repeat(np.arange(len(a)), cnt)[long], return_inverse=True)
-        hit = tree.query(shapely.linestrings(pts[long], indices=dense), predicate="dwithin",
-                         distance=d_m)[0]
-        ok[curve[hit]] = False
+        if len(curve):
+            geoms[curve] = shapely.linestrings(pts[long], indices=dense)
         short = np.flatnonzero(cnt < 2)
         if len(short):
-            near = tree.query(shapely.points(pts[off[short]]), predicate="dwithin",
-                              distance=d_m)[0]
-            ok[short[near]] = False
-    L = np.where(ok, length, np.inf).reshape(n - 1, 3, 3)
+            geoms[short] = shapely.points(pts[off[short]])
+        c_curve = _clearance(tree, geoms, d_safe)
+        c_piece = _clearance(tree, shapely.linestrings(np.stack([xy[:-1], xy[1:]], axis=1)),
+                             d_safe)
+        ok &= c_curve > d_m
+        ref = np.minimum(d_safe, c_piece[ii])
+        for tol in _CHAIN_TOLS_M:                   # the smoother's tiers: 5 cm, then 0.5 m
+            head = _cheapest_chain(opts, np.where(ok & (c_curve >= ref - tol), length, np.inf))
+            if head is not None:
+                return head
+        return None
+    return _cheapest_chain(opts, np.where(ok, length, np.inf))
+
+
+def _cheapest_chain(opts: NDArray[np.float64], length: NDArray[np.float64]
+                    ) -> NDArray[np.float64] | None:
+    """Dynamic programming over the corners: the options (n, 3) whose chain of curves (lengths
+    (n − 1) · 9, inf = not allowed) is shortest; None if every chain has an inf curve."""
+    n = len(opts)
+    L = length.reshape(n - 1, 3, 3)
     cost = np.zeros(3)
     back = np.zeros((n - 1, 3), dtype=np.int64)
     for i in range(n - 1):
@@ -325,6 +359,15 @@ def grid_route(polys: NDArray[np.object_], tree: shapely.STRtree | None, params:
     g = np.array([goal.x, goal.y])
     us = np.array([math.cos(start.heading_rad), math.sin(start.heading_rad)])
     ug = np.array([math.cos(goal.heading_rad), math.sin(goal.heading_rad)])
+    # the direct curve first: the one-piece route n_s → n_g, under the same clearance tiers
+    ends = np.stack([s, g])
+    if float(np.hypot(*(g - s))) > 1e-9:
+        direct = _headings(ends, np.array([start.heading_rad, goal.heading_rad]), r, tree,
+                           params.d_min_m + _CHAIN_MARGIN_M, params.d_safe_m, in_bounds)
+        if direct is not None:
+            piece = _piece(s, g)
+            piece[0, 2], piece[-1, 2] = start.heading_rad, goal.heading_rad
+            return Route(poses=np.column_stack([ends, direct]), pieces=[piece], cell_m=0.0)
     pad = _PAD_DSAFE * params.d_safe_m + 2.0 * r
     lo = np.minimum(s, g) - pad
     hi = np.maximum(s, g) + pad
@@ -370,7 +413,8 @@ def grid_route(polys: NDArray[np.object_], tree: shapely.STRtree | None, params:
     fixed = np.full(len(pts_xy), np.nan)
     fixed[0] = start.heading_rad
     fixed[-1] = goal.heading_rad
-    head = _headings(pts_xy, fixed, r, tree, params.d_min_m + _CHAIN_MARGIN_M, in_bounds)
+    head = _headings(pts_xy, fixed, r, tree, params.d_min_m + _CHAIN_MARGIN_M,
+                     params.d_safe_m, in_bounds)
     pieces = [_piece(pts_xy[k], pts_xy[k + 1]) for k in range(len(pts_xy) - 1)]
     pieces[0][0, 2] = start.heading_rad
     pieces[-1][-1, 2] = goal.heading_rad
