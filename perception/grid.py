@@ -24,7 +24,9 @@ evidence, perception.freespace): evidence is a clamped log-odds, hits +hit_evide
 −miss_evidence, in [0, max_evidence] (free space is the default and is not stored); a cell whose
 evidence reaches 0 is cleared.
 `prune` clears decayed cells and frees empty tiles and tiles beyond keep_radius_m of the vessel,
-so memory depends on the area around the vessel, never on the log length.
+so memory depends on the area around the vessel, never on the log length. The tiles' cells are
+stored in pooled arrays, one slot per tile (EvidenceGrid), so that a scan's update is a few
+gathers/scatters over all its cells rather than a dozen per tile.
 """
 
 from __future__ import annotations
@@ -45,33 +47,53 @@ SUPPORT_DIRS = np.stack(
 """(8, 2) unit directions of the per-cell support points (0°, 45°, …, 315°)."""
 
 
-class _Tile:
-    __slots__ = (
-        "evidence", "hits", "first_ns", "last_ns", "view_x", "view_y", "range_sum",
-        "lo_x", "hi_x", "lo_y", "hi_y", "z_top", "support", "stamp_ns", "live",
-    )
+# Float32 per-cell channels of the pooled record array (EvidenceGrid._rec), one cell's values
+# side by side so that a scan reads and writes each touched cell's record in one gather/scatter.
+_VX, _VY, _RS, _LO_X, _LO_Y, _HI_X, _HI_Y, _ZT, _SUP = range(9)
+_N_REC = _SUP + 2 * N_SUPPORT
+"""view_x, view_y, range_sum, lo_x, lo_y, hi_x, hi_y, z_top, then support[d, j] at _SUP + 2d + j."""
 
-    def __init__(self, n: int, stamp_ns: int):
-        self.evidence = np.zeros((n, n), np.float32)
-        self.hits = np.zeros((n, n), np.uint32)
-        self.first_ns = np.zeros((n, n), np.int64)
-        self.last_ns = np.zeros((n, n), np.int64)
-        self.view_x = np.zeros((n, n), np.float32)
-        self.view_y = np.zeros((n, n), np.float32)
-        self.range_sum = np.zeros((n, n), np.float32)
-        self.lo_x = np.zeros((n, n), np.float32)
-        self.hi_x = np.zeros((n, n), np.float32)
-        self.lo_y = np.zeros((n, n), np.float32)
-        self.hi_y = np.zeros((n, n), np.float32)
-        self.z_top = np.zeros((n, n), np.float32)
-        self.support = np.zeros((N_SUPPORT, 2, n, n), np.float32)
+
+class _Tile:
+    """One tile: a slot in its grid's pooled arrays (EvidenceGrid._ev/_hits/_ns/_rec). The
+    per-field attributes are views into the pool (read them afresh: the pool can be
+    reallocated when it grows or shrinks)."""
+
+    __slots__ = ("grid", "slot", "stamp_ns", "live")
+
+    def __init__(self, grid: EvidenceGrid, slot: int, stamp_ns: int):
+        self.grid = grid
+        self.slot = slot
         self.stamp_ns = stamp_ns
-        self.live: tuple[NDArray[np.intp], NDArray[np.intp]] | None = None
-        """Cached indices of the cells with evidence > 0 (None: changed since)."""
+        self.live: tuple[NDArray[Any], ...] | None = None
+        """Cached (lx, ly, flat pool index, cell-centre x, cell-centre y, z_top) of the cells
+        with evidence > 0 (None: changed since)."""
+
+    def _rec(self, c: int) -> NDArray[np.float32]:
+        return self.grid._rec[self.slot, :, :, c]
+
+    evidence = property(lambda self: self.grid._ev[self.slot])
+    hits = property(lambda self: self.grid._hits[self.slot])
+    first_ns = property(lambda self: self.grid._ns[self.slot, :, :, 0])
+    last_ns = property(lambda self: self.grid._ns[self.slot, :, :, 1])
+    view_x = property(lambda self: self._rec(_VX))
+    view_y = property(lambda self: self._rec(_VY))
+    range_sum = property(lambda self: self._rec(_RS))
+    lo_x = property(lambda self: self._rec(_LO_X))
+    hi_x = property(lambda self: self._rec(_HI_X))
+    lo_y = property(lambda self: self._rec(_LO_Y))
+    hi_y = property(lambda self: self._rec(_HI_Y))
+    z_top = property(lambda self: self._rec(_ZT))
+
+    @property
+    def support(self) -> NDArray[np.float32]:
+        """(8, 2, n, n) view."""
+        n = self.grid.n
+        return self.grid._rec[self.slot, :, :, _SUP:].reshape(n, n, N_SUPPORT, 2).transpose(2, 3, 0, 1)
 
     @property
     def nbytes(self) -> int:
-        return sum(getattr(self, k).nbytes for k in self.__slots__[:-2])
+        return self.grid._tile_bytes
 
 
 @dataclass(frozen=True)
@@ -131,7 +153,13 @@ def _clear(tile: _Tile, where: Any) -> None:
 
 
 class EvidenceGrid:
-    """Decaying hit-evidence grid (see module docstring). Not thread-safe."""
+    """Decaying hit-evidence grid (see module docstring). Not thread-safe.
+
+    The tiles' cells live in pooled arrays (one slot per tile: evidence, hits, first/last
+    stamps, and a float32 record of the other per-cell values) so that a scan updates all its
+    cells in one gather/scatter per array instead of a dozen per tile. The pool grows by
+    doubling and is compacted when prune() leaves it mostly empty, so its size follows the
+    number of tiles (never the log length)."""
 
     def __init__(self, params: PerceptionParams):
         self.params = params
@@ -141,11 +169,69 @@ class EvidenceGrid:
         self._decay_per_ns = np.log(2.0) / (params.half_life_s * 1e9)
         # Evidence below this is cleared at prune time: a single hit decayed for 4 half-lives.
         self._clear_below = np.float32(params.hit_evidence / 16.0)
+        n2 = self.n * self.n
+        self._tile_bytes = n2 * (4 + 4 + 2 * 8 + 4 * _N_REC)
+        """Bytes of one tile's cells (as many as separate per-field arrays would take)."""
+        self._gain = np.float32(params.hit_evidence)
+        self._cap_ev = np.float32(params.max_evidence)
+        self._miss = np.float32(params.miss_evidence)
+        self._slot_tile: list[_Tile | None] = []
+        self._free: list[int] = []
+        n = self.n
+        self._ev = np.zeros((0, n, n), np.float32)
+        self._hits = np.zeros((0, n, n), np.uint32)
+        self._ns = np.zeros((0, n, n, 2), np.int64)
+        self._rec = np.zeros((0, n, n, _N_REC), np.float32)
+        self._near_index: tuple[list[tuple[tuple[int, int], _Tile]], NDArray[np.float64]] | None = None
+        """The tiles in dict order and their centres (None: tiles added or dropped since)."""
+        self._realloc(0)
+
+    # -- the pool -------------------------------------------------------------------------------
+    def _realloc(self, cap: int) -> None:
+        """New pool arrays of `cap` slots holding the current tiles in slots 0, 1, … (dict order)."""
+        n = self.n
+        ev = np.zeros((cap, n, n), np.float32)
+        hits = np.zeros((cap, n, n), np.uint32)
+        ns = np.zeros((cap, n, n, 2), np.int64)
+        rec = np.zeros((cap, n, n, _N_REC), np.float32)
+        slot_tile: list[_Tile | None] = [None] * cap
+        for i, tile in enumerate(self.tiles.values()):
+            s = tile.slot
+            ev[i], hits[i], ns[i], rec[i] = self._ev[s], self._hits[s], self._ns[s], self._rec[s]
+            tile.slot = i
+            tile.live = None  # its cached flat indices moved
+            slot_tile[i] = tile
+        self._ev, self._hits, self._ns, self._rec = ev, hits, ns, rec
+        self._ev_f = ev.reshape(-1)
+        self._hits_f = hits.reshape(-1)
+        self._ns_f = ns.reshape(-1, 2)
+        self._rec_f = rec.reshape(-1, _N_REC)
+        self._slot_tile = slot_tile
+        self._free = list(range(cap - 1, len(self.tiles) - 1, -1))
+
+    def _new_tile(self, key: tuple[int, int], stamp_ns: int) -> _Tile:
+        if not self._free:
+            self._realloc(max(4, 2 * len(self._slot_tile)))
+        s = self._free.pop()
+        self._ev[s] = 0.0
+        self._hits[s] = 0
+        self._ns[s] = 0
+        self._rec[s] = 0.0
+        tile = self.tiles[key] = _Tile(self, s, stamp_ns)
+        self._near_index = None
+        self._slot_tile[s] = tile
+        return tile
+
+    def _drop_tile(self, key: tuple[int, int]) -> None:
+        tile = self.tiles.pop(key)
+        self._near_index = None
+        self._slot_tile[tile.slot] = None
+        self._free.append(tile.slot)
 
     # -- bookkeeping ------------------------------------------------------------------------
     @property
     def nbytes(self) -> int:
-        return sum(t.nbytes for t in self.tiles.values())
+        return len(self.tiles) * self._tile_bytes
 
     def __len__(self) -> int:
         return len(self.tiles)
@@ -154,7 +240,7 @@ class EvidenceGrid:
         dt = stamp_ns - tile.stamp_ns
         if dt <= 0:
             return
-        tile.evidence *= np.float32(np.exp(-self._decay_per_ns * dt))
+        self._ev[tile.slot] *= np.float32(np.exp(-self._decay_per_ns * dt))
         tile.stamp_ns = stamp_ns
 
     # -- updates --------------------------------------------------------------------------------
@@ -170,113 +256,167 @@ class EvidenceGrid:
         """Add one scan's world points (M, 2) and optionally their unit horizontal view
         directions (M, 2), horizontal sensor→return distances (M,) and heights above the
         waterline (M,). Returns the number of distinct cells hit."""
-        if xy.shape[0] == 0:
+        m = xy.shape[0]
+        if m == 0:
             return 0
-        ixy = np.floor(xy / self.cell_m).astype(np.int64)
-        keys, inv, counts = np.unique(
-            cell_keys(ixy[:, 0], ixy[:, 1]), return_inverse=True, return_counts=True
-        )
-        if view_xy is not None:
-            vx = np.bincount(inv, weights=view_xy[:, 0], minlength=keys.shape[0]).astype(np.float32)
-            vy = np.bincount(inv, weights=view_xy[:, 1], minlength=keys.shape[0]).astype(np.float32)
-        if range_m is not None:
-            rs = np.bincount(inv, weights=range_m, minlength=keys.shape[0]).astype(np.float32)
-        if height_m is not None:
-            zt = np.full(keys.shape[0], -np.inf)
-            np.maximum.at(zt, inv, height_m)
-            zt = zt.astype(np.float32)
-        ix, iy = split_keys(keys)
+        cell = self.cell_m
+        ixy = np.floor(xy / cell).astype(np.int64)
+        # Points grouped by cell (cells in key order, each cell's points in input order).
+        porder = np.argsort(cell_keys(ixy[:, 0], ixy[:, 1]), kind="stable")
+        ixy = ixy[porder]
+        starts = np.empty(m, bool)
+        starts[0] = True
+        np.any(ixy[1:] != ixy[:-1], axis=1, out=starts[1:])
+        pstart = np.flatnonzero(starts)
+        k = pstart.shape[0]
+        cell_of = np.cumsum(starts) - 1
+        counts = np.diff(pstart, append=m)
+        ix, iy = ixy[pstart, 0], ixy[pstart, 1]
         # Per-cell bounding box of this scan's returns (offsets from the cell corner).
-        off = xy - ixy * self.cell_m
-        porder = np.argsort(inv, kind="stable")
-        pstart = np.concatenate([[0], np.cumsum(counts)[:-1]])
-        offs = off[porder]
+        offs = xy[porder] - ixy * cell
         blo = np.minimum.reduceat(offs, pstart, axis=0).astype(np.float32)
         bhi = np.maximum.reduceat(offs, pstart, axis=0).astype(np.float32)
-        np.clip(blo, 0.0, self.cell_m, out=blo)
-        np.clip(bhi, 0.0, self.cell_m, out=bhi)
+        np.clip(blo, 0.0, cell, out=blo)
+        np.clip(bhi, 0.0, cell, out=bhi)
         # Support points: per cell and direction the (last) return of largest projection.
         proj = offs @ SUPPORT_DIRS.T  # (M, 8)
         pmax = np.maximum.reduceat(proj, pstart, axis=0)  # (K, 8)
-        cell_of = inv[porder]
-        idx = np.where(proj == pmax[cell_of], np.arange(offs.shape[0])[:, None], -1)
+        idx = np.where(proj == pmax[cell_of], np.arange(m)[:, None], -1)
         arg = np.maximum.reduceat(idx, pstart, axis=0)  # (K, 8) row into offs
-        bsup = np.clip(offs[arg], 0.0, self.cell_m).astype(np.float32)  # (K, 8, 2)
+        bsup = np.clip(offs[arg], 0.0, cell).astype(np.float32)  # (K, 8, 2)
+        # The tiles touched (created in key order), decayed to this scan.
         n = self.n
         tx, ty = ix // n, iy // n
-        lx, ly = ix - tx * n, iy - ty * n
-        tkeys, tinv = np.unique(cell_keys(tx, ty), return_inverse=True)
-        ttx, tty = split_keys(tkeys)
-        order = np.argsort(tinv, kind="stable")
-        bounds = np.searchsorted(tinv[order], np.arange(len(tkeys) + 1))
-        p = self.params
-        gain = np.float32(p.hit_evidence)
-        cap = np.float32(p.max_evidence)
-        for k in range(len(tkeys)):  # loop over tiles touched by this scan (a handful)
-            sel = order[bounds[k] : bounds[k + 1]]
-            key = (int(ttx[k]), int(tty[k]))
+        tk = tx * (1 << 32) + ty
+        if k == 1 or not (tk[1:] != tk[:-1]).any():
+            tkeys: list[tuple[int, int]] = [(int(tx[0]), int(ty[0]))]
+            slot_of_cell: Any = None
+        else:
+            uk, tinv = np.unique(tk, return_inverse=True)
+            first = np.zeros(uk.shape[0], np.intp)
+            first[tinv] = np.arange(k)  # any cell of each tile
+            tkeys = list(zip(tx[first].tolist(), ty[first].tolist(), strict=True))
+            slot_of_cell = tinv
+        slots = []
+        for key in tkeys:
             tile = self.tiles.get(key)
             if tile is None:
-                tile = self.tiles[key] = _Tile(n, stamp_ns)
+                tile = self._new_tile(key, stamp_ns)
             self._decay(tile, stamp_ns)
-            cx, cy = lx[sel], ly[sel]
             tile.live = None
-            ev = tile.evidence[cx, cy]
-            fresh = tile.hits[cx, cy] == 0
-            tile.evidence[cx, cy] = np.minimum(ev + gain, cap)
-            tile.hits[cx, cy] += counts[sel].astype(np.uint32)
-            fx, fy = cx[fresh], cy[fresh]
-            tile.first_ns[fx, fy] = stamp_ns
-            tile.last_ns[cx, cy] = np.maximum(tile.last_ns[cx, cy], stamp_ns)
-            for arr, new, fn in (
-                (tile.lo_x, blo[sel, 0], np.minimum), (tile.lo_y, blo[sel, 1], np.minimum),
-                (tile.hi_x, bhi[sel, 0], np.maximum), (tile.hi_y, bhi[sel, 1], np.maximum),
-            ):
-                arr[cx, cy] = np.where(fresh, new, fn(arr[cx, cy], new))
-            old = np.moveaxis(tile.support[:, :, cx, cy], -1, 0)  # (k, 8, 2)
-            new_s = bsup[sel]
-            better = fresh[:, None] | (
-                np.einsum("kdj,dj->kd", new_s, SUPPORT_DIRS) > np.einsum("kdj,dj->kd", old, SUPPORT_DIRS)
-            )
-            tile.support[:, :, cx, cy] = np.moveaxis(np.where(better[:, :, None], new_s, old), 0, -1)
-            if view_xy is not None:
-                tile.view_x[cx, cy] += vx[sel]
-                tile.view_y[cx, cy] += vy[sel]
-            if range_m is not None:
-                tile.range_sum[cx, cy] += rs[sel]
-            if height_m is not None:
-                tile.z_top[cx, cy] = np.where(fresh, zt[sel], np.maximum(tile.z_top[cx, cy], zt[sel]))
-        return int(keys.shape[0])
+            slots.append(tile.slot)
+        if slot_of_cell is None:
+            base: Any = slots[0] * n * n
+        else:
+            base = np.array(slots, np.int64)[slot_of_cell] * (n * n)
+        flat = base + (ix - tx * n) * n + (iy - ty * n)
+        # Evidence, counts and stamps.
+        ev_f, hits_f = self._ev_f, self._hits_f
+        hits = hits_f[flat]
+        fresh = hits == 0
+        ev_f[flat] = np.minimum(ev_f[flat] + self._gain, self._cap_ev)
+        hits_f[flat] = hits + counts.astype(np.uint32)
+        ns = self._ns_f[flat]
+        ns[fresh, 0] = stamp_ns
+        np.maximum(ns[:, 1], stamp_ns, out=ns[:, 1])
+        self._ns_f[flat] = ns
+        # The float32 record: sums, bounding box, top, support points.
+        rec = self._rec_f[flat]
+        if view_xy is not None:
+            rec[:, _VX] += np.bincount(cell_of, weights=view_xy[porder, 0], minlength=k).astype(np.float32)
+            rec[:, _VY] += np.bincount(cell_of, weights=view_xy[porder, 1], minlength=k).astype(np.float32)
+        if range_m is not None:
+            rec[:, _RS] += np.bincount(cell_of, weights=range_m[porder], minlength=k).astype(np.float32)
+        fr = fresh[:, None]
+        rec[:, _LO_X:_HI_X] = np.where(fr, blo, np.minimum(rec[:, _LO_X:_HI_X], blo))
+        rec[:, _HI_X:_ZT] = np.where(fr, bhi, np.maximum(rec[:, _HI_X:_ZT], bhi))
+        if height_m is not None:
+            zt = np.maximum.reduceat(height_m[porder], pstart).astype(np.float32)
+            rec[:, _ZT] = np.where(fresh, zt, np.maximum(rec[:, _ZT], zt))
+        old = rec[:, _SUP:].reshape(k, N_SUPPORT, 2)
+        better = fr | (
+            np.einsum("kdj,dj->kd", bsup, SUPPORT_DIRS) > np.einsum("kdj,dj->kd", old, SUPPORT_DIRS)
+        )
+        rec[:, _SUP:] = np.where(better[:, :, None], bsup, old).reshape(k, 2 * N_SUPPORT)
+        self._rec_f[flat] = rec
+        return int(k)
+
+    def _live_cache(self, key: tuple[int, int], tile: _Tile) -> tuple[NDArray[Any], ...]:
+        """tile.live, recomputed when stale."""
+        if tile.live is None:
+            n = self.n
+            cells = np.flatnonzero(self._ev[tile.slot])  # evidence ≥ 0
+            lx, ly = np.divmod(cells, n)
+            cx = (lx + key[0] * n + 0.5) * self.cell_m
+            cy = (ly + key[1] * n + 0.5) * self.cell_m
+            zt = self._rec[tile.slot].reshape(-1, _N_REC)[cells, _ZT]
+            tile.live = (lx, ly, cells + tile.slot * n * n, cx, cy, zt)
+        return tile.live
+
+    def _tiles_near(self, x: float, y: float, radius_m: float) -> list[tuple[tuple[int, int], _Tile]]:
+        """(key, tile) of the tiles whose centre is within radius_m + half a tile diagonal."""
+        if self._near_index is None:
+            items = list(self.tiles.items())
+            keys = np.array([k for k, _ in items], np.float64).reshape(-1, 2)
+            self._near_index = (items, (keys + 0.5) * (self.n * self.cell_m))
+        items, centres = self._near_index
+        if not items:
+            return []
+        reach = radius_m + self.n * self.cell_m * np.sqrt(0.5)
+        far = np.hypot(centres[:, 0] - x, centres[:, 1] - y) > reach
+        return [it for it, f in zip(items, far.tolist(), strict=True) if not f]
 
     def live_near(
         self, x: float, y: float, radius_m: float
     ) -> list[tuple[_Tile, NDArray[np.intp], NDArray[np.intp], NDArray[np.float64], NDArray[np.float64]]]:
         """Per tile within radius_m of (x, y): (tile, lx, ly, cell-centre x, cell-centre y) of
         its cells with evidence > 0."""
-        tile_m = self.n * self.cell_m
-        reach = radius_m + tile_m * np.sqrt(0.5)
         out = []
-        for key, tile in self.tiles.items():
-            if np.hypot((key[0] + 0.5) * tile_m - x, (key[1] + 0.5) * tile_m - y) > reach:
-                continue
-            if tile.live is None:
-                tile.live = np.divmod(np.flatnonzero(tile.evidence), self.n)  # evidence ≥ 0
-            lx, ly = tile.live
+        for key, tile in self._tiles_near(x, y, radius_m):
+            lx, ly, _, cx, cy, _ = self._live_cache(key, tile)
             if lx.size:
-                cx = (lx + key[0] * self.n + 0.5) * self.cell_m
-                cy = (ly + key[1] * self.n + 0.5) * self.cell_m
                 out.append((tile, lx, ly, cx, cy))
         return out
+
+    def live_cells_near(
+        self, x: float, y: float, radius_m: float
+    ) -> tuple[NDArray[np.intp], NDArray[np.float64], NDArray[np.float64], NDArray[np.float32]] | None:
+        """The cells of live_near in the same order, all tiles together: (pool index for
+        add_misses_at, cell-centre x, cell-centre y, z_top); None when there are none."""
+        parts = [self._live_cache(key, tile) for key, tile in self._tiles_near(x, y, radius_m)]
+        parts = [c for c in parts if c[0].size]
+        if not parts:
+            return None
+        if len(parts) == 1:
+            return parts[0][2], parts[0][3], parts[0][4], parts[0][5]
+        return (np.concatenate([c[2] for c in parts]), np.concatenate([c[3] for c in parts]),
+                np.concatenate([c[4] for c in parts]), np.concatenate([c[5] for c in parts]))
 
     def add_misses(self, tile: _Tile, lx: NDArray[np.intp], ly: NDArray[np.intp]) -> None:
         """One scan's miss evidence on the cells (lx, ly) of `tile` (see the module docstring)."""
         if lx.size == 0:
             return
-        ev = tile.evidence[lx, ly] - np.float32(self.params.miss_evidence)
-        tile.evidence[lx, ly] = np.maximum(ev, 0.0)
+        self.add_misses_at((lx * self.n + ly) + tile.slot * self.n * self.n)
+
+    def add_misses_at(self, flat: NDArray[np.intp]) -> None:
+        """add_misses on cells given by pool index (live_cells_near), of any tiles."""
+        if flat.size == 0:
+            return
+        ev = self._ev_f[flat] - self._miss
+        self._ev_f[flat] = np.maximum(ev, 0.0)
         gone = ev <= 0
         if gone.any():
-            _clear(tile, (lx[gone], ly[gone]))
+            g = flat[gone]
+            self._ev_f[g] = 0.0
+            self._hits_f[g] = 0
+            self._ns_f[g] = 0
+            self._rec_f[g, _VX:_LO_X] = 0.0
+            self._rec_f[g, _ZT] = 0.0
+            n2 = self.n * self.n
+            for s in np.unique(g // n2).tolist():
+                tile = self._slot_tile[s]
+                assert tile is not None
+                tile.live = None
 
     def prune(self, stamp_ns: int, vessel_xy: tuple[float, float] | None) -> None:
         """Decay every tile to stamp_ns, clear decayed cells, free empty and distant tiles."""
@@ -297,7 +437,10 @@ class EvidenceGrid:
                 continue
             _clear(tile, gone)
         for key in drop:
-            del self.tiles[key]
+            self._drop_tile(key)
+        cap = len(self._slot_tile)
+        if cap > 16 and 4 * len(self.tiles) < cap:
+            self._realloc(cap // 2)
 
     def live(self, stamp_ns: int | None = None) -> OccupiedCells:
         """Every cell whose evidence has not decayed below the clearing level."""
@@ -312,38 +455,36 @@ class EvidenceGrid:
         prune() reach it, so a map does not depend on how often maps were taken before it
         (float32 decay in two steps rounds differently from one)."""
         thr = np.float32(self.params.occupied_evidence if min_evidence is None else min_evidence)
-        parts: list[tuple[NDArray, ...]] = []
         n = self.n
+        ixs, iys, evs, flats = [], [], [], []
         for key in sorted(self.tiles):
             tile = self.tiles[key]
-            ev = tile.evidence
+            ev = self._ev[tile.slot].reshape(-1)
             if stamp_ns is not None and stamp_ns > tile.stamp_ns:
                 ev = ev * np.float32(np.exp(-self._decay_per_ns * (stamp_ns - tile.stamp_ns)))
-            lx, ly = np.nonzero(ev >= thr)
-            if lx.size == 0:
+            cells = np.flatnonzero(ev >= thr)
+            if cells.size == 0:
                 continue
-            parts.append(
-                (
-                    lx.astype(np.int64) + key[0] * n,
-                    ly.astype(np.int64) + key[1] * n,
-                    ev[lx, ly],
-                    tile.hits[lx, ly],
-                    tile.first_ns[lx, ly],
-                    tile.last_ns[lx, ly],
-                    tile.view_x[lx, ly],
-                    tile.view_y[lx, ly],
-                    tile.range_sum[lx, ly],
-                    tile.lo_x[lx, ly],
-                    tile.hi_x[lx, ly],
-                    tile.lo_y[lx, ly],
-                    tile.hi_y[lx, ly],
-                    np.moveaxis(tile.support[:, :, lx, ly], -1, 0),
-                )
-            )
-        if not parts:
+            lx, ly = np.divmod(cells, n)
+            ixs.append(lx.astype(np.int64) + key[0] * n)
+            iys.append(ly.astype(np.int64) + key[1] * n)
+            evs.append(ev[cells])
+            flats.append(cells + tile.slot * n * n)
+        if not flats:
             e = np.zeros(0, np.int64)
             f = np.zeros(0, np.float32)
             sup = np.zeros((0, N_SUPPORT, 2), np.float32)
             return OccupiedCells(e, e, f, np.zeros(0, np.uint32), e, e, f, f, f, f, f, f, f, sup)
-        cols = [np.concatenate([p[i] for p in parts]) for i in range(14)]
-        return OccupiedCells(*cols)
+        flat = np.concatenate(flats)
+        ns = self._ns_f[flat]
+        rec = self._rec_f[flat]
+
+        def col(c: int) -> NDArray[np.float32]:
+            return np.ascontiguousarray(rec[:, c])
+
+        return OccupiedCells(
+            np.concatenate(ixs), np.concatenate(iys), np.concatenate(evs), self._hits_f[flat],
+            np.ascontiguousarray(ns[:, 0]), np.ascontiguousarray(ns[:, 1]),
+            col(_VX), col(_VY), col(_RS), col(_LO_X), col(_HI_X), col(_LO_Y), col(_HI_Y),
+            np.ascontiguousarray(rec[:, _SUP:].reshape(-1, N_SUPPORT, 2)),
+        )

@@ -211,11 +211,12 @@ class ObstacleMapper:
         """Free-space evidence of one scan (perception.freespace) on the live cells near it."""
         p = self.params
         t = world_from_sensor[:3, 3]
-        chunks = self.grid.live_near(float(t[0]), float(t[1]), p.miss_range_m)
-        if not chunks:
+        near = self.grid.live_cells_near(float(t[0]), float(t[1]), p.miss_range_m)
+        if near is None:
             return
-        dx = np.concatenate([c[3] for c in chunks]) - t[0]
-        dy = np.concatenate([c[4] for c in chunks]) - t[1]
+        flat, cx, cy, z_top = near
+        dx = cx - t[0]
+        dy = cy - t[1]
         # Cells in range and in the field of view (heading of the sensor's x axis, horizontal).
         rot = world_from_sensor[:3, :3]
         keep = dx * dx + dy * dy <= p.miss_range_m**2
@@ -226,19 +227,13 @@ class ObstacleMapper:
         idx = np.flatnonzero(keep)
         if idx.size == 0:
             return
-        ztop = np.concatenate([c[0].z_top[c[1], c[2]] for c in chunks])[idx].astype(np.float64)
+        ztop = z_top[idx].astype(np.float64)
         water_z = world_from_vessel[2, 3] + world_from_vessel[2, 2] * p.waterline_z_m
         bottom = np.column_stack([dx[idx], dy[idx], np.full(idx.shape, water_z - t[2])]) @ rot
         top = bottom + np.outer(np.maximum(ztop, 0.05), rot[2])  # + z_top · (world z in sensor frame)
         table = self._beams.range_image(blocking)
-        missed = np.zeros(keep.shape[0], bool)
-        missed[idx] = self._beams.missed(table, bottom, top, p.miss_margin_m + 2.0 * p.pose_sigma_m)
-        start = 0
-        for tile, lx, ly, _, _ in chunks:
-            sel = missed[start : start + lx.size]
-            start += lx.size
-            if sel.any():
-                self.grid.add_misses(tile, lx[sel], ly[sel])
+        missed = self._beams.missed(table, bottom, top, p.miss_margin_m + 2.0 * p.pose_sigma_m)
+        self.grid.add_misses_at(flat[idx[missed]])
 
     def _is_large(self, seg: Segment) -> bool:
         c = self.params.cell_size_m
