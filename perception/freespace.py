@@ -37,45 +37,60 @@ class BeamModel:
         self.el_min = float(np.radians(params.lidar_vfov_min_deg))
         self.spacing = (float(np.radians(params.lidar_vfov_max_deg)) - self.el_min) / (self.n_beams - 1)
         self.elevations = self.el_min + self.spacing * np.arange(self.n_beams)
+        self._cos_el = np.cos(self.elevations)
+        self._beams = np.arange(self.n_beams)
         self.bin_rad = float(np.radians(params.miss_azimuth_bin_deg))
         self.n_bins = int(np.ceil(2 * np.pi / self.bin_rad))
         centres = -np.pi + (np.arange(self.n_bins) + 0.5) * self.bin_rad
         half = float(np.radians(params.lidar_hfov_deg)) / 2
         self.outside = np.abs(centres) + 0.5 * self.bin_rad > half + 1e-9
         self.wrap = params.lidar_hfov_deg >= 360 - 1e-9
+        # The padded range image before any return: ∞ (no return) in the bins that cast rays,
+        # −∞ (blocked) outside the field of view and, without wrapping round, in the padding.
+        pad = _MAX_HALF_BINS
+        width = self.n_bins + 2 * pad
+        self._levels = 1
+        while 2 ** self._levels <= 2 * pad + 1:
+            self._levels += 1
+        self._empty = np.full((self._levels, self.n_beams, width), np.inf)
+        row = self._empty[0]
+        row[:, pad : pad + self.n_bins][:, self.outside] = -np.inf
+        if not self.wrap:
+            row[:, :pad] = -np.inf
+            row[:, pad + self.n_bins :] = -np.inf
 
-    def range_image(self, xyz: NDArray[np.float64]) -> list[NDArray[np.float64]]:
+    def range_image(self, xyz: NDArray[np.float64]) -> NDArray[np.float64]:
         """Nearest return range per beam and azimuth bin as a sparse table for sideways minima:
-        level l holds min(img[:, j : j + 2^l]) over columns padded by _MAX_HALF_BINS (wrapped
-        round for a 360° lidar, blocked otherwise)."""
-        img = np.full((self.n_beams, self.n_bins), np.inf)
+        level l ([l, beam, column]) holds min(img[:, j : j + 2^l]) over columns padded by
+        _MAX_HALF_BINS (wrapped round for a 360° lidar, blocked otherwise); columns past
+        the last whole window of a level are unused."""
+        pad, nb = _MAX_HALF_BINS, self.n_bins
+        table = self._empty.copy()
+        row = table[0]
         if xyz.shape[0]:
             h = np.hypot(xyz[:, 0], xyz[:, 1])
             el = np.arctan2(xyz[:, 2], h)
             k = np.rint((el - self.el_min) / self.spacing).astype(np.int64)
             ok = (k >= 0) & (k < self.n_beams)
             az = np.arctan2(xyz[:, 1], xyz[:, 0])
-            j = np.floor((az + np.pi) / self.bin_rad).astype(np.int64) % self.n_bins
+            j = np.floor((az + np.pi) / self.bin_rad).astype(np.int64) % nb
             r = np.sqrt(h * h + xyz[:, 2] ** 2)
-            np.minimum.at(img, (k[ok], j[ok]), r[ok])
-        img[:, self.outside] = -np.inf
-        pad = _MAX_HALF_BINS
+            np.minimum.at(row, (k[ok], j[ok] + pad), r[ok])
         if self.wrap:
-            row = np.concatenate([img[:, -pad:], img, img[:, :pad]], axis=1)
-        else:
-            blocked = np.full((self.n_beams, pad), -np.inf)
-            row = np.concatenate([blocked, img, blocked], axis=1)
-        table = [row]
+            row[:, :pad] = row[:, nb : nb + pad]
+            row[:, pad + nb :] = row[:, pad : 2 * pad]
         width = 1
-        while 2 * width <= 2 * pad + 1:
-            prev = table[-1]
-            table.append(np.minimum(prev[:, :-width], prev[:, width:]))
+        size = row.shape[1]
+        for level in range(1, self._levels):
+            size -= width
+            np.minimum(table[level - 1, :, :size], table[level - 1, :, width : width + size],
+                       out=table[level, :, :size])
             width *= 2
         return table
 
     def missed(
         self,
-        table: list[NDArray[np.float64]],
+        table: NDArray[np.float64],
         bottom_s: NDArray[np.float64],
         top_s: NDArray[np.float64],
         margin_m: float,
@@ -96,19 +111,15 @@ class BeamModel:
             return out
         az = np.arctan2(mid[cand, 1], mid[cand, 0])
         j = np.floor((az + np.pi) / self.bin_rad).astype(np.int64) % self.n_bins
-        w = 2 * half[cand] + 1  # window [j - half, j + half] in the padded columns
-        a = j - half[cand] + _MAX_HALF_BINS
+        hc = half[cand]
+        w = 2 * hc + 1  # window [j - half, j + half] in the padded columns
+        a = j - hc + _MAX_HALF_BINS
         lvl = np.floor(np.log2(w)).astype(np.int64)
         span = 1 << lvl
-        beams = np.arange(self.n_beams)
+        beams = self._beams
         crosses = (beams[None, :] >= lo[cand, None]) & (beams[None, :] <= hi[cand, None])
-        along = d[cand, None] / np.cos(self.elevations)[None, :]  # range at the column
-        nearest = np.full(crosses.shape, np.inf)
-        for level in np.unique(lvl):
-            rows = np.flatnonzero(lvl == level)
-            t = table[int(level)]
-            left = t[:, a[rows]].T
-            right = t[:, (a[rows] + w[rows] - span[rows])].T
-            nearest[rows] = np.minimum(left, right)
+        along = d[cand, None] / self._cos_el[None, :]  # range at the column
+        # Two overlapping windows of 2^lvl bins cover [a, a + w): (C, beams) each.
+        nearest = np.minimum(table[lvl, :, a], table[lvl, :, a + w - span])
         out[cand] = np.any(crosses & (nearest > along + margin_m), axis=1)
         return out
