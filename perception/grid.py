@@ -65,9 +65,9 @@ class _Tile:
         self.grid = grid
         self.slot = slot
         self.stamp_ns = stamp_ns
-        self.live: tuple[NDArray[Any], ...] | None = None
-        """Cached (lx, ly, flat pool index, cell-centre x, cell-centre y, z_top) of the cells
-        with evidence > 0 (None: changed since)."""
+        self.live: NDArray[np.intp] | None = None
+        """Cached pool indices (EvidenceGrid._ev_f) of the cells with evidence > 0, in cell
+        order (None: changed since)."""
 
     def _rec(self, c: int) -> NDArray[np.float32]:
         return self.grid._rec[self.slot, :, :, c]
@@ -195,12 +195,15 @@ class EvidenceGrid:
         ns = np.zeros((cap, n, n, 2), np.int64)
         rec = np.zeros((cap, n, n, _N_REC), np.float32)
         slot_tile: list[_Tile | None] = [None] * cap
-        for i, tile in enumerate(self.tiles.values()):
+        self._centre_x = np.zeros((cap, n))
+        self._centre_y = np.zeros((cap, n))
+        for i, (key, tile) in enumerate(self.tiles.items()):
             s = tile.slot
             ev[i], hits[i], ns[i], rec[i] = self._ev[s], self._hits[s], self._ns[s], self._rec[s]
             tile.slot = i
             tile.live = None  # its cached flat indices moved
             slot_tile[i] = tile
+            self._set_centres(i, key)
         self._ev, self._hits, self._ns, self._rec = ev, hits, ns, rec
         self._ev_f = ev.reshape(-1)
         self._hits_f = hits.reshape(-1)
@@ -208,6 +211,12 @@ class EvidenceGrid:
         self._rec_f = rec.reshape(-1, _N_REC)
         self._slot_tile = slot_tile
         self._free = list(range(cap - 1, len(self.tiles) - 1, -1))
+
+    def _set_centres(self, slot: int, key: tuple[int, int]) -> None:
+        """Cell-centre coordinates of a slot's rows (x) and columns (y)."""
+        lx = np.arange(self.n)
+        self._centre_x[slot] = (lx + key[0] * self.n + 0.5) * self.cell_m
+        self._centre_y[slot] = (lx + key[1] * self.n + 0.5) * self.cell_m
 
     def _new_tile(self, key: tuple[int, int], stamp_ns: int) -> _Tile:
         if not self._free:
@@ -217,6 +226,7 @@ class EvidenceGrid:
         self._hits[s] = 0
         self._ns[s] = 0
         self._rec[s] = 0.0
+        self._set_centres(s, key)
         tile = self.tiles[key] = _Tile(self, s, stamp_ns)
         self._near_index = None
         self._slot_tile[s] = tile
@@ -270,7 +280,7 @@ class EvidenceGrid:
         pstart = np.flatnonzero(starts)
         k = pstart.shape[0]
         cell_of = np.cumsum(starts) - 1
-        counts = np.diff(pstart, append=m)
+        counts = np.bincount(cell_of, minlength=k)
         ix, iy = ixy[pstart, 0], ixy[pstart, 1]
         # Per-cell bounding box of this scan's returns (offsets from the cell corner).
         offs = xy[porder] - ixy * cell
@@ -287,28 +297,21 @@ class EvidenceGrid:
         # The tiles touched (created in key order), decayed to this scan.
         n = self.n
         tx, ty = ix // n, iy // n
-        tk = tx * (1 << 32) + ty
-        if k == 1 or not (tk[1:] != tk[:-1]).any():
-            tkeys: list[tuple[int, int]] = [(int(tx[0]), int(ty[0]))]
-            slot_of_cell: Any = None
-        else:
-            uk, tinv = np.unique(tk, return_inverse=True)
-            first = np.zeros(uk.shape[0], np.intp)
-            first[tinv] = np.arange(k)  # any cell of each tile
-            tkeys = list(zip(tx[first].tolist(), ty[first].tolist(), strict=True))
-            slot_of_cell = tinv
-        slots = []
+        pairs = list(zip(tx.tolist(), ty.tolist(), strict=True))
+        tkeys = sorted(set(pairs))
+        slot_of: dict[tuple[int, int], int] = {}
         for key in tkeys:
             tile = self.tiles.get(key)
             if tile is None:
                 tile = self._new_tile(key, stamp_ns)
             self._decay(tile, stamp_ns)
             tile.live = None
-            slots.append(tile.slot)
-        if slot_of_cell is None:
-            base: Any = slots[0] * n * n
+            slot_of[key] = tile.slot
+        n2 = n * n
+        if len(tkeys) == 1:
+            base: Any = slot_of[tkeys[0]] * n2
         else:
-            base = np.array(slots, np.int64)[slot_of_cell] * (n * n)
+            base = np.array([slot_of[key] for key in pairs], np.int64) * n2
         flat = base + (ix - tx * n) * n + (iy - ty * n)
         # Evidence, counts and stamps.
         ev_f, hits_f = self._ev_f, self._hits_f
@@ -341,16 +344,10 @@ class EvidenceGrid:
         self._rec_f[flat] = rec
         return int(k)
 
-    def _live_cache(self, key: tuple[int, int], tile: _Tile) -> tuple[NDArray[Any], ...]:
+    def _live_cache(self, tile: _Tile) -> NDArray[np.intp]:
         """tile.live, recomputed when stale."""
         if tile.live is None:
-            n = self.n
-            cells = np.flatnonzero(self._ev[tile.slot])  # evidence ≥ 0
-            lx, ly = np.divmod(cells, n)
-            cx = (lx + key[0] * n + 0.5) * self.cell_m
-            cy = (ly + key[1] * n + 0.5) * self.cell_m
-            zt = self._rec[tile.slot].reshape(-1, _N_REC)[cells, _ZT]
-            tile.live = (lx, ly, cells + tile.slot * n * n, cx, cy, zt)
+            tile.live = np.flatnonzero(self._ev[tile.slot]) + tile.slot * self.n * self.n  # evidence ≥ 0
         return tile.live
 
     def _tiles_near(self, x: float, y: float, radius_m: float) -> list[tuple[tuple[int, int], _Tile]]:
@@ -372,10 +369,12 @@ class EvidenceGrid:
         """Per tile within radius_m of (x, y): (tile, lx, ly, cell-centre x, cell-centre y) of
         its cells with evidence > 0."""
         out = []
-        for key, tile in self._tiles_near(x, y, radius_m):
-            lx, ly, _, cx, cy, _ = self._live_cache(key, tile)
-            if lx.size:
-                out.append((tile, lx, ly, cx, cy))
+        n = self.n
+        for _, tile in self._tiles_near(x, y, radius_m):
+            flat = self._live_cache(tile)
+            if flat.size:
+                lx, ly = np.divmod(flat - tile.slot * n * n, n)
+                out.append((tile, lx, ly, self._centre_x[tile.slot, lx], self._centre_y[tile.slot, ly]))
         return out
 
     def live_cells_near(
@@ -383,14 +382,16 @@ class EvidenceGrid:
     ) -> tuple[NDArray[np.intp], NDArray[np.float64], NDArray[np.float64], NDArray[np.float32]] | None:
         """The cells of live_near in the same order, all tiles together: (pool index for
         add_misses_at, cell-centre x, cell-centre y, z_top); None when there are none."""
-        parts = [self._live_cache(key, tile) for key, tile in self._tiles_near(x, y, radius_m)]
-        parts = [c for c in parts if c[0].size]
+        parts = [self._live_cache(tile) for _, tile in self._tiles_near(x, y, radius_m)]
         if not parts:
             return None
-        if len(parts) == 1:
-            return parts[0][2], parts[0][3], parts[0][4], parts[0][5]
-        return (np.concatenate([c[2] for c in parts]), np.concatenate([c[3] for c in parts]),
-                np.concatenate([c[4] for c in parts]), np.concatenate([c[5] for c in parts]))
+        flat = np.concatenate(parts) if len(parts) > 1 else parts[0]
+        if flat.size == 0:
+            return None
+        n = self.n
+        row = flat // n  # slot * n + lx
+        col = row - row % n + flat % n  # slot * n + ly
+        return flat, self._centre_x.reshape(-1)[row], self._centre_y.reshape(-1)[col], self._rec_f[flat, _ZT]
 
     def add_misses(self, tile: _Tile, lx: NDArray[np.intp], ly: NDArray[np.intp]) -> None:
         """One scan's miss evidence on the cells (lx, ly) of `tile` (see the module docstring)."""
