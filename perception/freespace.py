@@ -29,6 +29,27 @@ _MAX_HALF_BINS = 48
 tested (it lies within a metre or two of the sensor, inside the self-return box)."""
 
 
+class RangeTable:
+    """A scan's range image as a sparse table: levels[l, beam, j] = min(image[beam, j : j + 2^l])
+    over the padded columns; levels beyond level 0 are built on demand (up_to), and columns
+    past the last whole window of a level are never read."""
+
+    def __init__(self, levels: NDArray[np.float64]):
+        self.levels = levels
+        self.built = 1
+
+    def up_to(self, level: int) -> NDArray[np.float64]:
+        t = self.levels
+        size = t.shape[2] - (1 << (self.built - 1)) + 1
+        while self.built <= level:
+            width = 1 << (self.built - 1)
+            size -= width
+            np.minimum(t[self.built - 1, :, :size], t[self.built - 1, :, width : width + size],
+                       out=t[self.built, :, :size])
+            self.built += 1
+        return t
+
+
 class BeamModel:
     """The declared beam pattern of one lidar (PerceptionParams.lidar_*)."""
 
@@ -52,21 +73,21 @@ class BeamModel:
         self._levels = 1
         while 2 ** self._levels <= 2 * pad + 1:
             self._levels += 1
-        self._empty = np.full((self._levels, self.n_beams, width), np.inf)
-        row = self._empty[0]
+        self._empty = np.full((self.n_beams, width), np.inf)
+        row = self._empty
         row[:, pad : pad + self.n_bins][:, self.outside] = -np.inf
         if not self.wrap:
             row[:, :pad] = -np.inf
             row[:, pad + self.n_bins :] = -np.inf
 
-    def range_image(self, xyz: NDArray[np.float64]) -> NDArray[np.float64]:
-        """Nearest return range per beam and azimuth bin as a sparse table for sideways minima:
-        level l ([l, beam, column]) holds min(img[:, j : j + 2^l]) over columns padded by
-        _MAX_HALF_BINS (wrapped round for a 360° lidar, blocked otherwise); columns past
-        the last whole window of a level are unused."""
+    def range_image(self, xyz: NDArray[np.float64]) -> RangeTable:
+        """Nearest return range per beam and azimuth bin as a sparse table for sideways minima
+        (RangeTable): columns padded by _MAX_HALF_BINS (wrapped round for a 360° lidar,
+        blocked otherwise)."""
         pad, nb = _MAX_HALF_BINS, self.n_bins
-        table = self._empty.copy()
-        row = table[0]
+        table = RangeTable(np.empty((self._levels, *self._empty.shape)))
+        row = table.levels[0]
+        row[...] = self._empty
         if xyz.shape[0]:
             h = np.hypot(xyz[:, 0], xyz[:, 1])
             el = np.arctan2(xyz[:, 2], h)
@@ -79,18 +100,11 @@ class BeamModel:
         if self.wrap:
             row[:, :pad] = row[:, nb : nb + pad]
             row[:, pad + nb :] = row[:, pad : 2 * pad]
-        width = 1
-        size = row.shape[1]
-        for level in range(1, self._levels):
-            size -= width
-            np.minimum(table[level - 1, :, :size], table[level - 1, :, width : width + size],
-                       out=table[level, :, :size])
-            width *= 2
         return table
 
     def missed(
         self,
-        table: NDArray[np.float64],
+        table: RangeTable,
         bottom_s: NDArray[np.float64],
         top_s: NDArray[np.float64],
         margin_m: float,
@@ -120,6 +134,7 @@ class BeamModel:
         crosses = (beams[None, :] >= lo[cand, None]) & (beams[None, :] <= hi[cand, None])
         along = d[cand, None] / self._cos_el[None, :]  # range at the column
         # Two overlapping windows of 2^lvl bins cover [a, a + w): (C, beams) each.
-        nearest = np.minimum(table[lvl, :, a], table[lvl, :, a + w - span])
+        levels = table.up_to(int(lvl.max()))
+        nearest = np.minimum(levels[lvl, :, a], levels[lvl, :, a + w - span])
         out[cand] = np.any(crosses & (nearest > along + margin_m), axis=1)
         return out
