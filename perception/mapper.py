@@ -79,6 +79,8 @@ class ObstacleMapper:
         p = params
         self._half_len = p.vessel_length_m / 2 + p.self_margin_m
         self._half_wid = p.vessel_width_m / 2 + p.self_margin_m
+        self._fov_half = np.radians(p.lidar_hfov_deg) / 2 + 0.1 if p.lidar_hfov_deg < 360 else None
+        self._miss_margin = p.miss_margin_m + 2.0 * p.pose_sigma_m
         self.peak_tiles = 0
         self.peak_grid_bytes = 0
 
@@ -116,18 +118,21 @@ class ObstacleMapper:
             return np.zeros((0, 3)), empty, np.zeros(3), np.zeros(0), np.zeros((0, 3))
         xyz = pts[:, :3].astype(np.float64)
         finite = np.isfinite(xyz).all(axis=1)
-        n_nonfinite = n_in - int(finite.sum())
-        xyz = xyz[finite]
+        n_nonfinite = n_in - int(np.count_nonzero(finite))
+        if n_nonfinite:
+            xyz = xyz[finite]
         r2 = np.einsum("ij,ij->i", xyz, xyz)
         near_ok = r2 >= p.min_range_m**2
         blocking = xyz[near_ok]
         in_range = near_ok & (r2 <= p.max_range_m**2)
-        n_range = int(xyz.shape[0] - in_range.sum())
-        xyz = xyz[in_range]
+        n_range = int(xyz.shape[0] - np.count_nonzero(in_range))
+        if n_range:
+            xyz = xyz[in_range]
         v = xyz @ vfs[:3, :3].T + vfs[:3, 3]
         selfret = (np.abs(v[:, 0]) <= self._half_len) & (np.abs(v[:, 1]) <= self._half_wid)
-        n_self = int(selfret.sum())
-        v = v[~selfret]
+        n_self = int(np.count_nonzero(selfret))
+        if n_self:
+            v = v[~selfret]
         wfv = world_from_vessel
         w = v @ wfv[:3, :3].T + wfv[:3, 3]
         n_height = 0
@@ -143,9 +148,10 @@ class ObstacleMapper:
                 behind = -v[:, 0] - p.vessel_length_m / 2
                 ok &= ~((behind >= 0) & (behind <= p.wake_length_m) & (h < p.wake_max_height_m)
                         & (np.abs(v[:, 1]) <= p.vessel_width_m / 2 + _KELVIN_TAN * behind))
-            n_height = int(w.shape[0] - ok.sum())
-            w = w[ok]
-            h = h[ok]
+            n_height = int(w.shape[0] - np.count_nonzero(ok))
+            if n_height:
+                w = w[ok]
+                h = h[ok]
         stats = ScanStats(
             stamp_ns=scan.stamp_ns,
             topic=scan.topic,
@@ -220,10 +226,10 @@ class ObstacleMapper:
         # Cells in range and in the field of view (heading of the sensor's x axis, horizontal).
         rot = world_from_sensor[:3, :3]
         keep = dx * dx + dy * dy <= p.miss_range_m**2
-        if p.lidar_hfov_deg < 360:
+        if self._fov_half is not None:
             heading = np.arctan2(rot[1, 0], rot[0, 0])
             off = np.abs(np.angle(np.exp(1j * (np.arctan2(dy, dx) - heading))))
-            keep &= off <= np.radians(p.lidar_hfov_deg) / 2 + 0.1
+            keep &= off <= self._fov_half
         idx = np.flatnonzero(keep)
         if idx.size == 0:
             return
@@ -232,7 +238,7 @@ class ObstacleMapper:
         bottom = np.column_stack([dx[idx], dy[idx], np.full(idx.shape, water_z - t[2])]) @ rot
         top = bottom + np.outer(np.maximum(ztop, 0.05), rot[2])  # + z_top · (world z in sensor frame)
         table = self._beams.range_image(blocking)
-        missed = self._beams.missed(table, bottom, top, p.miss_margin_m + 2.0 * p.pose_sigma_m)
+        missed = self._beams.missed(table, bottom, top, self._miss_margin)
         self.grid.add_misses_at(flat[idx[missed]])
 
     def _is_large(self, seg: Segment) -> bool:
