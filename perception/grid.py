@@ -54,6 +54,10 @@ _N_REC = _SUP + 2 * N_SUPPORT
 """view_x, view_y, range_sum, lo_x, lo_y, hi_x, hi_y, z_top, then support[d, j] at _SUP + 2d + j."""
 
 
+_NEAR_CACHE = 8
+"""live_cells_near results kept (one per set of nearby tiles: a few sensors, a few positions)."""
+
+
 class _Tile:
     """One tile: a slot in its grid's pooled arrays (EvidenceGrid._ev/_hits/_ns/_rec). The
     per-field attributes are views into the pool (read them afresh: the pool can be
@@ -182,6 +186,9 @@ class EvidenceGrid:
         self._hits = np.zeros((0, n, n), np.uint32)
         self._ns = np.zeros((0, n, n, 2), np.int64)
         self._rec = np.zeros((0, n, n, _N_REC), np.float32)
+        self._near_cells: dict[tuple[tuple[int, int], ...], tuple[tuple[NDArray[np.intp], ...], tuple[NDArray[Any], ...]]] = {}
+        """live_cells_near's last few results by tile set, valid while each tile's live array
+        is the same object (at most _NEAR_CACHE entries)."""
         self._near_index: tuple[list[tuple[tuple[int, int], _Tile]], NDArray[np.float64]] | None = None
         """The tiles in dict order and their centres (None: tiles added or dropped since)."""
         self._realloc(0)
@@ -250,8 +257,11 @@ class EvidenceGrid:
         dt = stamp_ns - tile.stamp_ns
         if dt <= 0:
             return
-        self._ev[tile.slot] *= np.float32(np.exp(-self._decay_per_ns * dt))
+        f = np.float32(np.exp(-self._decay_per_ns * dt))
+        self._ev[tile.slot] *= f
         tile.stamp_ns = stamp_ns
+        if not f > 0.5:  # a float32 > 0 times f > 1/2 stays > 0: below that a cell may underflow
+            tile.live = None
 
     # -- updates --------------------------------------------------------------------------------
     def add_points(
@@ -305,7 +315,6 @@ class EvidenceGrid:
             if tile is None:
                 tile = self._new_tile(key, stamp_ns)
             self._decay(tile, stamp_ns)
-            tile.live = None
             slot_of[key] = tile.slot
         n2 = n * n
         if len(tkeys) == 1:
@@ -317,7 +326,12 @@ class EvidenceGrid:
         ev_f, hits_f = self._ev_f, self._hits_f
         hits = hits_f[flat]
         fresh = hits == 0
-        ev_f[flat] = np.minimum(ev_f[flat] + self._gain, self._cap_ev)
+        ev_old = ev_f[flat]
+        ev_new = np.minimum(ev_old + self._gain, self._cap_ev)
+        ev_f[flat] = ev_new
+        if ((ev_old == 0) != (ev_new == 0)).any():  # the set of live cells changed
+            for key in tkeys:
+                self.tiles[key].live = None
         hits_f[flat] = hits + counts.astype(np.uint32)
         ns = self._ns_f[flat]
         ns[fresh, 0] = stamp_ns
@@ -382,16 +396,28 @@ class EvidenceGrid:
     ) -> tuple[NDArray[np.intp], NDArray[np.float64], NDArray[np.float64], NDArray[np.float32]] | None:
         """The cells of live_near in the same order, all tiles together: (pool index for
         add_misses_at, cell-centre x, cell-centre y, z_top); None when there are none."""
-        parts = [self._live_cache(tile) for _, tile in self._tiles_near(x, y, radius_m)]
-        if not parts:
-            return None
-        flat = np.concatenate(parts) if len(parts) > 1 else parts[0]
+        near = self._tiles_near(x, y, radius_m)
+        lives = tuple(t.live if t.live is not None else self._live_cache(t) for _, t in near)
+        key = tuple(k for k, _ in near)
+        hit = self._near_cells.get(key)
+        if hit is not None and len(hit[0]) == len(lives) and all(
+            a is b for a, b in zip(hit[0], lives, strict=True)
+        ):
+            flat, cx, cy = hit[1]
+        else:
+            if not lives:
+                return None
+            flat = np.concatenate(lives) if len(lives) > 1 else lives[0]
+            n = self.n
+            row = flat // n  # slot * n + lx
+            col = row - row % n + flat % n  # slot * n + ly
+            cx, cy = self._centre_x.reshape(-1)[row], self._centre_y.reshape(-1)[col]
+            if len(self._near_cells) >= _NEAR_CACHE:
+                self._near_cells.pop(next(iter(self._near_cells)))
+            self._near_cells[key] = (lives, (flat, cx, cy))
         if flat.size == 0:
             return None
-        n = self.n
-        row = flat // n  # slot * n + lx
-        col = row - row % n + flat % n  # slot * n + ly
-        return flat, self._centre_x.reshape(-1)[row], self._centre_y.reshape(-1)[col], self._rec_f[flat, _ZT]
+        return flat, cx, cy, self._rec_f[flat, _ZT]
 
     def add_misses(self, tile: _Tile, lx: NDArray[np.intp], ly: NDArray[np.intp]) -> None:
         """One scan's miss evidence on the cells (lx, ly) of `tile` (see the module docstring)."""
