@@ -195,7 +195,8 @@ class EvidenceGrid:
 
     # -- the pool -------------------------------------------------------------------------------
     def _realloc(self, cap: int) -> None:
-        """New pool arrays of `cap` slots holding the current tiles in slots 0, 1, … (dict order)."""
+        """New pool arrays of `cap` slots holding the current tiles in slots 0, 1, … (dict order).
+        Only prune() may call this: it moves tiles to other slots."""
         n = self.n
         ev = np.zeros((cap, n, n), np.float32)
         hits = np.zeros((cap, n, n), np.uint32)
@@ -211,13 +212,35 @@ class EvidenceGrid:
             tile.live = None  # its cached flat indices moved
             slot_tile[i] = tile
             self._set_centres(i, key)
+        self._set_pool(ev, hits, ns, rec)
+        self._slot_tile = slot_tile
+        self._free = list(range(cap - 1, len(self.tiles) - 1, -1))
+
+    def _grow(self) -> None:
+        """Twice the slots; every tile keeps its slot (so slots taken earlier in a scan, and
+        the cached pool indices, stay valid)."""
+        old = len(self._slot_tile)
+        cap = max(4, 2 * old)
+        n = self.n
+
+        def bigger(a: NDArray[Any]) -> NDArray[Any]:
+            b = np.zeros((cap, *a.shape[1:]), a.dtype)
+            b[:old] = a
+            return b
+
+        self._centre_x, self._centre_y = bigger(self._centre_x), bigger(self._centre_y)
+        self._set_pool(bigger(self._ev), bigger(self._hits), bigger(self._ns), bigger(self._rec))
+        assert self._ev.shape == (cap, n, n)
+        self._slot_tile += [None] * (cap - old)
+        self._free = list(range(cap - 1, old - 1, -1)) + self._free
+
+    def _set_pool(self, ev: NDArray[np.float32], hits: NDArray[np.uint32], ns: NDArray[np.int64],
+                  rec: NDArray[np.float32]) -> None:
         self._ev, self._hits, self._ns, self._rec = ev, hits, ns, rec
         self._ev_f = ev.reshape(-1)
         self._hits_f = hits.reshape(-1)
         self._ns_f = ns.reshape(-1, 2)
         self._rec_f = rec.reshape(-1, _N_REC)
-        self._slot_tile = slot_tile
-        self._free = list(range(cap - 1, len(self.tiles) - 1, -1))
 
     def _set_centres(self, slot: int, key: tuple[int, int]) -> None:
         """Cell-centre coordinates of a slot's rows (x) and columns (y)."""
@@ -227,7 +250,7 @@ class EvidenceGrid:
 
     def _new_tile(self, key: tuple[int, int], stamp_ns: int) -> _Tile:
         if not self._free:
-            self._realloc(max(4, 2 * len(self._slot_tile)))
+            self._grow()
         s = self._free.pop()
         self._ev[s] = 0.0
         self._hits[s] = 0

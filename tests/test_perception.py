@@ -182,6 +182,35 @@ def test_grid_evidence_decays_by_half_life_and_saturates() -> None:
     assert g.occupied(None, min_evidence=1e-6).evidence.max() <= 5.0 + 1e-6
 
 
+def test_grid_keeps_cells_in_their_tiles_when_the_pool_grows_and_shrinks() -> None:
+    """The tiles' cells live in pooled arrays: scans that create many tiles at once (the pool
+    grows while a scan's tiles are being taken, freed slots are reused out of order) and
+    prunes that drop distant tiles must leave every cell's count where it was."""
+    p = PerceptionParams(half_life_s=1e9, keep_radius_m=40.0)
+    tile_m = p.tile_cells * p.cell_size_m
+    for seed in range(4):
+        g = EvidenceGrid(p)
+        rng = np.random.default_rng(seed)
+        want: dict[tuple[int, int], int] = {}
+        for r in range(10):
+            vessel = (rng.uniform(-60.0, 60.0), rng.uniform(-60.0, 60.0))
+            g.prune(r * S, vessel)
+            want = {
+                c: h for c, h in want.items()
+                if np.hypot((c[0] // p.tile_cells + 0.5) * tile_m - vessel[0],
+                            (c[1] // p.tile_cells + 0.5) * tile_m - vessel[1]) - tile_m * np.sqrt(0.5)
+                <= p.keep_radius_m
+            }
+            xy = np.array(vessel) + rng.uniform(-50.0, 50.0, size=(int(rng.integers(5, 60)), 2))
+            g.add_points(xy, r * S)
+            for c in map(tuple, np.floor(xy / p.cell_size_m).astype(np.int64).tolist()):
+                want[c] = want.get(c, 0) + 1
+            cells = g.occupied(r * S, min_evidence=1e-6)
+            got = {(int(a), int(b)): int(h) for a, b, h in zip(cells.ix, cells.iy, cells.hits, strict=True)}
+            assert got == want
+        assert g.nbytes == len(g) * next(iter(g.tiles.values())).nbytes
+
+
 def test_grid_prune_frees_decayed_and_distant_tiles() -> None:
     p = PerceptionParams(half_life_s=1.0, keep_radius_m=50.0)
     g = EvidenceGrid(p)
