@@ -31,22 +31,23 @@ tested (it lies within a metre or two of the sensor, inside the self-return box)
 
 class RangeTable:
     """A scan's range image as a sparse table: levels[l, beam, j] = min(image[beam, j : j + 2^l])
-    over the padded columns; levels beyond level 0 are built on demand (up_to), and columns
-    past the last whole window of a level are never read."""
+    over the padded columns. Level 0 is filled by BeamModel.range_image, the others only on
+    demand for the beams a scan's cells cross (up_to); columns past the last whole window of a
+    level are never read."""
 
     def __init__(self, levels: NDArray[np.float64]):
         self.levels = levels
-        self.built = 1
 
-    def up_to(self, level: int) -> NDArray[np.float64]:
+    def up_to(self, level: int, b0: int, b1: int) -> NDArray[np.float64]:
+        """The table with levels 1..level built for beams b0..b1 - 1."""
         t = self.levels
-        size = t.shape[2] - (1 << (self.built - 1)) + 1
-        while self.built <= level:
-            width = 1 << (self.built - 1)
+        size = t.shape[2]
+        width = 1
+        for lv in range(1, level + 1):
             size -= width
-            np.minimum(t[self.built - 1, :, :size], t[self.built - 1, :, width : width + size],
-                       out=t[self.built, :, :size])
-            self.built += 1
+            np.minimum(t[lv - 1, b0:b1, :size], t[lv - 1, b0:b1, width : width + size],
+                       out=t[lv, b0:b1, :size])
+            width *= 2
         return t
 
 
@@ -59,7 +60,14 @@ class BeamModel:
         self.spacing = (float(np.radians(params.lidar_vfov_max_deg)) - self.el_min) / (self.n_beams - 1)
         self.elevations = self.el_min + self.spacing * np.arange(self.n_beams)
         self._cos_el = np.cos(self.elevations)
-        self._beams = np.arange(self.n_beams)
+        beams = np.arange(self.n_beams)
+        self._crosses = (beams >= beams[:, None, None]) & (beams <= beams[None, :, None])
+        """[lo, hi, beam]: lo <= beam <= hi."""
+        w = np.arange(1, 2 * _MAX_HALF_BINS + 2)
+        lvl = np.floor(np.log2(w)).astype(np.int64)
+        self._win_level = np.concatenate([[0], lvl])
+        """[w]: the sparse-table level of a window of w bins (the widest 2^l <= w)."""
+        self._win_span = np.concatenate([[1], 1 << lvl])
         self.bin_rad = float(np.radians(params.miss_azimuth_bin_deg))
         self.n_bins = int(np.ceil(2 * np.pi / self.bin_rad))
         centres = -np.pi + (np.arange(self.n_bins) + 0.5) * self.bin_rad
@@ -128,13 +136,14 @@ class BeamModel:
         hc = half[cand]
         w = 2 * hc + 1  # window [j - half, j + half] in the padded columns
         a = j - hc + _MAX_HALF_BINS
-        lvl = np.floor(np.log2(w)).astype(np.int64)
-        span = 1 << lvl
-        beams = self._beams
-        crosses = (beams[None, :] >= lo[cand, None]) & (beams[None, :] <= hi[cand, None])
-        along = d[cand, None] / self._cos_el[None, :]  # range at the column
-        # Two overlapping windows of 2^lvl bins cover [a, a + w): (C, beams) each.
-        levels = table.up_to(int(lvl.max()))
-        nearest = np.minimum(levels[lvl, :, a], levels[lvl, :, a + w - span])
+        lvl = self._win_level[w]
+        span = self._win_span[w]
+        lo_c, hi_c = lo[cand], hi[cand]
+        b0, b1 = int(lo_c.min()), int(hi_c.max()) + 1  # the beams any cell crosses
+        crosses = self._crosses[lo_c, hi_c, b0:b1]  # (C, b1 - b0)
+        along = d[cand, None] / self._cos_el[None, b0:b1]  # range at the column
+        # Two overlapping windows of 2^lvl bins cover [a, a + w): (C, b1 - b0) each.
+        levels = table.up_to(int(lvl.max()), b0, b1)
+        nearest = np.minimum(levels[lvl, b0:b1, a], levels[lvl, b0:b1, a + w - span])
         out[cand] = np.any(crosses & (nearest > along + margin_m), axis=1)
         return out
