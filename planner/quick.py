@@ -124,9 +124,20 @@ def _headings(xy: NDArray[np.float64], fixed: NDArray[np.float64], r: float,
     ii = np.repeat(np.arange(n - 1), 9)
     ka = np.tile(np.repeat(np.arange(3), 3), n - 1)
     kb = np.tile(np.tile(np.arange(3), 3), n - 1)
+    # a fixed corner has one option (its three are the same heading): only option 0 is made
+    fx = ~np.isnan(fixed)
+    live = np.flatnonzero(~((fx[ii] & (ka > 0)) | (fx[ii + 1] & (kb > 0))))
+    full = len(ii)
+    ii, ka, kb = ii[live], ka[live], kb[live]
     a = np.column_stack([xy[ii], opts[ii, ka]])
     b = np.column_stack([xy[ii + 1], opts[ii + 1, kb]])
     length, word, seg = dubins.shortest_lengths(a, b, turn_radius_m=r)
+
+    def spread(v: NDArray[np.float64]) -> NDArray[np.float64]:
+        out = np.full(full, np.inf)
+        out[live] = v
+        return out
+
     pts, off = dubins_polylines(a, word, seg, turn_radius_m=r, step_m=collision_step_m(r))
     ok = np.isfinite(length)
     inb = in_bounds(pts)
@@ -152,11 +163,12 @@ def _headings(xy: NDArray[np.float64], fixed: NDArray[np.float64], r: float,
         ok &= c_curve > d_m
         ref = np.minimum(d_safe, c_piece[ii])
         for tol in _CHAIN_TOLS_M:                   # the smoother's tiers: 5 cm, then 0.5 m
-            head = _cheapest_chain(opts, np.where(ok & (c_curve >= ref - tol), length, np.inf))
+            head = _cheapest_chain(opts, spread(np.where(ok & (c_curve >= ref - tol), length,
+                                                         np.inf)))
             if head is not None:
                 return head
         return None
-    return _cheapest_chain(opts, np.where(ok, length, np.inf))
+    return _cheapest_chain(opts, spread(np.where(ok, length, np.inf)))
 
 
 def _cheapest_chain(opts: NDArray[np.float64], length: NDArray[np.float64]
