@@ -411,22 +411,31 @@ def grid_route(polys: NDArray[np.object_], tree: shapely.STRtree | None, params:
     pts = grid.centre(cells)
     pts[0], pts[-1] = ps, pg
     way = _pull(grid, pts, d_need, params.d_safe_m)
-    nodes = [s] + ([ps] if ps is not s else []) + list(way[1:-1]) + \
+    corners = [s] + ([ps] if ps is not s else []) + list(way[1:-1]) + \
         ([pg] if pg is not g else []) + [g]
+    return _route(corners, start, goal, params, tree, in_bounds, h)
+
+
+def _route(corners: list[NDArray[np.float64]], start: Pose2D, goal: Pose2D,
+           params: PlannerParams, tree: shapely.STRtree | None,
+           in_bounds: Callable[[NDArray[np.float64]], NDArray[np.bool_]], h: float
+           ) -> Route | None:
+    """The Route through the corners (n_s, lead, pulled corners, lead, n_g; repeated points
+    dropped): corner headings from `_headings` — the lead points are corners like the others
+    (their "piece in" / "piece out" is the lead, along the terminal's heading) — and the raw
+    pieces for the smoother."""
     xy: list[NDArray[np.float64]] = []
-    for p in nodes:
+    for p in corners:
         if not xy or float(np.hypot(*(p - xy[-1]))) > 1e-9:
             xy.append(np.asarray(p, dtype=np.float64))
     if len(xy) < 2:
         return None
     pts_xy = np.stack(xy)
-    # corner headings (`_headings`); the lead points are corners like the others (their
-    # "piece in" / "piece out" is the lead, along the terminal's heading)
     fixed = np.full(len(pts_xy), np.nan)
     fixed[0] = start.heading_rad
     fixed[-1] = goal.heading_rad
-    head = _headings(pts_xy, fixed, r, tree, params.d_min_m + _CHAIN_MARGIN_M,
-                     params.d_safe_m, in_bounds)
+    head = _headings(pts_xy, fixed, params.turn_radius_m, tree,
+                     params.d_min_m + _CHAIN_MARGIN_M, params.d_safe_m, in_bounds)
     pieces = [_piece(pts_xy[k], pts_xy[k + 1]) for k in range(len(pts_xy) - 1)]
     pieces[0][0, 2] = start.heading_rad
     pieces[-1][-1, 2] = goal.heading_rad
