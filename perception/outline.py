@@ -171,8 +171,12 @@ class _Simplifier:
             return False
         p1 = self.xy[ids]
         p2 = self.xy[self.nxt[ids]]
+        lo, hi = np.minimum(p1, p2), np.maximum(p1, p2)
         for q1, q2 in new:
-            if _segments_meet(q1, q2, p1, p2).any():
+            # `_segments_meet` is False wherever the boxes do not overlap: test only those that do
+            qlo, qhi = np.minimum(q1, q2), np.maximum(q1, q2)
+            box = np.flatnonzero(np.all((lo <= qhi + 1e-12) & (qlo <= hi + 1e-12), axis=1))
+            if box.size and _segments_meet(q1, q2, p1[box], p2[box]).any():
                 return True
         return False
 
