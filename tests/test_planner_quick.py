@@ -20,7 +20,6 @@ from eval.judges.check import check_plan
 from planner import PlannerOptions, PlannerParams, plan
 from planner.quick import grid_route
 from planner.smoothing import Smoother
-from planner.termination import Deadline
 from planner.types import PlanStatus, Pose2D
 
 LEGS = Path(__file__).parent / "data" / "field_legs"
@@ -69,14 +68,26 @@ def test_paper_variant_has_no_quick_route() -> None:
     assert "quick" not in res.profile
 
 
-def test_a_first_path_under_a_tight_budget_is_checked() -> None:
-    """Leg 3: the roadmap's first path takes tens of ms; with 25 ms the quick route's path is
-    what comes back, and it passes the checker like any other."""
-    sc = _scene(3)
-    res = plan(list(sc.obstacles), sc.start, sc.goal, params=sc.params, bounds=sc.bounds,
-               termination=Deadline(0.025))
-    if res.found:                                  # a loaded machine may miss even this
-        assert check_plan(sc, res.to_json()).ok
+@pytest.mark.parametrize("leg", range(1, 10))
+def test_the_quick_path_itself_passes_the_checker(leg: int) -> None:
+    """The quick route alone (what a tight budget returns), on every field leg: it finds a
+    path and that path passes the independent checker."""
+    from planner.api import Never, VVPlanner, _Query
+    from planner.geometry import BoundsTest
+    from planner.smoothing import Smoother as Sm
+
+    sc = _scene(leg)
+    vv = VVPlanner(list(sc.obstacles), sc.params, bounds=sc.bounds)
+    q = _Query(vv, sc.start, sc.goal, "anytime", Never(), None, None)
+    q.t0 = q.clock()
+    q.smoother = Sm(np.asarray(vv._outlines, dtype=object), vv.params, BoundsTest(vv.bounds))
+    q._quick()
+    assert q.quick is not None and q.quick.cost is not None
+    plan_json = {**plan(list(sc.obstacles), sc.start, sc.goal, params=sc.params,
+                        bounds=sc.bounds).to_json(),
+                 "status": "interrupted", "cost": q.quick.cost, "poses": q.quick.poses.tolist()}
+    rep = check_plan(sc, plan_json)
+    assert rep.ok, rep.violations
 
 
 def _grid(obstacles: list[shapely.Polygon], s: Pose2D, g: Pose2D,
