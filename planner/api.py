@@ -7,7 +7,9 @@ with options.quick_route, try one cheap route before the obstacle set is built (
 the direct Dubins curve, else a grid route joined by Dubins curves; checked like any path). A
 valid one is the first path; the roadmap below never sees it, and the result is the shorter of
 it and the roadmap's smoothed path (`_best`), so the roadmap, its bound c and anytime == batch
-at completion are as without it.
+at completion are as without it. A quick path as short as the unobstructed Dubins curve n_s → n_g
+(a lower bound on every path) is optimal: the query ends there, in both modes, with no roadmap
+(one IterationEvent, nodes and edges 0).
 
 Every departure from the paper below is a PlannerOptions field (planner/types.py: ours and the
 paper's value side by side); `PlannerParams.for_variant("paper")` switches them all off.
@@ -82,6 +84,7 @@ import numpy as np
 import shapely
 from numpy.typing import NDArray
 
+from planner import dubins
 from planner.escape import can_escape, manoeuvres, near_groups, turning_circles_blocked
 from planner.geometry import (
     BoundsTest,
@@ -107,6 +110,8 @@ from planner.types import (
 )
 
 _CAND_STEP_M = 0.5
+# a quick path no longer than the unobstructed Dubins distance plus this is optimal (`run`)
+_OPTIMAL_TOL_M = 1e-6
 # The tuning of the loop is in PlannerOptions (planner/types.py): vprime_defer_factor,
 # max_smoothing_fallbacks, smoothing_grace_s, groups_per_step. groups_per_step measured on 500
 # random objects, 1 / 6 / 12 on the slowest draws (min of 2 runs): time to optimal 1.00 / 1.13 /
@@ -313,6 +318,11 @@ class _Query:
             return self._result(PlanStatus.INVALID_GOAL, TerminationReason.COMPLETED)
         if p.options.quick_route:
             self._quick()
+            if self._quick_is_optimal():
+                # no path is shorter than the unobstructed Dubins curve: the roadmap cannot
+                # improve on a valid quick path of that length (anytime and batch alike)
+                self._emit_quick()
+                return self._result(PlanStatus.OPTIMAL, TerminationReason.COMPLETED)
             if self.mode == "anytime" and self.cond():
                 return self._interrupted()     # out of time: the quick path (if any)
         t = self.clock()
@@ -323,6 +333,8 @@ class _Query:
             self.obs = Obstacles(pl._outlines, p, self.start, self.goal, base=pl._base)
         self.profile["buffer"] = self.clock() - t
         if self.mode == "anytime":
+            if self.cond():
+                return self._interrupted()
             self.obs.cancelled = self.cond     # large groups poll it while they are built
         try:
             return self._run_query()
@@ -342,6 +354,8 @@ class _Query:
                           clock=self.clock, edge_cache=pl.edge_cache)
         t = self.clock()
         for key, pose in ((0, self.start), (1, self.goal)):
+            if self.mode == "anytime" and self.cond():
+                raise BuildCancelled    # `run` returns the interrupted result
             if p.options.manoeuvre_nodes and turning_circles_blocked(
                     obs, pose, turn_radius_m=p.turn_radius_m, bounds=pl.bounds):
                 probe = pose if key == 0 else Pose2D(pose.x, pose.y, pose.heading_rad + math.pi)
@@ -360,7 +374,9 @@ class _Query:
         smoothed; checked like every path. A valid one is the first path; the result is
         the shorter of it and the roadmap's (`_best`). The roadmap does not see it."""
         t = self.clock()
-        cancel = self.cond if self.mode == "anytime" else _never
+        # like a smoothing, the quick route may finish within smoothing_grace_s of the
+        # termination condition (one grace for the whole stage): a path a few ms late beats none
+        cancel = self._smoothing_cancel() or _never
 
         sm: SmoothResult | None = None
         route = grid_route(self.smoother.polys, self.smoother.tree, self.p, self.start,
@@ -369,11 +385,38 @@ class _Query:
             if route.poses is not None:
                 sm = self.smoother.through(route.poses)
             if (sm is None or not sm.ok) and not cancel():
-                sm = self.smoother.smooth(route.pieces, self._smoothing_cancel())
+                sm = self.smoother.smooth(route.pieces, cancel)
         self.profile["quick"] = self.clock() - t
         if sm is not None and sm.ok and sm.cost is not None:
             self.quick = sm
             self.first_path_s = self._elapsed()
+
+    def _quick_is_optimal(self) -> bool:
+        """True when the quick path's length is the unobstructed Dubins distance n_s → n_g
+        (within _OPTIMAL_TOL_M): a lower bound on every path, so the quick path is optimal."""
+        q = self.quick
+        if q is None or q.cost is None:
+            return False
+        lb, _, _ = dubins.shortest_lengths(self.start.as_tuple(), self.goal.as_tuple(),
+                                           turn_radius_m=self.p.turn_radius_m)
+        return bool(q.cost <= float(lb[0]) + _OPTIMAL_TOL_M)
+
+    def _emit_quick(self) -> None:
+        """The one IterationEvent (and snapshot) of a query answered by its quick path: no
+        roadmap was built (nodes and edges 0); the cost is the path's length."""
+        q = self.quick
+        assert q is not None
+        self.iteration += 1
+        ev = IterationEvent(iteration=self.iteration, t_s=self._elapsed(), cost=q.cost,
+                            objects_added=0, nodes=0, edges=0)
+        self.events.append(ev)
+        if self.on_iteration is not None:
+            self.on_iteration(ev)
+        if self.on_snapshot is not None:
+            self.on_snapshot(RoadmapSnapshot(
+                iteration=ev.iteration, t_s=ev.t_s, safety_bounds=(), min_bounds=(),
+                node_xy=np.empty((0, 2)), edge_strips=(), voronoi_strips=(),
+                best_path_xy=np.asarray(q.poses, dtype=np.float64)[:, :2], cost=ev.cost))
 
     def _best(self) -> SmoothResult | None:
         """The path returned: the roadmap's emitted path, or the quick route where that is

@@ -380,6 +380,8 @@ def grid_route(polys: NDArray[np.object_], tree: shapely.STRtree | None, params:
             piece = _piece(s, g)
             piece[0, 2], piece[-1, 2] = start.heading_rad, goal.heading_rad
             return Route(poses=np.column_stack([ends, direct]), pieces=[piece], cell_m=0.0)
+    if cancelled is not None and cancelled():
+        return None
     pad = _PAD_DSAFE * params.d_safe_m + 2.0 * r
     lo = np.minimum(s, g) - pad
     hi = np.maximum(s, g) + pad
@@ -406,11 +408,13 @@ def grid_route(polys: NDArray[np.object_], tree: shapely.STRtree | None, params:
         return None
     free[a] = free[b] = True        # the lead points themselves are exactly clear
     cells = _search(grid, free, a, b, params.d_safe_m)
-    if cells is None:
+    if cells is None or (cancelled is not None and cancelled()):
         return None
     pts = grid.centre(cells)
     pts[0], pts[-1] = ps, pg
     way = _pull(grid, pts, d_need, params.d_safe_m)
+    if cancelled is not None and cancelled():
+        return None
     corners = [s] + ([ps] if ps is not s else []) + list(way[1:-1]) + \
         ([pg] if pg is not g else []) + [g]
     return _route(corners, start, goal, params, tree, in_bounds, h)

@@ -60,6 +60,9 @@ def test_a_1000_vertex_obstacle_plans_a_checked_path(start: Pose2D, goal: Pose2D
 
 def _field(i: int, **opts: object):  # type: ignore[no-untyped-def]
     sc = load_scenario(LEGS / f"field_leg{i}.json")
+    # the roadmap's links are what these tests look at: no quick path (it answers legs 1, 5,
+    # 7 and 9 alone, tests/test_planner_quick.py)
+    opts = {"quick_route": False, **opts}
     params = dataclasses.replace(sc.params,
                                  options=dataclasses.replace(PlannerOptions(), **opts))
     return sc, params
@@ -106,7 +109,8 @@ def test_a_large_group_is_built_in_chunks_that_poll_the_deadline() -> None:
     exactly what a cold planner plans."""
     from planner import VVPlanner
     from planner.geometry import _UNION_SINGLE
-    from planner.termination import Deadline
+    from planner.termination import TerminationCondition
+    from planner.types import TerminationReason
 
     polys = _grid()
     assert len(polys) > _UNION_SINGLE
@@ -116,7 +120,18 @@ def test_a_large_group_is_built_in_chunks_that_poll_the_deadline() -> None:
     # 0.5 ms before the obstacle set is built
     warm = VVPlanner(polys, PlannerParams(options=PlannerOptions(quick_route=False)),
                      bounds=box)
-    cut = warm.plan(s, g, termination=Deadline(0.0005))
+
+    class FirstChunk(TerminationCondition):
+        """Fires once the union has its first chunk (a deadline that falls in there)."""
+
+        def __call__(self) -> bool:
+            b = warm._base
+            return b is not None and "b_chunks" in b._group_static.get(0, {})
+
+        def reason(self) -> TerminationReason | None:
+            return TerminationReason.DEADLINE if self() else None
+
+    cut = warm.plan(s, g, termination=FirstChunk())
     assert cut.status is PlanStatus.INTERRUPTED
     static = warm._base._group_static[0] if warm._base is not None else {}
     # the direct curve crosses the grid, so its check builds the group: cancelled in there

@@ -15,7 +15,7 @@ import shapely
 from eval.formats.plans import Scenario, load_scenario
 from eval.judges.check import check_plan
 from planner import VVPlanner, plan
-from planner.types import PlannerParams, PlanStatus, Pose2D
+from planner.types import PlannerOptions, PlannerParams, PlanStatus, Pose2D
 
 LEGS = Path(__file__).parent / "data" / "field_legs"
 # Leg 5 ends 0.4 m beside a V′ edge with a heading 38° off it: the only Dubins approaches start
@@ -59,7 +59,11 @@ def test_field_leg_plans_and_passes_the_checker(lawn_mower, leg: int) -> None:
 def test_field_leg_anytime_equals_batch(lawn_mower, leg: int) -> None:
     _, res = lawn_mower[leg]
     assert res["anytime"].status is res["batch"].status
-    if res["batch"].cost is not None:
+    if res["batch"].roadmap_cost is None:
+        # both answered by the quick path (the direct Dubins curve, optimal): the same path
+        assert res["anytime"].roadmap_cost is None
+        assert np.array_equal(res["anytime"].poses, res["batch"].poses)
+    elif res["batch"].cost is not None:
         # same roadmap optimum; the path emitted (shortest smoothed) is never longer
         assert res["anytime"].roadmap_cost == pytest.approx(res["batch"].roadmap_cost, rel=1e-6)
         assert res["anytime"].cost <= res["batch"].cost * (1 + 1e-6)
@@ -85,7 +89,9 @@ def test_leg5_needs_the_4r_relief_disc_or_manoeuvre_nodes() -> None:
                bounds=scen.bounds)
     assert res.status is PlanStatus.OPTIMAL
     _certify(scen, res)
-    narrow = PlannerParams(d_min_m=1.5, d_safe_m=5.0, turn_radius_m=2.5, sg_diameter_m=7.5)
+    # the roadmap's reach (the quick path alone answers this leg: the direct curve is clear)
+    narrow = PlannerParams(d_min_m=1.5, d_safe_m=5.0, turn_radius_m=2.5, sg_diameter_m=7.5,
+                           options=PlannerOptions(quick_route=False))
     res = plan(list(scen.obstacles), scen.start, scen.goal, params=narrow, mode="batch",
                bounds=scen.bounds)
     assert res.status is PlanStatus.OPTIMAL and res.stats["manoeuvre_nodes"] > 0

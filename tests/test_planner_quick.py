@@ -43,13 +43,46 @@ def test_quick_route_leaves_the_roadmap_alone_and_never_lengthens(leg: int) -> N
                bounds=sc.bounds)
     assert on.status is PlanStatus.OPTIMAL and off.status is PlanStatus.OPTIMAL
     assert check_plan(sc, on.to_json()).ok
+    assert on.cost is not None and off.cost is not None
+    if on.stats["nodes"] == 0:
+        # answered by the quick path alone: it is the unobstructed Dubins curve, which no
+        # path (the roadmap's included) can beat
+        assert on.cost == pytest.approx(_dubins_m(sc), abs=1e-6)
+        assert on.cost <= off.cost and on.roadmap_cost is None
+        assert len(on.iterations) == 1 and on.iterations[0].cost == on.cost
+        return
     assert on.roadmap_cost == off.roadmap_cost            # the roadmap did not see it
     assert on.stats["nodes"] == off.stats["nodes"] and on.stats["edges"] == off.stats["edges"]
-    assert on.cost is not None and off.cost is not None
     assert on.cost <= off.cost                              # the shorter of the two
     if on.cost < off.cost:
         assert on.profile["quick"] > 0.0
     assert "quick" in on.profile and "quick" not in off.profile
+
+
+def _dubins_m(sc: Scenario) -> float:
+    from planner import dubins
+    lb, _, _ = dubins.shortest_lengths(sc.start.as_tuple(), sc.goal.as_tuple(),
+                                       turn_radius_m=sc.params.turn_radius_m)
+    return float(lb[0])
+
+
+def test_a_quick_path_as_short_as_the_direct_dubins_curve_ends_the_query() -> None:
+    """Legs 1, 5, 7, 9 are the direct curve: both modes stop there (same path), the
+    others (the direct curve is blocked) build the roadmap."""
+    answered = []
+    for leg in range(1, 10):
+        sc = _scene(leg)
+        a = plan(list(sc.obstacles), sc.start, sc.goal, params=sc.params, bounds=sc.bounds)
+        b = plan(list(sc.obstacles), sc.start, sc.goal, params=sc.params, bounds=sc.bounds,
+                 mode="batch")
+        assert a.cost is not None and b.cost is not None
+        if a.stats["nodes"] == 0:
+            answered.append(leg)
+            assert b.stats["nodes"] == 0 and np.array_equal(a.poses, b.poses)
+            assert a.cost <= _dubins_m(sc) + 1e-6
+        else:
+            assert a.cost > _dubins_m(sc) + 1e-6
+    assert answered == [1, 5, 7, 9]
 
 
 def test_quick_route_is_deterministic() -> None:

@@ -4,6 +4,7 @@ exactly what a cold planner plans."""
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import numpy as np
@@ -30,17 +31,22 @@ def _same(a: PlanResult, b: PlanResult) -> None:
     assert (a.stats["nodes"], a.stats["edges"]) == (b.stats["nodes"], b.stats["edges"])
 
 
+@pytest.mark.parametrize("quick", [False, True], ids=["roadmap", "quick"])
 @pytest.mark.parametrize("mode", ["anytime", "batch"])
-def test_field_legs_warm_equal_cold(mode: str) -> None:
+def test_field_legs_warm_equal_cold(mode: str, quick: bool) -> None:
     first = _leg(1)
-    warm = VVPlanner(list(first.obstacles), first.params, bounds=first.bounds)
+    params = dataclasses.replace(
+        first.params, options=dataclasses.replace(first.params.options, quick_route=quick))
+    warm = VVPlanner(list(first.obstacles), params, bounds=first.bounds)
     for i in range(1, 10):
         scen = _leg(i)
         got = warm.plan(scen.start, scen.goal, mode=mode)
-        cold = VVPlanner(list(scen.obstacles), scen.params, bounds=scen.bounds).plan(
+        cold = VVPlanner(list(scen.obstacles), params, bounds=scen.bounds).plan(
             scen.start, scen.goal, mode=mode)
         _same(got, cold)
         assert check_plan(scen, got.to_json()).ok
+    if quick:
+        return          # legs 1, 5, 7 and 9 are answered by the direct curve, with no roadmap
     cache = warm.edge_cache
     if mode == "batch":
         # batch checks every candidate: most links of the field are the same in every leg.

@@ -83,6 +83,9 @@ def test_anytime_equals_batch_on_dense_scenes(n: int, seed: int) -> None:
     assert a.status == b.status
     if b.cost is None:
         assert a.cost is None
+    elif b.roadmap_cost is None:
+        # both answered by the quick path (the direct Dubins curve, optimal): the same path
+        assert a.roadmap_cost is None and np.array_equal(a.poses, b.poses)
     else:
         assert a.roadmap_cost == pytest.approx(b.roadmap_cost, rel=1e-6)
         assert a.cost <= b.cost * (1 + 1e-6)    # honest ranking: never longer than batch

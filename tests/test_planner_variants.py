@@ -188,10 +188,13 @@ def test_manoeuvre_nodes_option() -> None:
     """Leg 5 with a 3r relief: ours reaches the boxed-in goal through manoeuvre nodes; with them
     switched off none are added (tests/test_planner_field.py shows the with-case)."""
     sc = load_scenario(LEGS / "field_leg5.json")
-    p = dataclasses.replace(sc.params, sg_diameter_m=7.5)
+    # the roadmap alone (the quick path, the direct curve, answers leg 5 before it is built)
+    p = dataclasses.replace(sc.params, sg_diameter_m=7.5,
+                            options=PlannerOptions(quick_route=False))
     on = plan(list(sc.obstacles), sc.start, sc.goal, params=p, bounds=sc.bounds, mode="batch")
     off = plan(list(sc.obstacles), sc.start, sc.goal, bounds=sc.bounds, mode="batch",
-               params=_with(p, dataclasses.replace(PlannerOptions(), manoeuvre_nodes=False)))
+               params=_with(p, dataclasses.replace(PlannerOptions(), manoeuvre_nodes=False,
+                                                   quick_route=False)))
     assert on.stats["manoeuvre_nodes"] > 0 and off.stats["manoeuvre_nodes"] == 0
 
 
