@@ -40,6 +40,7 @@ from typing import Any
 
 from eval.commands._common import add_force_argument, budget_ms, check_ray_address
 from eval.errors import InputError
+from eval.formats.plans import atomic_write_text
 
 HELP = "Run the paper's §5.2 random-scenario benchmark (timings, summary, Fig. 10/11 plots)."
 
@@ -341,7 +342,7 @@ def run(args: argparse.Namespace) -> int:
     summary = summarize(rows)
     summary.update(config=_config(args, jobs), environment=env, peak_rss=_peak_rss_mb(rows),
                    complete=not interrupted, rows=len(rows), jobs=len(jobs))
-    (args.out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
+    atomic_write_text(args.out / "summary.json", json.dumps(summary, indent=2) + "\n")
     _print_report(args, summary, rows, peer_rows, len(jobs))
     if interrupted:
         raise KeyboardInterrupt
@@ -529,12 +530,12 @@ def _run_ablation(args: argparse.Namespace) -> int:
               "robotx": not args.no_robotx, "seed": args.seed, "cap_s": args.cap_s,
               "workers": args.workers, "variants": {k: v.to_json() for k, v in variants},
               "argv": sys.argv}
-    (args.out / "ablation_summary.json").write_text(
+    atomic_write_text(
+        args.out / "ablation_summary.json",
         json.dumps({"config": config, "environment": env, "complete": not interrupted,
-                    "rows": len(rows), "jobs": len(jobs), "summary": summary}, indent=2) + "\n",
-        encoding="utf-8")
+                    "rows": len(rows), "jobs": len(jobs), "summary": summary}, indent=2) + "\n")
     table = format_ablation(summary)
-    (args.out / "ablation.md").write_text(table + "\n", encoding="utf-8")
+    atomic_write_text(args.out / "ablation.md", table + "\n")
     print(table)
     print(f"wrote {path} ({len(rows)}/{len(jobs)} plans), {args.out / 'ablation_summary.json'}, "
           f"{args.out / 'ablation.md'}")
