@@ -67,7 +67,8 @@ ranking returned 70.00 m as "optimal" after 69.75 m under MaxIterations(2)). Bat
 the roadmap optimum, so at completion anytime's roadmap cost equals batch's and its path is at
 most as long. When R has paths but every one tried fails smoothing, the status is
 smoothing_failed, not no_path. The termination condition is checked between stages
-as well as between iterations. If smoothing cannot keep clearance, the offending roadmap edge is
+as well as between iterations; during the long builds of the map (obstacle set, V′ diagrams,
+large unions: planner.geometry.Builds, on a worker thread) every 2 ms. If smoothing cannot keep clearance, the offending roadmap edge is
 banned and A* re-run (next-best path), up to `max_smoothing_fallbacks` times (PlannerOptions).
 """
 
@@ -89,6 +90,7 @@ from planner.escape import can_escape, manoeuvres, near_groups, turning_circles_
 from planner.geometry import (
     BoundsTest,
     BuildCancelled,
+    Builds,
     CollisionChecker,
     Obstacles,
     _never,
@@ -220,6 +222,8 @@ class VVPlanner:
         self.params = params
         self.bounds = box
         self._base: Obstacles | None = None
+        # the worker of the map's long builds (obstacle set, V′ pieces), planner.geometry
+        self._builds = Builds()
         # Dubins edges checked on this map, reused by later queries (planner/roadmap.py)
         self.edge_cache = DubinsEdgeCache()
 
@@ -326,11 +330,19 @@ class _Query:
             if self.mode == "anytime" and self.cond():
                 return self._interrupted()     # out of time: the quick path (if any)
         t = self.clock()
-        if pl._base is None:
-            pl._base = Obstacles(pl._outlines, p, self.start, self.goal)
-            self.obs = pl._base
-        else:
-            self.obs = Obstacles(pl._outlines, p, self.start, self.goal, base=pl._base)
+        cancel = self.cond if self.mode == "anytime" else _never
+        try:
+            # the obstacle set (buffers, groups) is built on the map's worker while the
+            # condition is polled (planner.geometry.Builds); one a cancelled query left running
+            # is waited for, and kept
+            pl._builds.drain(cancel)
+            if pl._base is None:
+                self.obs = pl._builds.run("obstacles", self._build_base, cancel)
+            else:
+                self.obs = Obstacles(pl._outlines, p, self.start, self.goal, base=pl._base)
+        except BuildCancelled:
+            self.profile["buffer"] = self.clock() - t
+            return self._interrupted()
         self.profile["buffer"] = self.clock() - t
         if self.mode == "anytime":
             if self.cond():
@@ -342,6 +354,14 @@ class _Query:
             return self._interrupted()
         finally:
             self.obs.cancelled = _never
+
+    def _build_base(self) -> Obstacles:
+        """The map's obstacle set (on the worker, `Builds`): kept on the planner even when
+        this query stops waiting for it."""
+        pl = self.pl
+        obs = Obstacles(pl._outlines, self.p, self.start, self.goal, builds=pl._builds)
+        pl._base = obs
+        return obs
 
     def _run_query(self) -> PlanResult:
         p = self.p

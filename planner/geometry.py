@@ -46,7 +46,8 @@ the accepted edge set equals the batch one.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Hashable, Sequence
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 from functools import cached_property
 from typing import Any, TypeVar, cast
@@ -92,6 +93,56 @@ class BuildCancelled(Exception):
 
 def _never() -> bool:
     return False
+
+
+_BUILD_POLL_S = 0.002    # how often a query polls its termination condition during a build
+
+
+class Builds:
+    """The long query-independent builds of one map — the obstacle set (buffers, groups) and
+    a group's V′ pieces (a pyvoronoi call: 150 ms for a 60-object group) — run on one worker
+    thread of the map, so that the query waiting for them polls its termination condition
+    every `_BUILD_POLL_S` (issue 13 part 4: pyvoronoi and GEOS release the GIL). A query that
+    is cancelled leaves the build running; its result is kept where the build stores it, and
+    the next query on the map first waits for what is still running (`drain`), so two
+    threads never work on one map at a time. Without a condition (batch, `_never`) a build
+    runs inline. The results are those of an inline run."""
+
+    def __init__(self) -> None:
+        self._pool: ThreadPoolExecutor | None = None
+        self._pending: dict[Hashable, Future[Any]] = {}
+
+    def run(self, key: Hashable, fn: Callable[[], _T], cancelled: Callable[[], bool]) -> _T:
+        """fn() (or the pending build under `key`), polling `cancelled`; raises
+        BuildCancelled when it fires first."""
+        fut = self._pending.get(key)
+        if fut is None:
+            if cancelled is _never:
+                return fn()
+            if self._pool is None:
+                self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="vvplan-build")
+            fut = self._pool.submit(fn)
+            self._pending[key] = fut
+        return cast(_T, self._wait(key, fut, cancelled))
+
+    def drain(self, cancelled: Callable[[], bool]) -> None:
+        """Wait for the builds an earlier (cancelled) query left running."""
+        for key, fut in list(self._pending.items()):
+            self._wait(key, fut, cancelled)
+
+    def _wait(self, key: Hashable, fut: Future[Any], cancelled: Callable[[], bool]) -> Any:
+        while True:
+            try:
+                out = fut.result(timeout=None if cancelled is _never else _BUILD_POLL_S)
+            except TimeoutError:
+                if cancelled():
+                    raise BuildCancelled from None
+                continue
+            except BaseException:
+                self._pending.pop(key, None)
+                raise
+            self._pending.pop(key, None)
+            return out
 
 
 def grow(polys: NDArray[np.object_], d_m: float, quad_segs: int) -> NDArray[np.object_]:
@@ -238,13 +289,21 @@ class Group:
                                                          {"pos": 0, "levels": [[]]}))
         levels = cast(list[list[shapely.Geometry]], st["levels"])
         cancelled = self._obs.cancelled
+        builds = self._obs.builds
+        # each union runs on the map's worker (`Builds`: the upper levels unite big pieces, up
+        # to ~80 ms at 2000 objects) and records itself in `st`, so a union a cancelled query
+        # left running still counts
         while st["pos"] < n:
             if cancelled():
                 raise BuildCancelled
             lo = int(st["pos"])
             hi = min(n, lo + _UNION_CHUNK)
-            levels[0].append(shapely.union_all(part(lo, hi)))
-            st["pos"] = hi
+
+            def first(lo: int = lo, hi: int = hi) -> None:
+                levels[0].append(shapely.union_all(part(lo, hi)))
+                st["pos"] = hi
+
+            builds.run((self.gid, key, 0, lo), first, cancelled)
         k = 0
         while len(levels[k]) > 1:
             if k + 1 == len(levels):
@@ -254,7 +313,13 @@ class Group:
                 if cancelled():
                     raise BuildCancelled
                 i = len(nxt) * _UNION_FAN
-                nxt.append(shapely.union_all(np.asarray(cur[i:i + _UNION_FAN], dtype=object)))
+
+                def up(cur: list[shapely.Geometry] = cur, nxt: list[shapely.Geometry] = nxt,
+                       i: int = i) -> None:
+                    nxt.append(shapely.union_all(np.asarray(cur[i:i + _UNION_FAN],
+                                                            dtype=object)))
+
+                builds.run((self.gid, key, k + 1, i), up, cancelled)
             k += 1
         del self._static[key + "_chunks"]
         return levels[k][0]
@@ -515,10 +580,12 @@ class Obstacles:
     """The obstacle set with its groups; builds group geometry lazily (refinement)."""
 
     def __init__(self, obstacles: Sequence[shapely.Geometry], params: PlannerParams,
-                 start: Pose2D, goal: Pose2D, *, base: Obstacles | None = None):
+                 start: Pose2D, goal: Pose2D, *, base: Obstacles | None = None,
+                 builds: Builds | None = None):
         """`base`: an Obstacles on the same obstacles and params whose query-independent parts
         (buffers, groups, AABBs, trees, group geometry that does not depend on SG) are reused
-        (several queries on one map)."""
+        (several queries on one map). `builds`: the map's worker for long builds (`Builds`;
+        taken from `base` when given)."""
         self.params = params
         # polled while large groups are built (Group._union); the query sets it
         self.cancelled: Callable[[], bool] = _never
@@ -534,9 +601,10 @@ class Obstacles:
         self.goal = goal
         if base is not None:
             for name in ("polys", "n", "tree", "_b_each", "group_of", "n_groups", "aabb",
-                         "aabb_tree", "members", "vprime_cache", "_group_static"):
+                         "aabb_tree", "members", "vprime_cache", "_group_static", "builds"):
                 setattr(self, name, getattr(base, name))
         else:
+            self.builds = builds if builds is not None else Builds()
             self.polys = np.asarray(list(obstacles), dtype=object)
             self.n = len(self.polys)
             self.tree = shapely.STRtree(self.polys) if self.n else None

@@ -72,6 +72,8 @@ KIND_DUBINS = 1
 
 _TAN_TOL = 1e-9
 _DUBINS_CHUNK = 600       # Dubins candidates per collision batch (termination checked between)
+_SEGMENT_CHUNK = 2_000    # bitangent segments per collision batch (the same)
+_TANGENCY_PAIRS = 250_000  # vertex pairs per tangency batch (the same; ~5 ms)
 
 
 def tangency(p: NDArray[np.float64], a: NDArray[np.float64], c: NDArray[np.float64],
@@ -773,8 +775,10 @@ class Roadmap:
             return
         t0 = self.clock()
         src_l, dst_l = [], []
-        chunk = max(1, 2_000_000 // max(1, len(w["xy"])))
+        chunk = max(1, _TANGENCY_PAIRS // max(1, len(w["xy"])))
         for c0 in range(0, len(u["xy"]), chunk):
+            if c0 and self.cancelled():
+                return              # nothing added yet; the caller stops after this step
             sl = slice(c0, c0 + chunk)
             sup_uw, side_uw = tangency(u["xy"][sl], u["prev"][sl], u["nxt"][sl], w["xy"])
             sup_wu, side_wu = tangency(w["xy"], w["prev"], w["nxt"], u["xy"][sl])
@@ -818,8 +822,14 @@ class Roadmap:
             ok &= np.minimum(fwd, bwd) < self.bound
         t0 = self.clock()
         idx = np.flatnonzero(ok)
-        if len(idx):
-            ok[idx] = self.checker.free_segments(p[idx], q[idx])
+        # checked in chunks, polling the termination condition between them: when it fires,
+        # the unchecked rest is dropped (the caller stops after this step)
+        for c0 in range(0, len(idx), _SEGMENT_CHUNK):
+            if c0 and self.cancelled():
+                ok[idx[c0:]] = False
+                break
+            sel = idx[c0:c0 + _SEGMENT_CHUNK]
+            ok[sel] = self.checker.free_segments(p[sel], q[sel])
         self._tick("collision", t0)
         self._push(src[ok, 0], dst[ok, 0], cost[ok], KIND_STRAIGHT)
         self._push(src[ok, 1], dst[ok, 1], cost[ok], KIND_STRAIGHT)
@@ -875,7 +885,8 @@ class Roadmap:
         grp = self.obs.group(g)
         vp: VPrime = build_vprime(grp, self.obs.polys[grp.objects], self.obs.sg_ports,
                                   cache=self.obs.vprime_cache,
-                                  concavity=self.params.options.concavity_vprime)
+                                  concavity=self.params.options.concavity_vprime,
+                                  builds=self.obs.builds, cancelled=self.obs.cancelled)
         if vp.empty:
             return
         pts = vp.points

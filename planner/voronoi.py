@@ -44,6 +44,7 @@ STRtree (`_split_at_edges`), and dead-end bridges are peeled from a stack (`_pru
 from __future__ import annotations
 
 import struct
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from itertools import chain
 from typing import NamedTuple
@@ -53,7 +54,7 @@ import pyvoronoi
 import shapely
 from numpy.typing import NDArray
 
-from planner.geometry import Group
+from planner.geometry import Builds, Group
 from planner.medial import opposite_sites
 
 _SCALE = 1000.0          # pyvoronoi integer grid: 1 mm
@@ -120,12 +121,15 @@ def _rings(geom: shapely.Geometry) -> list[NDArray[np.float64]]:
 
 
 _NO_SEGMENTS = (np.empty((0, 2)), np.empty((0, 2)), np.empty(0, dtype=bool))
+# groups of at least this many objects build V′ on the map's worker (~2-3 ms per object)
+_WORKER_MIN_OBJECTS = 4
 
 
 def build_vprime(group: Group, polys: NDArray[np.object_], relief: shapely.Geometry, *,
                  cache: dict[int, tuple[NDArray[np.float64], NDArray[np.float64],
                                         NDArray[np.bool_]]] | None = None,
-                 concavity: bool = True) -> VPrime:
+                 concavity: bool = True, builds: Builds | None = None,
+                 cancelled: Callable[[], bool] | None = None) -> VPrime:
     """V′ of one group (see module docstring). `polys` are the group's original objects.
 
     `relief` is the (slightly shrunk) start/goal relief region SG: V′ is split where it crosses
@@ -134,15 +138,36 @@ def build_vprime(group: Group, polys: NDArray[np.object_], relief: shapely.Geome
     map; the relief split and ports are per query. `concavity=False` (the paper variant,
     PlannerOptions.concavity_vprime) keeps only edges between different objects.
     """
+    # a group of a few objects is built inline (its V′ takes a few ms; a worker round trip
+    # costs ~50 µs), a larger one on the map's worker
+    on_worker = (builds is not None and cancelled is not None
+                 and len(group.objects) >= _WORKER_MIN_OBJECTS)
     if cache is not None and group.gid in cache:
         a, b, bridge = cache[group.gid]
     else:
-        a, b, bridge = _clipped_pieces(group, polys, concavity=concavity)
-        if cache is not None:
-            cache[group.gid] = (a, b, bridge)
+        def make() -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_]]:
+            out = _clipped_pieces(group, polys, concavity=concavity)
+            if cache is not None:
+                cache[group.gid] = out
+            return out
+
+        if not on_worker:
+            a, b, bridge = make()
+        else:
+            # K and b first, here: their unions poll `cancelled` themselves and may use the
+            # worker (which must not wait on itself); the diagram and the clipping on the
+            # map's worker, polled (planner.geometry.Builds)
+            assert builds is not None and cancelled is not None
+            _ = group.k, group.b
+            a, b, bridge = builds.run(("vprime", group.gid), make, cancelled)
     if not len(a):
         return EMPTY
-    return _finish(group, a, b, bridge, relief)
+    if not on_worker:
+        return _finish(group, a, b, bridge, relief)
+    assert builds is not None and cancelled is not None
+    _ = group.k, group.b          # (built: the worker must not start a union)
+    return builds.run(("finish", group.gid), lambda: _finish(group, a, b, bridge, relief),
+                      cancelled)
 
 
 def _clipped_pieces(group: Group, polys: NDArray[np.object_], *, concavity: bool = True

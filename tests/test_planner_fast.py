@@ -144,3 +144,94 @@ def test_a_large_group_is_built_in_chunks_that_poll_the_deadline() -> None:
     assert "b" in static and "b_chunks" not in static
     one = shapely.union_all(warm._base.b_of(np.arange(len(polys))))
     assert static["b"].symmetric_difference(one).area < 1e-6 * one.area
+
+
+# -- long builds on the map's worker (planner.geometry.Builds, issue 13 part 4) -------------
+DOCK = Path(__file__).resolve().parents[1] / "data" / "scenarios" / "robotx2018_dock.json"
+
+
+def _while_building(vv, kind: str):  # type: ignore[no-untyped-def]
+    """A termination condition that fires while a build of `kind` ("obstacles", "vprime",
+    "union") is running on vv's worker: a deadline that falls inside that build."""
+    from planner.termination import TerminationCondition
+    from planner.types import TerminationReason
+
+    def match(key: object) -> bool:
+        if kind == "obstacles":
+            return key == "obstacles"
+        if kind == "vprime":
+            return isinstance(key, tuple) and key[0] == "vprime"
+        return isinstance(key, tuple) and isinstance(key[0], int)
+
+    class WhileBuilding(TerminationCondition):
+        def __call__(self) -> bool:
+            return any(match(k) for k in list(vv._builds._pending))
+
+        def reason(self) -> TerminationReason | None:
+            return TerminationReason.DEADLINE
+
+    return WhileBuilding()
+
+
+def _roadmap_only(sc: Scenario) -> PlannerParams:
+    return dataclasses.replace(sc.params, options=dataclasses.replace(sc.params.options,
+                                                                      quick_route=False))
+
+
+@pytest.mark.parametrize("kind", ["obstacles", "vprime"])
+def test_a_query_cancelled_during_a_build_returns_and_the_next_one_plans_as_cold(
+        kind: str, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The obstacle set and a group's V′ are built on the map's worker while the query polls
+    its condition: cancelled in there, the query returns at once (interrupted); the build goes
+    on, and the next query on the planner uses it and plans exactly what a cold planner plans."""
+    import time
+
+    import planner.geometry as geometry
+    import planner.voronoi as voronoi
+    from planner import VVPlanner
+
+    # the build made slow (50 ms more), so that the query's poll surely falls inside it
+    mod, name = (geometry, "group_labels") if kind == "obstacles" else (voronoi, "_diagram")
+    orig = getattr(mod, name)
+
+    def slow(*a, **k):  # type: ignore[no-untyped-def]
+        time.sleep(0.05)
+        return orig(*a, **k)
+
+    monkeypatch.setattr(mod, name, slow)
+    # V′ goes to the worker for groups of >= 4 objects: the field's one group of 24
+    sc = load_scenario(DOCK) if kind == "obstacles" else load_scenario(LEGS / "field_leg2.json")
+    params = _roadmap_only(sc)
+    warm = VVPlanner(list(sc.obstacles), params, bounds=sc.bounds)
+    cut = warm.plan(sc.start, sc.goal, termination=_while_building(warm, kind))
+    assert cut.status is PlanStatus.INTERRUPTED and not cut.found
+    if kind == "vprime":
+        assert cut.stats["nodes"] > 0        # the roadmap had started: cancelled in V′
+    full = warm.plan(sc.start, sc.goal)
+    cold = VVPlanner(list(sc.obstacles), params, bounds=sc.bounds).plan(sc.start, sc.goal)
+    assert full.status is cold.status is PlanStatus.OPTIMAL
+    assert full.cost == cold.cost and np.array_equal(full.poses, cold.poses)
+    assert not warm._builds._pending
+    assert warm._base is not None and warm._base.vprime_cache    # the pieces were kept
+
+
+def test_builds_run_inline_without_a_condition() -> None:
+    """Batch (and a run without a termination condition) builds on the caller's thread."""
+    from planner import VVPlanner
+
+    sc = load_scenario(DOCK)
+    vv = VVPlanner(list(sc.obstacles), _roadmap_only(sc), bounds=sc.bounds)
+    res = vv.plan(sc.start, sc.goal, mode="batch")
+    assert res.status is PlanStatus.OPTIMAL and vv._builds._pool is None
+
+
+def test_an_error_in_a_build_reaches_the_caller() -> None:
+    from planner.geometry import Builds
+
+    def boom() -> None:
+        raise ValueError("bad geometry")
+
+    b = Builds()
+    with pytest.raises(ValueError, match="bad geometry"):
+        b.run("x", boom, lambda: False)
+    assert not b._pending
