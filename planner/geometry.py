@@ -139,7 +139,8 @@ class Builds:
                     raise BuildCancelled from None
                 continue
             except BaseException:
-                self._pending.pop(key, None)
+                if fut.done():          # the build's own error (not a Ctrl-C while waiting)
+                    self._pending.pop(key, None)
                 raise
             self._pending.pop(key, None)
             return out

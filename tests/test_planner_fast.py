@@ -235,3 +235,27 @@ def test_an_error_in_a_build_reaches_the_caller() -> None:
     with pytest.raises(ValueError, match="bad geometry"):
         b.run("x", boom, lambda: False)
     assert not b._pending
+
+
+def test_a_ctrl_c_while_waiting_keeps_the_build_pending() -> None:
+    """Ctrl-C while a query waits leaves the build on the map's books: the next query waits
+    for it (`drain`) instead of starting on the map beside it."""
+    import time
+
+    from planner.geometry import Builds
+
+    done = []
+
+    def slow() -> None:
+        time.sleep(0.05)
+        done.append(True)
+
+    def interrupt() -> bool:
+        raise KeyboardInterrupt
+
+    b = Builds()
+    with pytest.raises(KeyboardInterrupt):
+        b.run("x", slow, interrupt)
+    assert "x" in b._pending
+    b.drain(lambda: False)
+    assert done == [True] and not b._pending
