@@ -270,30 +270,34 @@ def _search(grid: _Grid, free: NDArray[np.bool_], a: tuple[int, int], b: tuple[i
     """Cell path a → b (k, 2) over `free` cells, or None. The graph is built directly in CSR
     form: row = a free cell (row-major order), its ≤ 8 neighbours in `_NBR` order."""
     nx, ny = grid.shape
-    ids = np.full((nx + 2, ny + 2), -1, dtype=np.int64)       # padded: no bounds tests
+    # padded arrays (no bounds tests), indexed flat: a neighbour is a fixed offset away
+    stride = ny + 2
     fi, fj = np.nonzero(free)
     n = len(fi)
-    ids[fi + 1, fj + 1] = np.arange(n)
-    w = 1.0 + _AWAY * np.clip(d_safe - grid.clear, 0.0, None) / d_safe
+    at = (fi + 1) * stride + (fj + 1)
+    ids = np.full((nx + 2) * stride, -1, dtype=np.int64)
+    ids[at] = np.arange(n)
     wp = np.zeros((nx + 2, ny + 2))
-    wp[1:-1, 1:-1] = w
+    wp[1:-1, 1:-1] = 1.0 + _AWAY * np.clip(d_safe - grid.clear, 0.0, None) / d_safe
+    wp = wp.ravel()
     fp = np.zeros((nx + 2, ny + 2), dtype=bool)
     fp[1:-1, 1:-1] = free
-    pi, pj = fi + 1, fj + 1
+    fp = fp.ravel()
     dst = np.empty((n, 8), dtype=np.int64)
     cost = np.empty((n, 8))
-    w0 = wp[pi, pj]
+    w0 = wp[at]
     for k, (di, dj) in enumerate(_NBR.tolist()):
-        nb = ids[pi + di, pj + dj]
+        off = di * stride + dj
+        nb = ids[at + off]
         if di and dj:          # no corner cutting between two blocked cells
-            nb = np.where(fp[pi + di, pj] | fp[pi, pj + dj], nb, -1)
+            nb = np.where(fp[at + di * stride] | fp[at + dj], nb, -1)
         dst[:, k] = nb
-        cost[:, k] = (math.hypot(di, dj) * grid.h * 0.5) * (w0 + wp[pi + di, pj + dj])
+        cost[:, k] = (math.hypot(di, dj) * grid.h * 0.5) * (w0 + wp[at + off])
     ok = dst >= 0
     indptr = np.zeros(n + 1, dtype=np.int64)
     np.cumsum(ok.sum(axis=1), out=indptr[1:])
     g = csr_matrix((cost[ok], dst[ok], indptr), shape=(n, n))
-    s, t = int(ids[a[0] + 1, a[1] + 1]), int(ids[b[0] + 1, b[1] + 1])
+    s, t = int(ids[(a[0] + 1) * stride + a[1] + 1]), int(ids[(b[0] + 1) * stride + b[1] + 1])
     # first with a cost limit (most routes cost < 3× the straight distance: the search then
     # settles a fraction of the box), then without: a path of the same cost either way
     straight = grid.h * math.hypot(a[0] - b[0], a[1] - b[1])
