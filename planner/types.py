@@ -99,7 +99,9 @@ class PlannerOptions:
                        tried; if it is valid it is the first path, and it stays the result
                        unless a roadmap path smooths shorter. The roadmap itself, its bound c
                        and its schedule are unchanged (batch runs the same route, so anytime
-                       == batch at completion still holds).
+                       == batch at completion still holds). A quick path as short as the
+                       unobstructed Dubins curve n_s → n_g is optimal: the query ends there
+                       (both modes), with no roadmap.
     outline_tolerance_m default 0.01 | paper 0.0 (the paper's objects are given polygons).
                        An object of more than 64 vertices (a perceived outline) is planned
                        around the Douglas–Peucker simplification at this tolerance grown by
