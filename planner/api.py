@@ -68,7 +68,8 @@ the roadmap optimum, so at completion anytime's roadmap cost equals batch's and 
 most as long. When R has paths but every one tried fails smoothing, the status is
 smoothing_failed, not no_path. The termination condition is checked between stages
 as well as between iterations; during the long builds of the map (obstacle set, V′ diagrams,
-large unions: planner.geometry.Builds, on a worker thread) every 2 ms. If smoothing cannot keep clearance, the offending roadmap edge is
+large unions: planner.geometry.Builds, on a worker thread) at its deadline, or every 2 ms when
+its timing is unknown (TerminationCondition.max_wait_s). If smoothing cannot keep clearance, the offending roadmap edge is
 banned and A* re-run (next-best path), up to `max_smoothing_fallbacks` times (PlannerOptions).
 """
 

@@ -98,11 +98,19 @@ def _never() -> bool:
 _BUILD_POLL_S = 0.002    # how often a query polls its termination condition during a build
 
 
+def _wait_s(cancelled: Callable[[], bool]) -> float | None:
+    """`TerminationCondition.max_wait_s` of the condition (None for a plain callable)."""
+    f = getattr(cancelled, "max_wait_s", None)
+    return None if f is None else cast(Callable[[], "float | None"], f)()
+
+
 class Builds:
     """The long query-independent builds of one map — the obstacle set (buffers, groups) and
     a group's V′ pieces (a pyvoronoi call: 150 ms for a 60-object group) — run on one worker
     thread of the map, so that the query waiting for them polls its termination condition
-    every `_BUILD_POLL_S` (issue 13 part 4: pyvoronoi and GEOS release the GIL). A query that
+    (issue 13 part 4: pyvoronoi and GEOS release the GIL): at its deadline when it is one
+    (`TerminationCondition.max_wait_s`), else every `_BUILD_POLL_S`; a condition that cannot
+    fire during a build (Never, MaxIterations) runs the build inline, with no thread. A query that
     is cancelled leaves the build running; its result is kept where the build stores it, and
     the next query on the map first waits for what is still running (`drain`), so two
     threads never work on one map at a time. Without a condition (batch, `_never`) a build
@@ -117,8 +125,8 @@ class Builds:
         BuildCancelled when it fires first."""
         fut = self._pending.get(key)
         if fut is None:
-            if cancelled is _never:
-                return fn()
+            if cancelled is _never or _wait_s(cancelled) == math.inf:
+                return fn()             # nothing to poll for: inline, no thread
             if self._pool is None:
                 self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="vvplan-build")
             fut = self._pool.submit(fn)
@@ -132,8 +140,10 @@ class Builds:
 
     def _wait(self, key: Hashable, fut: Future[Any], cancelled: Callable[[], bool]) -> Any:
         while True:
+            w = math.inf if cancelled is _never else _wait_s(cancelled)
+            timeout = _BUILD_POLL_S if w is None else (None if w == math.inf else w + 1e-4)
             try:
-                out = fut.result(timeout=None if cancelled is _never else _BUILD_POLL_S)
+                out = fut.result(timeout=timeout)
             except TimeoutError:
                 if cancelled():
                     raise BuildCancelled from None

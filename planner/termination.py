@@ -11,6 +11,7 @@ its loop and reports *why* it stopped via `reason()`.
 from __future__ import annotations
 
 import abc
+import math
 import threading
 import time
 from collections.abc import Callable
@@ -35,12 +36,23 @@ class TerminationCondition(abc.ABC):
     def on_iteration(self) -> None:  # noqa: B027 - optional hook, a no-op by default
         """Called by the planner after each completed iteration."""
 
+    def max_wait_s(self) -> float | None:
+        """How long (s, perf_counter time) the condition surely stays False if no iteration
+        ends meanwhile: math.inf for a condition that changes only at iterations, the time
+        left for a deadline, None when unknown (another thread may fire it). The planner
+        waits that long for a long build before it looks again (None: it polls every 2 ms;
+        planner.geometry.Builds)."""
+        return None
+
 
 class Never(TerminationCondition):
     """Run to completion."""
 
     def __call__(self) -> bool:
         return False
+
+    def max_wait_s(self) -> float | None:
+        return math.inf
 
 
 class Deadline(TerminationCondition):
@@ -69,6 +81,11 @@ class Deadline(TerminationCondition):
     def reason(self) -> TerminationReason | None:
         return TerminationReason.DEADLINE if self._t0 is not None and self() else None
 
+    def max_wait_s(self) -> float | None:
+        if self._clock is not time.perf_counter:
+            return None              # another clock: its seconds need not be ours
+        return max(0.0, self.remaining_s())
+
 
 class MaxIterations(TerminationCondition):
     """Fires after `n` completed iterations."""
@@ -90,6 +107,9 @@ class MaxIterations(TerminationCondition):
 
     def reason(self) -> TerminationReason | None:
         return TerminationReason.ITERATION_CAP if self() else None
+
+    def max_wait_s(self) -> float | None:
+        return 0.0 if self() else math.inf
 
 
 class Cancel(TerminationCondition):
@@ -131,6 +151,12 @@ class AnyOf(TerminationCondition):
             if r is not None:
                 return r
         return None
+
+    def max_wait_s(self) -> float | None:
+        waits = [c.max_wait_s() for c in self.conds]
+        if any(w is None for w in waits):
+            return None
+        return min((w for w in waits if w is not None), default=math.inf)
 
 
 def deadline(seconds: float) -> Deadline:

@@ -259,3 +259,40 @@ def test_a_ctrl_c_while_waiting_keeps_the_build_pending() -> None:
     assert "x" in b._pending
     b.drain(lambda: False)
     assert done == [True] and not b._pending
+
+
+def test_max_wait_tells_how_long_a_build_may_run_unwatched() -> None:
+    """TerminationCondition.max_wait_s: inf for conditions that change only at iterations
+    (a build then runs inline), the time left for a deadline, None (poll) when unknown."""
+    import time
+
+    from planner import VVPlanner
+    from planner.termination import AnyOf, Cancel, Deadline, MaxIterations, Never
+
+    assert Never().max_wait_s() == math.inf
+    cap = MaxIterations(2)
+    assert cap.max_wait_s() == math.inf
+    cap.on_iteration()
+    cap.on_iteration()
+    assert cap.max_wait_s() == 0.0
+    d = Deadline(0.5)
+    d.start()
+    w = d.max_wait_s()
+    assert w is not None and 0.0 < w <= 0.5
+    ticks = iter(range(1000))
+    assert Deadline(0.5, clock=lambda: float(next(ticks))).max_wait_s() is None
+    assert Cancel().max_wait_s() is None
+    assert AnyOf(Never(), Cancel()).max_wait_s() is None
+    both = AnyOf(Deadline(10.0), MaxIterations(5))
+    both.start()
+    w = both.max_wait_s()
+    assert w is not None and 9.0 < w <= 10.0
+    # to completion (Never), the builds run on the caller's thread
+    sc = load_scenario(LEGS / "field_leg2.json")
+    vv = VVPlanner(list(sc.obstacles), sc.params, bounds=sc.bounds)
+    assert vv.plan(sc.start, sc.goal).status is PlanStatus.OPTIMAL and vv._builds._pool is None
+    vv = VVPlanner(list(sc.obstacles), sc.params, bounds=sc.bounds)
+    t = time.perf_counter()
+    res = vv.plan(sc.start, sc.goal, termination=Deadline(30.0))
+    assert res.status is PlanStatus.OPTIMAL and vv._builds._pool is not None
+    assert time.perf_counter() - t < 30.0
