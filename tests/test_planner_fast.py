@@ -178,9 +178,10 @@ def _roadmap_only(sc: Scenario) -> PlannerParams:
                                                                       quick_route=False))
 
 
-@pytest.mark.parametrize("kind", ["obstacles", "vprime"])
+@pytest.mark.parametrize(("kind", "quick"), [("obstacles", False), ("vprime", False),
+                                           ("vprime", True)])
 def test_a_query_cancelled_during_a_build_returns_and_the_next_one_plans_as_cold(
-        kind: str, monkeypatch: pytest.MonkeyPatch) -> None:
+        kind: str, quick: bool, monkeypatch: pytest.MonkeyPatch) -> None:
     """The obstacle set and a group's V′ are built on the map's worker while the query polls
     its condition: cancelled in there, the query returns at once (interrupted); the build goes
     on, and the next query on the planner uses it and plans exactly what a cold planner plans."""
@@ -201,10 +202,11 @@ def test_a_query_cancelled_during_a_build_returns_and_the_next_one_plans_as_cold
     monkeypatch.setattr(mod, name, slow)
     # V′ goes to the worker for groups of >= 4 objects: the field's one group of 24
     sc = load_scenario(DOCK) if kind == "obstacles" else load_scenario(LEGS / "field_leg2.json")
-    params = _roadmap_only(sc)
+    # with the quick route, the next query's quick route runs beside the build left running
+    params = sc.params if quick else _roadmap_only(sc)
     warm = VVPlanner(list(sc.obstacles), params, bounds=sc.bounds)
     cut = warm.plan(sc.start, sc.goal, termination=_while_building(warm, kind))
-    assert cut.status is PlanStatus.INTERRUPTED and not cut.found
+    assert cut.status is PlanStatus.INTERRUPTED and cut.found is quick
     if kind == "vprime":
         assert cut.stats["nodes"] > 0        # the roadmap had started: cancelled in V′
     full = warm.plan(sc.start, sc.goal)
