@@ -359,6 +359,18 @@ class Roadmap:
         a = self.poses(src)
         b = self.poses(dst)
         t0 = self.clock()
+        if math.isfinite(self.bound):
+            # a Dubins curve is at least as long as the straight line: pairs the bound prunes
+            # with |a b| (a hair of slack for rounding) are pruned below too, without their
+            # Dubins words (~60 % of the candidates on the RobotX field)
+            chord = np.hypot(b[:, 0] - a[:, 0], b[:, 1] - a[:, 1])
+            pre = (self._through_cost(a[:, :2], b[:, :2], chord)
+                   < self.bound + 1e-9 * max(1.0, self.bound))
+            if not pre.all():
+                src, dst, a, b = src[pre], dst[pre], a[pre], b[pre]
+                if not len(src):
+                    self._tick("edges", t0)
+                    return
         length, word, seg = dubins.shortest_lengths(a, b, turn_radius_m=self.r)
         if math.isfinite(self.bound):
             keep = self._through_cost(a[:, :2], b[:, :2], length) < self.bound
