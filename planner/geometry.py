@@ -105,16 +105,17 @@ def _wait_s(cancelled: Callable[[], bool]) -> float | None:
 
 
 class Builds:
-    """The long query-independent builds of one map — the obstacle set (buffers, groups) and
-    a group's V′ pieces (a pyvoronoi call: 150 ms for a 60-object group) — run on one worker
-    thread of the map, so that the query waiting for them polls its termination condition
-    (issue 13 part 4: pyvoronoi and GEOS release the GIL): at its deadline when it is one
-    (`TerminationCondition.max_wait_s`), else every `_BUILD_POLL_S`; a condition that cannot
-    fire during a build (Never, MaxIterations) runs the build inline, with no thread. A query that
-    is cancelled leaves the build running; its result is kept where the build stores it, and
-    the next query on the map first waits for what is still running (`drain`), so two
-    threads never work on one map at a time. Without a condition (batch, `_never`) a build
-    runs inline. The results are those of an inline run."""
+    """The long builds of one map — the obstacle set (buffers, groups), a group's V′ pieces
+    (a pyvoronoi call: ~150 ms for a 60-object group) and their per-query finishing, the unions
+    of a large group's buffers — run on one worker thread of the map while the query waits for
+    them and watches its termination condition (issue 13 part 4; pyvoronoi and GEOS release
+    the GIL): it looks again at the condition's deadline (`TerminationCondition.max_wait_s`),
+    or every `_BUILD_POLL_S` when that is unknown. A condition that cannot fire during a build
+    (Never, MaxIterations, batch's `_never`) runs the build inline, with no thread. A query
+    that stops waiting leaves the build running; the build stores its own result (the map's
+    base, the V′ cache, the union's levels), and the next query on the map first waits for
+    what is still running (`drain`), so two threads never work on one map at a time. The
+    results are those of an inline run."""
 
     def __init__(self) -> None:
         self._pool: ThreadPoolExecutor | None = None
