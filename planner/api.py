@@ -66,11 +66,12 @@ path of 75.43 m smooths to 69.75 m, the roadmap optimum of 70.58 m to 70.00 m; t
 ranking returned 70.00 m as "optimal" after 69.75 m under MaxIterations(2)). Batch smooths only
 the roadmap optimum, so at completion anytime's roadmap cost equals batch's and its path is at
 most as long. When R has paths but every one tried fails smoothing, the status is
-smoothing_failed, not no_path. The termination condition is checked between stages
-as well as between iterations; during the long builds of the map (obstacle set, V′ diagrams,
-large unions: planner.geometry.Builds, on a worker thread) at its deadline, or every 2 ms when
-its timing is unknown (TerminationCondition.max_wait_s). If smoothing cannot keep clearance, the offending roadmap edge is
-banned and A* re-run (next-best path), up to `max_smoothing_fallbacks` times (PlannerOptions).
+smoothing_failed, not no_path. The termination condition is checked between stages as well as
+between iterations; during the long builds of the map (obstacle set, V′ diagrams, large unions:
+planner.geometry.Builds, on a worker thread) at its deadline, or every 2 ms when its timing is
+unknown (TerminationCondition.max_wait_s). If smoothing cannot keep clearance, the offending
+roadmap edge is banned and A* re-run (next-best path), up to `max_smoothing_fallbacks` times
+(PlannerOptions).
 """
 
 from __future__ import annotations
