@@ -210,8 +210,10 @@ def _params(ctx: _Ctx, v: Any, where: str = "params") -> dict[str, float]:
         raise ctx.fail(where, 'expected an object of numbers, e.g. {"d_min": 1.5}')
     out: dict[str, float] = {}
     for k, x in v.items():
-        positive = k in ("d_min", "d_safe", "turn_radius", "budget_ms")
-        out[str(k)] = _number(ctx, f"{where}.{k}", x, positive=positive)
+        positive = k in ("d_min", "d_safe", "turn_radius")
+        # budget_ms 0 = no budget, run to completion (as `--budget-ms 0`)
+        out[str(k)] = _number(ctx, f"{where}.{k}", x, positive=positive,
+                              nonneg=k == "budget_ms")
     return out
 
 

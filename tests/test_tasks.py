@@ -122,6 +122,7 @@ def test_guess_preset() -> None:
         ({"topics": {"lidar": ["/l"], "fix": "/f", "gps": "/g"}}, "topics.gps"),
         ({"params": {"d_min": -1}}, "params.d_min"),
         ({"params": {"budget_ms": "fast"}}, "params.budget_ms"),
+        ({"params": {"budget_ms": -5}}, "params.budget_ms"),
         ({"requests": {"a": 1}}, "requests"),
         ({"requests": [{"name": "a", "goal": [0, 0, 0]}]}, "requests[0].t_s"),
         ({"requests": [{"name": "a", "t_s": -1, "goal": [0, 0, 0]}]}, "requests[0].t_s"),
@@ -154,6 +155,15 @@ def test_bad_task_files_name_file_and_field(tmp_path: Path, doc: Any, field: str
         load_tasks(p)
     msg = str(exc.value)
     assert msg.startswith(str(p)) and field in msg and "\n" not in msg
+
+
+def test_budget_ms_0_in_a_task_file_means_no_budget(tmp_path: Path) -> None:
+    """As `--budget-ms 0`: run to completion."""
+    from eval.planning import budget_seconds
+
+    spec = load_tasks(_write(tmp_path, dict(DOC, params={"budget_ms": 0})))
+    assert spec.params == {"budget_ms": 0.0}
+    assert budget_seconds(None, spec.params) is None
 
 
 def test_missing_task_file(tmp_path: Path) -> None:
