@@ -29,7 +29,7 @@ import time
 from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import asdict, dataclass, field
 from functools import lru_cache
-from typing import Any
+from typing import Any, Literal
 
 from eval.executor import Executor, LocalExecutor, RayExecutor
 from planner.types import PlannerParams
@@ -53,6 +53,8 @@ TIMING_FIELDS = frozenset(
 
 _VERSION_PACKAGES = ("vvplan", "numpy", "scipy", "shapely", "pyvoronoi")
 
+Mode = Literal["anytime", "batch"]    # planner.api.plan's modes
+
 
 @dataclass(frozen=True)
 class BenchJob:
@@ -69,7 +71,7 @@ class BenchJob:
     count: int
     index: int
     seed: int
-    mode: str = "anytime"
+    mode: Mode = "anytime"
     budget_ms: float | None = None
     params: PlannerParams = field(default_factory=PlannerParams)
     scenario_path: str | None = None
@@ -82,7 +84,7 @@ def make_jobs(
     n_scenarios: int,
     *,
     seed: int,
-    mode: str = "anytime",
+    mode: Mode = "anytime",
     budget_ms: float | None = None,
     params: PlannerParams | None = None,
     check: bool = False,
@@ -170,7 +172,7 @@ def run_job(job: BenchJob) -> dict[str, Any]:
             scenario.start,
             scenario.goal,
             params=scenario.params,
-            mode=job.mode,  # type: ignore[arg-type]
+            mode=job.mode,
             termination=termination,
             bounds=scenario.bounds,
         )

@@ -52,7 +52,7 @@ def _parse_params(items: list[str], base=None):
     from perception import PerceptionParams
 
     kinds = {f.name: f.type for f in fields(PerceptionParams)}
-    values: dict[str, object] = {}
+    values: dict[str, Any] = {}
     for item in items:
         name, sep, text = item.partition("=")
         name = name.strip()
@@ -82,7 +82,7 @@ def _parse_params(items: list[str], base=None):
             from dataclasses import replace
 
             return replace(base, **values)
-        return PerceptionParams(**values)  # type: ignore[arg-type]
+        return PerceptionParams(**values)
     except ValueError as exc:
         raise InputError(str(exc), field="--param") from None
 
