@@ -265,30 +265,16 @@ class Smoother:
     def through(self, poses: NDArray[np.float64]) -> SmoothResult:
         """The chain of shortest Dubins curves through the waypoint poses (k, 3), checked like
         a smoothed path (`_final`) but with the coarse margin `_HARD_MARGIN_M` on the final
-        samples: these connections were not checked before (a smoothed path's were, with that
-        margin), and the sampled curve may miss an arc's extreme by the chord error. fail_edge
-        is the first failing connection (−1 if none)."""
+        samples: the sampled curve may miss an arc's extreme by the chord error. (The quick
+        route's chains come checked on chords by planner/quick.py `_headings`, so a coarse
+        pre-check here would repeat that work.) fail_edge is the first failing connection
+        (−1 if none)."""
         if len(poses) < 2:
             return SmoothResult(False, np.empty((0, 3)), None, -1)
         length, words, segs = dubins.shortest_lengths(poses[:-1], poses[1:],
                                                       turn_radius_m=self.r)
         if not np.isfinite(length).all():
             return SmoothResult(False, np.empty((0, 3)), None, -1)
-        if self.tree is not None:
-            # coarse first (straights exact, arcs as chords of sagitta ≤ 1 cm): most blocked
-            # chains fail here, before the 0.05 m samples are made
-            pts, off = dubins_polylines(poses[:-1], words, segs, turn_radius_m=self.r,
-                                        step_m=self.step)
-            cnt = np.diff(off)
-            long = np.repeat(cnt >= 2, cnt)           # a zero-length piece is its point
-            owner = np.repeat(np.arange(len(segs)), cnt)[long]
-            if len(owner):
-                piece, dense = np.unique(owner, return_inverse=True)
-                lines = shapely.linestrings(pts[long], indices=dense)
-                hit = self.tree.query(lines, predicate="dwithin",
-                                      distance=self.p.d_min_m + _HARD_MARGIN_M - 0.01)[0]
-                if len(hit):
-                    return SmoothResult(False, np.empty((0, 3)), None, int(piece[hit.min()]))
         res, bad = self._final(poses[:-1], words, segs, poses[0], poses[-1],
                                float(length.sum()), margin_m=_HARD_MARGIN_M)
         if bad >= 0:
