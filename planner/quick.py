@@ -356,7 +356,6 @@ class Route:
 
     poses: NDArray[np.float64] | None
     pieces: list[NDArray[np.float64]]
-    cell_m: float
 
 
 def grid_route(polys: NDArray[np.object_], tree: shapely.STRtree | None, params: PlannerParams,
@@ -383,7 +382,7 @@ def grid_route(polys: NDArray[np.object_], tree: shapely.STRtree | None, params:
         if direct is not None:
             piece = _piece(s, g)
             piece[0, 2], piece[-1, 2] = start.heading_rad, goal.heading_rad
-            return Route(poses=np.column_stack([ends, direct]), pieces=[piece], cell_m=0.0)
+            return Route(poses=np.column_stack([ends, direct]), pieces=[piece])
     if cancelled is not None and cancelled():
         return None
     pad = _PAD_DSAFE * params.d_safe_m + 2.0 * r
@@ -421,12 +420,12 @@ def grid_route(polys: NDArray[np.object_], tree: shapely.STRtree | None, params:
         return None
     corners = [s] + ([ps] if ps is not s else []) + list(way[1:-1]) + \
         ([pg] if pg is not g else []) + [g]
-    return _route(corners, start, goal, params, tree, in_bounds, h)
+    return _route(corners, start, goal, params, tree, in_bounds)
 
 
 def _route(corners: list[NDArray[np.float64]], start: Pose2D, goal: Pose2D,
            params: PlannerParams, tree: shapely.STRtree | None,
-           in_bounds: Callable[[NDArray[np.float64]], NDArray[np.bool_]], h: float
+           in_bounds: Callable[[NDArray[np.float64]], NDArray[np.bool_]]
            ) -> Route | None:
     """The Route through the corners (n_s, lead, pulled corners, lead, n_g; repeated points
     dropped): corner headings from `_headings` — the lead points are corners like the others
@@ -448,4 +447,4 @@ def _route(corners: list[NDArray[np.float64]], start: Pose2D, goal: Pose2D,
     pieces[0][0, 2] = start.heading_rad
     pieces[-1][-1, 2] = goal.heading_rad
     poses = None if head is None else np.column_stack([pts_xy, head])
-    return Route(poses=poses, pieces=pieces, cell_m=h)
+    return Route(poses=poses, pieces=pieces)
