@@ -327,7 +327,7 @@ class _Query:
             if self._quick_is_optimal():
                 # no path is shorter than the unobstructed Dubins curve: the roadmap cannot
                 # improve on a valid quick path of that length (anytime and batch alike)
-                self._emit_quick()
+                self._emit()
                 return self._result(PlanStatus.OPTIMAL, TerminationReason.COMPLETED)
             if self.mode == "anytime" and self.cond():
                 return self._interrupted()     # out of time: the quick path (if any)
@@ -422,23 +422,6 @@ class _Query:
         lb, _, _ = dubins.shortest_lengths(self.start.as_tuple(), self.goal.as_tuple(),
                                            turn_radius_m=self.p.turn_radius_m)
         return bool(q.cost <= float(lb[0]) + _OPTIMAL_TOL_M)
-
-    def _emit_quick(self) -> None:
-        """The one IterationEvent (and snapshot) of a query answered by its quick path: no
-        roadmap was built (nodes and edges 0); the cost is the path's length."""
-        q = self.quick
-        assert q is not None
-        self.iteration += 1
-        ev = IterationEvent(iteration=self.iteration, t_s=self._elapsed(), cost=q.cost,
-                            objects_added=0, nodes=0, edges=0)
-        self.events.append(ev)
-        if self.on_iteration is not None:
-            self.on_iteration(ev)
-        if self.on_snapshot is not None:
-            self.on_snapshot(RoadmapSnapshot(
-                iteration=ev.iteration, t_s=ev.t_s, safety_bounds=(), min_bounds=(),
-                node_xy=np.empty((0, 2)), edge_strips=(), voronoi_strips=(),
-                best_path_xy=np.asarray(q.poses, dtype=np.float64)[:, :2], cost=ev.cost))
 
     def _best(self) -> SmoothResult | None:
         """The path returned: the roadmap's emitted path, or the quick route where that is
@@ -588,11 +571,18 @@ class _Query:
         return False
 
     def _emit(self) -> None:
+        """One IterationEvent (and snapshot). A query answered by its quick path alone (no
+        roadmap: `rm` unset) reports 0 nodes and edges and the path's length as its cost."""
         self.iteration += 1
-        ev = IterationEvent(iteration=self.iteration, t_s=self._elapsed(),
-                            cost=None if not math.isfinite(self.best_cost) else self.best_cost,
-                            objects_added=self.objects_added, nodes=self.rm.n_nodes,
-                            edges=self.rm.n_edges)
+        rm = getattr(self, "rm", None)
+        if rm is None:
+            cost = None if self.quick is None else self.quick.cost
+            nodes = edges = 0
+        else:
+            cost = None if not math.isfinite(self.best_cost) else self.best_cost
+            nodes, edges = rm.n_nodes, rm.n_edges
+        ev = IterationEvent(iteration=self.iteration, t_s=self._elapsed(), cost=cost,
+                            objects_added=self.objects_added, nodes=nodes, edges=edges)
         self.events.append(ev)
         if self.on_iteration is not None:
             self.on_iteration(ev)
@@ -600,7 +590,14 @@ class _Query:
             self.on_snapshot(self._snapshot(ev))
 
     def _snapshot(self, ev: IterationEvent) -> RoadmapSnapshot:
-        rm = self.rm
+        rm = getattr(self, "rm", None)
+        if rm is None:                   # the quick path alone
+            best = None if self.quick is None else \
+                np.asarray(self.quick.poses, dtype=np.float64)[:, :2]
+            return RoadmapSnapshot(
+                iteration=ev.iteration, t_s=ev.t_s, safety_bounds=(), min_bounds=(),
+                node_xy=np.empty((0, 2)), edge_strips=(), voronoi_strips=(),
+                best_path_xy=best, cost=ev.cost)
         rm._sync()
         groups = [self.obs.group(g) for g in rm.added_groups]
         best_xy = None

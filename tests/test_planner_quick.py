@@ -83,6 +83,14 @@ def test_a_quick_path_as_short_as_the_direct_dubins_curve_ends_the_query() -> No
         else:
             assert a.cost > _dubins_m(sc) + 1e-6
     assert answered == [1, 5, 7, 9]
+    # the one snapshot of such a query: the path, no roadmap
+    sc = _scene(1)
+    shots = []
+    res = plan(list(sc.obstacles), sc.start, sc.goal, params=sc.params, bounds=sc.bounds,
+               on_snapshot=shots.append)
+    assert len(shots) == 1 and shots[0].cost == res.cost and not len(shots[0].node_xy)
+    assert shots[0].best_path_xy is not None
+    assert np.array_equal(shots[0].best_path_xy, res.poses[:, :2])
 
 
 def test_quick_route_is_deterministic() -> None:
