@@ -193,6 +193,11 @@ def _clipped_pieces(group: Group, polys: NDArray[np.object_], *, concavity: bool
         return _NO_SEGMENTS
     vxy, start, end, cd = dia.vxy, dia.start, dia.end, dia.cells
     keep = (start >= 0) & (end >= 0) & dia.primary & (np.arange(len(start)) < dia.twin)
+    # Boost can return a vertex as NaN (seen once in 1000-object scenes, a circle event of
+    # nearly collinear sites): its edges are left out like infinite ones
+    finite = np.isfinite(vxy).all(axis=1)
+    if not finite.all():
+        keep[keep] &= finite[start[keep]] & finite[end[keep]]
     c1 = dia.cell
     c2 = dia.cell[dia.twin]
     same = owner[cd[c1, 0]] == owner[cd[c2, 0]]

@@ -225,3 +225,41 @@ def test_ports() -> None:
     assert V._ports(pts, seg, on_b, on_circle) == ((0, (1,)), (2, (1, 3)), (3, (2,)),
                                                    (4, (1, 5)))
     assert V._ports(pts, seg, on_b, None) == ((0, (1,)), (2, (1, 3)), (3, (2,)))
+
+
+def test_a_nan_vertex_drops_only_its_edges(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Boost returned one NaN vertex among 1797 in a 1000-object scene (§5.2 seed 0, batch):
+    its edges crashed the parabola sampler. They are now left out like infinite edges, and
+    every other V′ piece stays."""
+    from planner.geometry import Obstacles
+    from planner.types import Pose2D
+
+    dock = shapely.Polygon([(0, 0), (12, 0), (12, 10), (8, 10), (8, 3), (4, 3), (4, 10),
+                            (0, 10)])
+    params = PlannerParams()
+    obs = Obstacles([dock, shapely.box(16, 0, 19, 3)], params, Pose2D(-30, -30, 0.0),
+                    Pose2D(40, 40, 0.0))
+    grp = obs.group(0)
+    polys = obs.polys[grp.objects]
+    a0, b0, _ = V._clipped_pieces(grp, polys)
+    assert len(a0)
+    real = V._diagram
+
+    def with_nan(isegs: np.ndarray) -> V._Diagram | None:
+        d = real(isegs)
+        assert d is not None
+        # the vertex at the end of a kept piece (integer frame as in _clipped_pieces)
+        origin = np.round(V._site_segments(grp.k).reshape(-1, 2).mean(axis=0))
+        target = (b0[len(b0) // 2] - origin) * V._SCALE
+        v = int(np.argmin(np.hypot(*(d.vxy - target).T)))
+        vxy = d.vxy.copy()
+        vxy[v] = np.nan
+        return d._replace(vxy=vxy)
+
+    monkeypatch.setattr(V, "_diagram", with_nan)
+    a, b, _ = V._clipped_pieces(grp, polys)
+    assert np.isfinite(a).all() and np.isfinite(b).all()
+    assert 0 < len(a) < len(a0)
+    # every piece left is one of the pieces without the NaN vertex
+    key0 = {tuple(np.round(np.r_[p, q], 9)) for p, q in zip(a0, b0, strict=True)}
+    assert all(tuple(np.round(np.r_[p, q], 9)) in key0 for p, q in zip(a, b, strict=True))
