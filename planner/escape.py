@@ -116,10 +116,13 @@ def _free(obs: Obstacles, p: Pose2D, turn_radius_m: float,
                  for g in gids]
         polys = [q for q in polys if not q.is_empty]
         if polys:
-            tree = shapely.STRtree(polys)
+            # each (large) polygon prepared once, tested against all pieces: an STRtree
+            # query with a predicate would prepare every piece and test it against the
+            # polygon unprepared
             pieces, owner = split_pieces(pts, off, 5.0)
-            hit = tree.query(pieces, predicate="intersects")
-            blocked[np.unique(owner[hit[0]])] = True
+            for q in polys:
+                shapely.prepare(q)
+                blocked[np.unique(owner[shapely.intersects(q, pieces)])] = True
     return ~blocked
 
 
