@@ -195,9 +195,10 @@ def _clipped_pieces(group: Group, polys: NDArray[np.object_], *, concavity: bool
     keep = (start >= 0) & (end >= 0) & dia.primary & (np.arange(len(start)) < dia.twin)
     # Boost can return a vertex as NaN (seen once in 1000-object scenes, a circle event of
     # nearly collinear sites): its edges are left out like infinite ones
-    finite = np.isfinite(vxy).all(axis=1)
+    finite = np.isfinite(vxy[:, 0]) & np.isfinite(vxy[:, 1])
     if not finite.all():
-        keep[keep] &= finite[start[keep]] & finite[end[keep]]
+        idx = np.flatnonzero(keep)
+        keep[idx] = finite[start[idx]] & finite[end[idx]]
     c1 = dia.cell
     c2 = dia.cell[dia.twin]
     same = owner[cd[c1, 0]] == owner[cd[c2, 0]]
