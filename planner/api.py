@@ -76,10 +76,13 @@ roadmap edge is banned and A* re-run (next-best path), up to `max_smoothing_fall
 
 from __future__ import annotations
 
+import contextlib
+import gc
 import heapq
 import math
+import threading
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from typing import Literal
 
@@ -229,6 +232,14 @@ class VVPlanner:
         # Dubins edges checked on this map, reused by later queries (planner/roadmap.py)
         self.edge_cache = DubinsEdgeCache()
 
+    def wait_builds(self) -> None:
+        """Wait for the builds a query left running when its termination condition fired
+        (planner.geometry.Builds; the next query on this planner waits for them first).
+        Before timing something else in this process, or before dropping the planner: the
+        worker otherwise keeps a core (and at times the GIL) busy for up to ~100 ms. A build
+        that failed is dropped; the next query that needs it reports the error."""
+        self._builds.wait_idle()
+
     def plan(self, start: Pose2D, goal: Pose2D, *, mode: Literal["anytime", "batch"] = "anytime",
              termination: TerminationCondition | None = None,
              on_iteration: Callable[[IterationEvent], None] | None = None,
@@ -237,8 +248,41 @@ class VVPlanner:
         _check_pose(goal, "goal")
         if mode not in ("anytime", "batch"):
             raise ValueError(f"mode must be 'anytime' or 'batch', got {mode!r}")
-        return _Query(self, start, goal, mode, termination or Never(), on_iteration,
-                      on_snapshot).run()
+        cond = termination or Never()
+        wait = cond.max_wait_s()
+        with _gc_paused(mode == "anytime" and wait is not None and wait <= _GC_PAUSE_MAX_S):
+            return _Query(self, start, goal, mode, cond, on_iteration, on_snapshot).run()
+
+
+# Python's cyclic garbage collector is paused while an anytime query with a deadline of up to
+# this long runs (issue 13 part 4): a full collection in a process holding many objects (a
+# benchmark worker, a replay) took 13–23 ms, the whole tail past the budget at 1000–2000
+# objects. The planner makes no reference cycles to speak of; the collection runs after the
+# query, outside its budget.
+_GC_PAUSE_MAX_S = 10.0
+_gc_lock = threading.Lock()
+_gc_state = {"pauses": 0, "was_enabled": False}
+
+
+@contextlib.contextmanager
+def _gc_paused(active: bool) -> Iterator[None]:
+    """gc.disable() for the block when `active`, restored after the last of any overlapping
+    blocks (queries in several threads) ends."""
+    if not active:
+        yield
+        return
+    with _gc_lock:
+        if _gc_state["pauses"] == 0:
+            _gc_state["was_enabled"] = gc.isenabled()
+            gc.disable()
+        _gc_state["pauses"] += 1
+    try:
+        yield
+    finally:
+        with _gc_lock:
+            _gc_state["pauses"] -= 1
+            if _gc_state["pauses"] == 0 and _gc_state["was_enabled"]:
+                gc.enable()
 
 
 def plan(obstacles: Sequence[shapely.Geometry], start: Pose2D, goal: Pose2D, *,
@@ -269,6 +313,7 @@ class _Query:
         self.on_iteration = on_iteration
         self.on_snapshot = on_snapshot
         self.clock = time.perf_counter
+        self.budget_s: float | None = None    # set by run(): the deadline's budget (s)
         self.profile: dict[str, float] = {}
         self.events: list[IterationEvent] = []
         self.best_cost = math.inf          # roadmap cost of the emitted path
@@ -310,6 +355,8 @@ class _Query:
     def run(self) -> PlanResult:
         self.t0 = self.clock()
         self.cond.start()
+        # the budget (s) of a condition with a deadline, for the smoothing grace
+        self.budget_s = self.cond.max_wait_s()
         p = self.p
         pl = self.pl
         # the smoother (and the quick route) need only the outlines and the operating area:
@@ -453,6 +500,8 @@ class _Query:
         if not (np.any(e.src == 0) and np.any(e.dst == 1)):
             return                      # n_s has no out-edge or n_g no in-edge: no path yet
         for _ in range(self.p.options.max_smoothing_fallbacks + 1):
+            if self.mode == "anytime" and self.cond():
+                return          # out of time: no search (~5 ms on a 1000-object roadmap)
             t = self.clock()
             e = rm.edge_arrays()
             rm._sync()
@@ -494,11 +543,14 @@ class _Query:
     def _smoothing_cancel(self) -> Callable[[], bool] | None:
         """Poll for Smoother.smooth (anytime only): once the termination condition fires, a
         smoothing in progress may still finish within `smoothing_grace_s` (a path delivered a few
-        ms late beats none), after that it is abandoned."""
+        ms late beats none), but at most half the budget of a deadline (a 5 ms budget: 2.5 ms;
+        the stage running then still ends), after that it is abandoned."""
         if self.mode != "anytime":
             return None
         fired: list[float] = []
         grace_s = self.p.options.smoothing_grace_s
+        if self.budget_s is not None and math.isfinite(self.budget_s):
+            grace_s = min(grace_s, 0.5 * self.budget_s)
 
         def cancelled() -> bool:
             if not fired:
@@ -637,6 +689,8 @@ class _Query:
             self.cond.on_iteration()
             return self._result(PlanStatus.OPTIMAL, TerminationReason.COMPLETED)
         opts = self.p.options
+        if self.cond():
+            return self._interrupted()      # (the distances below: ~3 ms at 2000 objects)
         if opts.object_order == "segment":
             seg = shapely.LineString([(self.start.x, self.start.y),
                                       (self.goal.x, self.goal.y)]) \

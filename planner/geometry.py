@@ -139,6 +139,15 @@ class Builds:
         for key, fut in list(self._pending.items()):
             self._wait(key, fut, cancelled)
 
+    def wait_idle(self) -> None:
+        """Wait, without a condition, until no build runs. A build that failed is dropped
+        silently: the next query that needs it builds it again and gets the error."""
+        for key, fut in list(self._pending.items()):
+            try:
+                self._wait(key, fut, _never)
+            except Exception:  # noqa: BLE001 - see the docstring
+                self._pending.pop(key, None)
+
     def _wait(self, key: Hashable, fut: Future[Any], cancelled: Callable[[], bool]) -> Any:
         while True:
             w = math.inf if cancelled is _never else _wait_s(cancelled)
@@ -783,7 +792,11 @@ class CollisionChecker:
         new = sorted({int(g) for g in gids if not self._refined[int(g)]})
         if not new:
             return
-        for g in new:
+        for i, g in enumerate(new):
+            if i and self.obs.cancelled():
+                # (a query out of time, issue 13 part 4: a bitangent batch can meet dozens of
+                # unrefined groups; `run` returns the interrupted result)
+                raise BuildCancelled
             bp = self.obs.group(g).b_prime
             shapely.prepare(bp)
             self._b_prime[g] = bp

@@ -72,8 +72,9 @@ KIND_DUBINS = 1
 
 _TAN_TOL = 1e-9
 _DUBINS_CHUNK = 600       # Dubins candidates per collision batch (termination checked between)
+_CHECK_SUB = 200          # ... checked this many at a time (polled between; same edges)
 _SEGMENT_CHUNK = 2_000    # bitangent segments per collision batch (the same)
-_TANGENCY_PAIRS = 250_000  # vertex pairs per tangency batch (the same; ~5 ms)
+_TANGENCY_PAIRS = 50_000   # vertex pairs per tangency batch (the same; two tests of ~1-2 ms)
 
 
 def tangency(p: NDArray[np.float64], a: NDArray[np.float64], c: NDArray[np.float64],
@@ -425,28 +426,21 @@ class Roadmap:
                       seg: NDArray[np.float64], t0: float, keys: list[bytes | None] | None,
                       length: NDArray[np.float64]) -> NDArray[np.bool_]:
         """Validity (bounds, B′) of the Dubins curves from poses a; stores the results that do
-        not depend on this query's SG in the edge cache (when `keys` is given)."""
-        pts, off = dubins_polylines(a, word, seg, turn_radius_m=self.r, step_m=self.step)
-        t0 = self._tick("edges", t0)
-        inb = self.checker.in_bounds(pts)
-        counts = np.diff(off)
-        bad = np.zeros(len(a), dtype=bool)
-        if not inb.all():
-            bad[np.repeat(np.arange(len(a)), counts)[~inb]] = True
-        ok = ~bad
-        if ok.any():
-            if ok.all():
-                ok = self.checker.free_polylines(pts, off)
-            else:
-                idx = np.flatnonzero(ok)
-                sel = np.repeat(ok, counts)
-                sub_off = np.concatenate([[0], np.cumsum(counts[idx])])
-                ok[idx] = self.checker.free_polylines(pts[sel], sub_off)
-        t0 = self._tick("collision", t0)
+        not depend on this query's SG in the edge cache (when `keys` is given). Checked
+        `_CHECK_SUB` curves at a time, polling the termination condition between them: when
+        it fires, the curves not checked are invalid here (dropped) and not cached."""
+        ok = np.zeros(len(a), dtype=bool)
+        done = len(a)
+        for c0 in range(0, len(a), _CHECK_SUB):
+            if c0 and self.cancelled():
+                done = c0
+                break
+            sl = slice(c0, c0 + _CHECK_SUB)
+            ok[sl], t0 = self._check_some(a[sl], word[sl], seg[sl], t0)
         cache = self.edge_cache
         room = 0 if cache is None else cache.max_entries - len(cache.entries)
-        sel = (np.array([k is not None for k in keys], dtype=bool) if keys is not None
-               else np.zeros(0, dtype=bool))
+        sel = (np.array([k is not None for k in keys[:done]] + [False] * (len(a) - done),
+                        dtype=bool) if keys is not None else np.zeros(0, dtype=bool))
         if keys is not None and cache is not None and room > 0 and sel.any():
             cand = np.flatnonzero(sel)
             caps = dubins_capsules(a[cand], word[cand], seg[cand], self.r)
@@ -465,6 +459,27 @@ class Roadmap:
                     cache.entries[key] = rows[j]
             self._tick("collision", t0)
         return ok
+
+    def _check_some(self, a: NDArray[np.float64], word: NDArray[np.int8],
+                    seg: NDArray[np.float64], t0: float) -> tuple[NDArray[np.bool_], float]:
+        """Validity (bounds, B′) of the Dubins curves from poses a (and the clock after)."""
+        pts, off = dubins_polylines(a, word, seg, turn_radius_m=self.r, step_m=self.step)
+        t0 = self._tick("edges", t0)
+        inb = self.checker.in_bounds(pts)
+        counts = np.diff(off)
+        bad = np.zeros(len(a), dtype=bool)
+        if not inb.all():
+            bad[np.repeat(np.arange(len(a)), counts)[~inb]] = True
+        ok = ~bad
+        if ok.any():
+            if ok.all():
+                ok = self.checker.free_polylines(pts, off)
+            else:
+                idx = np.flatnonzero(ok)
+                sel = np.repeat(ok, counts)
+                sub_off = np.concatenate([[0], np.cumsum(counts[idx])])
+                ok[idx] = self.checker.free_polylines(pts[sel], sub_off)
+        return ok, self._tick("collision", t0)
 
     def _through_cost(self, p: NDArray[np.float64], q: NDArray[np.float64],
                       length: NDArray[np.float64]) -> NDArray[np.float64]:

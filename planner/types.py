@@ -118,7 +118,8 @@ class PlannerOptions:
                        edge is banned and A* re-run (next-best path) up to this many times.
     smoothing_grace_s  0.005: a smoothing (or the quick route, quick_route) running when the
                        termination condition fires may finish within this (s), so a path found
-                       just before the deadline counts. 5 ms keeps the overshoot past a budget
+                       just before the deadline counts (at most half a deadline's budget:
+                       2.5 ms at a 5 ms budget). 5 ms keeps the overshoot past a budget
                        under 10 ms (the stages between polls take up to ~5 ms); measured on
                        300-500 random objects, 10 ms budget, 2 runs: overshoot p99 6.4-8.2 ms,
                        against 9.1-14.8 ms with 0.010, and 24-26 / 30 paths either way.

@@ -298,3 +298,98 @@ def test_max_wait_tells_how_long_a_build_may_run_unwatched() -> None:
     res = vv.plan(sc.start, sc.goal, termination=Deadline(30.0))
     assert res.status is PlanStatus.OPTIMAL and vv._builds._pool is not None
     assert time.perf_counter() - t < 30.0
+
+
+def test_wait_builds_lets_a_build_left_running_finish() -> None:
+    """VVPlanner.wait_builds (the benchmark calls it after each timed row): the build a
+    cancelled query left on the worker finishes; a build that failed is dropped, not raised."""
+    import time
+
+    from planner import VVPlanner
+    from planner.geometry import Builds
+
+    sc = load_scenario(LEGS / "field_leg2.json")
+    vv = VVPlanner(list(sc.obstacles), _roadmap_only(sc), bounds=sc.bounds)
+    cut = vv.plan(sc.start, sc.goal, termination=_while_building(vv, "obstacles"))
+    assert cut.status is PlanStatus.INTERRUPTED
+    vv.wait_builds()
+    assert not vv._builds._pending and vv._base is not None
+
+    def slow_boom() -> None:
+        time.sleep(0.02)
+        raise ValueError("bad geometry")
+
+    def interrupt() -> bool:
+        raise KeyboardInterrupt
+
+    b = Builds()
+    with pytest.raises(KeyboardInterrupt):
+        b.run("x", slow_boom, interrupt)
+    assert "x" in b._pending
+    b.wait_idle()
+    assert not b._pending
+
+
+def test_the_cyclic_gc_is_paused_during_a_query_with_a_deadline() -> None:
+    """A full collection (13–23 ms in a benchmark worker) was the tail past the budget at
+    1000–2000 objects: an anytime query with a deadline of up to 10 s runs with the cyclic GC
+    off and restores it after; without a deadline, in batch mode or with a longer deadline
+    the GC is left alone, and a GC the caller turned off stays off."""
+    import gc
+
+    from planner import VVPlanner
+    from planner.termination import Deadline
+
+    sc = load_scenario(DOCK)
+    seen: list[bool] = []
+
+    def run(**kw: object) -> bool:
+        seen.clear()
+        vv = VVPlanner(list(sc.obstacles), sc.params, bounds=sc.bounds)
+        res = vv.plan(sc.start, sc.goal, on_iteration=lambda ev: seen.append(gc.isenabled()),
+                      **kw)  # type: ignore[arg-type]
+        vv.wait_builds()
+        assert res.found and seen
+        return all(seen)
+
+    assert gc.isenabled()
+    assert not run(termination=Deadline(5.0)) and not any(seen)
+    assert gc.isenabled()
+    assert run()
+    assert run(termination=Deadline(5.0), mode="batch")
+    assert run(termination=Deadline(60.0))
+    gc.disable()
+    try:
+        assert not run(termination=Deadline(5.0))
+        assert not gc.isenabled()
+    finally:
+        gc.enable()
+
+
+def test_the_smoothing_grace_is_at_most_half_the_budget() -> None:
+    """With a 4 ms budget the quick route / a smoothing may run 2 ms past it (not 5 ms)."""
+    from planner import VVPlanner
+    from planner.api import _Query
+    from planner.termination import Deadline
+
+    sc = load_scenario(DOCK)
+    vv = VVPlanner(list(sc.obstacles), sc.params, bounds=sc.bounds)
+    for budget, grace in ((0.004, 0.002), (0.1, sc.params.options.smoothing_grace_s)):
+        q = _Query(vv, sc.start, sc.goal, "anytime", Deadline(budget), None, None)
+        now = [0.0]
+        q.clock = lambda now=now: now[0]  # type: ignore[method-assign]
+        q.cond = _Fired()
+        q.budget_s = budget
+        cancel = q._smoothing_cancel()
+        assert cancel is not None and not cancel()          # fires here: the grace starts
+        now[0] = grace * 0.95
+        assert not cancel()
+        now[0] = grace * 1.05
+        assert cancel()
+
+
+class _Fired:
+    """A condition that has fired."""
+
+    def __call__(self) -> bool:
+        return True

@@ -146,8 +146,11 @@ def run_job(job: BenchJob) -> dict[str, Any]:
     """Plan one scenario and return its figures (a result row without the run metadata).
 
     A planner exception does not stop the benchmark: the row gets status "error" and the message.
+    A build the query left running when its budget ran out (planner.geometry.Builds) finishes
+    after the timed call, before the row is returned: it would otherwise run during the next
+    row's timing (up to ~100 ms at 1000–2000 objects).
     """
-    from planner.api import plan
+    from planner.api import VVPlanner
     from planner.termination import Deadline
 
     _warm_up(job.params)
@@ -166,18 +169,14 @@ def run_job(job: BenchJob) -> dict[str, Any]:
     capped_limit = job.cap_s is not None and (
         job.budget_ms is None or job.cap_s < job.budget_ms / 1000.0)
     t0 = time.perf_counter()
+    vv = None
     try:
-        res = plan(
-            list(scenario.obstacles),
-            scenario.start,
-            scenario.goal,
-            params=scenario.params,
-            mode=job.mode,
-            termination=termination,
-            bounds=scenario.bounds,
-        )
+        vv = VVPlanner(list(scenario.obstacles), scenario.params, bounds=scenario.bounds)
+        res = vv.plan(scenario.start, scenario.goal, mode=job.mode, termination=termination)
     except Exception as exc:  # noqa: BLE001 - recorded, the benchmark goes on
         wall_s = time.perf_counter() - t0
+        if vv is not None:
+            vv.wait_builds()
         row.update(
             status="error", found=False, error=f"{type(exc).__name__}: {exc}", cost=None,
             first_path_s=None, optimal_s=None, total_s=None, wall_s=wall_s, overshoot_ms=None,
@@ -186,6 +185,7 @@ def run_job(job: BenchJob) -> dict[str, Any]:
         )
         return _finish(row)
     wall_s = time.perf_counter() - t0
+    vv.wait_builds()
     found = res.cost is not None and len(res.poses) > 0
     status = res.status.value
     row.update(
