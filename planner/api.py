@@ -660,7 +660,7 @@ class _Query:
             iteration=ev.iteration, t_s=ev.t_s,
             safety_bounds=tuple(g.b for g in groups), min_bounds=tuple(g.k for g in groups),
             node_xy=np.stack([rm.nx, rm.ny], axis=1), edge_strips=rm.strips(),
-            voronoi_strips=tuple(rm.voronoi_strips), best_path_xy=best_xy, cost=ev.cost)
+            voronoi_strips=rm.voronoi_strips(), best_path_xy=best_xy, cost=ev.cost)
 
     # -- Alg. 2 -----------------------------------------------------------------------------
     def _run_batch(self) -> PlanResult:

@@ -258,7 +258,8 @@ class Roadmap:
         self.start_nodes: list[int] = [0]      # n_s and its manoeuvre nodes (add_manoeuvres)
         self.goal_nodes: list[int] = [1]       # n_g and its manoeuvre nodes
         self.vprime_groups: set[int] = set()    # groups whose V′ is in R
-        self.voronoi_strips: list[NDArray[np.float64]] = []
+        # V′ segments (k, 2, 2) per group, for snapshots (`voronoi_strips`)
+        self.voronoi_blocks: list[NDArray[np.float64]] = []
         self.banned: set[int] = set()
         # Edge pruning bound (anytime): an edge whose through-cost lower bound is ≥ the best
         # roadmap cost so far cannot lie on a better path and is not generated.
@@ -917,8 +918,7 @@ class Roadmap:
         if vp.empty:
             return
         pts = vp.points
-        for u, v in vp.segments.tolist():
-            self.voronoi_strips.append(pts[[u, v]])
+        self.voronoi_blocks.append(pts[vp.segments])
         ds = np.concatenate([vp.segments, vp.segments[:, ::-1]])        # directed u → v
         d = pts[ds[:, 1]] - pts[ds[:, 0]]
         node = self._add_nodes(pts[ds[:, 1], 0], pts[ds[:, 1], 1], np.arctan2(d[:, 1], d[:, 0]))
@@ -1020,6 +1020,10 @@ class Roadmap:
         xy = p[None, :] + (q - p)[None, :] * t[:, None]
         h = math.atan2(q[1] - p[1], q[0] - p[0]) if L > 0 else 0.0
         return np.column_stack([xy, np.full(len(t), h)])
+
+    def voronoi_strips(self) -> tuple[NDArray[np.float64], ...]:
+        """The V′ segments in R as (2, 2) polylines, group by group."""
+        return tuple(seg for blk in self.voronoi_blocks for seg in blk)
 
     def strips(self) -> tuple[NDArray[np.float64], ...]:
         """Edge polylines (x, y) for snapshots (straight edges as 2 points, Dubins sampled)."""
