@@ -360,7 +360,7 @@ def test_planner_exception_becomes_error_row(tmp_path: Path,
     def broken_plan(*args, **kwargs):
         raise RuntimeError("stand-in planner failure")
 
-    monkeypatch.setattr(planner.api, "plan", broken_plan)
+    monkeypatch.setattr(planner.api.VVPlanner, "plan", broken_plan)
     out = tmp_path / "e"
     assert main(["bench", "--counts", "3", "--scenarios", "2", "--out", str(out),
                  "--no-plots"]) == 1
