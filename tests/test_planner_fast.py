@@ -239,12 +239,25 @@ def test_an_error_in_a_build_reaches_the_caller() -> None:
     assert not b._pending
 
 
+def _left_pending(fn):  # type: ignore[no-untyped-def]
+    """A Builds with fn submitted under the key "x" and left running by a Ctrl-C."""
+    from planner.geometry import Builds
+
+    def interrupt() -> bool:
+        raise KeyboardInterrupt
+
+    b = Builds()
+    with pytest.raises(KeyboardInterrupt):
+        b.run("x", fn, interrupt)
+    assert "x" in b._pending
+    return b
+
+
 def test_a_ctrl_c_while_waiting_keeps_the_build_pending() -> None:
     """Ctrl-C while a query waits leaves the build on the map's books: the next query waits
     for it (`drain`) instead of starting on the map beside it."""
     import time
 
-    from planner.geometry import Builds
 
     done = []
 
@@ -252,13 +265,7 @@ def test_a_ctrl_c_while_waiting_keeps_the_build_pending() -> None:
         time.sleep(0.05)
         done.append(True)
 
-    def interrupt() -> bool:
-        raise KeyboardInterrupt
-
-    b = Builds()
-    with pytest.raises(KeyboardInterrupt):
-        b.run("x", slow, interrupt)
-    assert "x" in b._pending
+    b = _left_pending(slow)
     b.drain(lambda: False)
     assert done == [True] and not b._pending
 
@@ -306,7 +313,6 @@ def test_wait_builds_lets_a_build_left_running_finish() -> None:
     import time
 
     from planner import VVPlanner
-    from planner.geometry import Builds
 
     sc = load_scenario(LEGS / "field_leg2.json")
     vv = VVPlanner(list(sc.obstacles), _roadmap_only(sc), bounds=sc.bounds)
@@ -319,13 +325,7 @@ def test_wait_builds_lets_a_build_left_running_finish() -> None:
         time.sleep(0.02)
         raise ValueError("bad geometry")
 
-    def interrupt() -> bool:
-        raise KeyboardInterrupt
-
-    b = Builds()
-    with pytest.raises(KeyboardInterrupt):
-        b.run("x", slow_boom, interrupt)
-    assert "x" in b._pending
+    b = _left_pending(slow_boom)
     b.wait_idle()
     assert not b._pending
 
