@@ -69,9 +69,11 @@ most as long. When R has paths but every one tried fails smoothing, the status i
 smoothing_failed, not no_path. The termination condition is checked between stages as well as
 between iterations; during the long builds of the map (obstacle set, V′ diagrams, large unions:
 planner.geometry.Builds, on a worker thread) at its deadline, or every 2 ms when its timing is
-unknown (TerminationCondition.max_wait_s). If smoothing cannot keep clearance, the offending
-roadmap edge is banned and A* re-run (next-best path), up to `max_smoothing_fallbacks` times
-(PlannerOptions).
+unknown (TerminationCondition.max_wait_s). An anytime query with a deadline of up to 10 s
+runs with Python's cyclic garbage collector paused (restored after; `_gc_paused`), and
+`VVPlanner.wait_builds()` waits for a build such a query left running. If smoothing cannot
+keep clearance, the offending roadmap edge is banned and A* re-run (next-best path), up to
+`max_smoothing_fallbacks` times (PlannerOptions).
 """
 
 from __future__ import annotations
