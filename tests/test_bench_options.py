@@ -28,14 +28,14 @@ def test_option_reaches_the_planner_and_is_recorded(tmp_path: Path,
                                                     monkeypatch: pytest.MonkeyPatch) -> None:
     import planner.api
 
-    real = planner.api.plan
+    real = planner.api.VVPlanner.plan
     seen: list[PlannerOptions] = []
 
-    def spy(*args, **kwargs):
-        seen.append(kwargs["params"].options)
-        return real(*args, **kwargs)
+    def spy(self, *args, **kwargs):
+        seen.append(self.params.options)
+        return real(self, *args, **kwargs)
 
-    monkeypatch.setattr(planner.api, "plan", spy)
+    monkeypatch.setattr(planner.api.VVPlanner, "plan", spy)
     out = tmp_path / "o"
     assert main(["bench", "--counts", "0,10", "--scenarios", "1", "--out", str(out),
                  "--no-plots", *_argv(OVERRIDES)]) == 0

@@ -307,13 +307,21 @@ def test_max_wait_tells_how_long_a_build_may_run_unwatched() -> None:
     assert time.perf_counter() - t < 30.0
 
 
-def test_wait_builds_lets_a_build_left_running_finish() -> None:
+def test_wait_builds_lets_a_build_left_running_finish(monkeypatch: pytest.MonkeyPatch) -> None:
     """VVPlanner.wait_builds (the benchmark calls it after each timed row): the build a
     cancelled query left on the worker finishes; a build that failed is dropped, not raised."""
     import time
 
+    import planner.geometry as geometry
     from planner import VVPlanner
 
+    orig = geometry.group_labels
+
+    def slow(*a, **k):  # type: ignore[no-untyped-def]
+        time.sleep(0.05)          # the obstacle-set build outlasts the query's first poll
+        return orig(*a, **k)
+
+    monkeypatch.setattr(geometry, "group_labels", slow)
     sc = load_scenario(LEGS / "field_leg2.json")
     vv = VVPlanner(list(sc.obstacles), _roadmap_only(sc), bounds=sc.bounds)
     cut = vv.plan(sc.start, sc.goal, termination=_while_building(vv, "obstacles"))
