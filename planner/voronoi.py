@@ -193,8 +193,8 @@ def _clipped_pieces(group: Group, polys: NDArray[np.object_], *, concavity: bool
         return _NO_SEGMENTS
     vxy, start, end, cd = dia.vxy, dia.start, dia.end, dia.cells
     keep = (start >= 0) & (end >= 0) & dia.primary & (np.arange(len(start)) < dia.twin)
-    # Boost can return a vertex as NaN (seen once in 1000-object scenes, a circle event of
-    # nearly collinear sites): its edges are left out like infinite ones
+    # Boost can return a vertex as NaN (seen once: 1 of the 1797 vertices of a 466-site group,
+    # §5.2 seed 0 at 1000 objects): its edges are left out like infinite ones
     finite = np.isfinite(vxy[:, 0]) & np.isfinite(vxy[:, 1])
     if not finite.all():
         idx = np.flatnonzero(keep)
