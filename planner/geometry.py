@@ -115,7 +115,11 @@ class Builds:
     that stops waiting leaves the build running; the build stores its own result (the map's
     base, the V′ cache, the union's levels), and the next query on the map first waits for
     what is still running (`drain`), so two threads never work on one map at a time. The
-    results are those of an inline run."""
+    results are those of an inline run. That rule is also what keeps GEOS safe: one PREPARED
+    geometry used by two threads at once crashes the process (shapely 2.2 / GEOS 3.14.1,
+    prepared `intersects` from two threads: segmentation fault; unprepared is fine), and the
+    builds prepare group geometry (b, K shrunk, ∂b). Work beside a running build (the next
+    query's quick route, before `drain`) touches only the outlines, which nothing prepares."""
 
     def __init__(self) -> None:
         self._pool: ThreadPoolExecutor | None = None
