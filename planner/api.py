@@ -250,10 +250,8 @@ class VVPlanner:
         _check_pose(goal, "goal")
         if mode not in ("anytime", "batch"):
             raise ValueError(f"mode must be 'anytime' or 'batch', got {mode!r}")
-        cond = termination or Never()
-        wait = cond.max_wait_s()
-        with _gc_paused(mode == "anytime" and wait is not None and wait <= _GC_PAUSE_MAX_S):
-            return _Query(self, start, goal, mode, cond, on_iteration, on_snapshot).run()
+        return _Query(self, start, goal, mode, termination or Never(), on_iteration,
+                      on_snapshot).run()
 
 
 # Python's cyclic garbage collector is paused while an anytime query with a deadline of up to
@@ -315,7 +313,9 @@ class _Query:
         self.on_iteration = on_iteration
         self.on_snapshot = on_snapshot
         self.clock = time.perf_counter
-        self.budget_s: float | None = None    # set by run(): the deadline's budget (s)
+        # the budget (s) of a condition with a deadline, read when it starts (`run`), for the
+        # GC pause and the smoothing grace; inf / None for other conditions
+        self.budget_s: float | None = None
         self.profile: dict[str, float] = {}
         self.events: list[IterationEvent] = []
         self.best_cost = math.inf          # roadmap cost of the emitted path
@@ -357,8 +357,11 @@ class _Query:
     def run(self) -> PlanResult:
         self.t0 = self.clock()
         self.cond.start()
-        # the budget (s) of a condition with a deadline, for the smoothing grace
-        self.budget_s = self.cond.max_wait_s()
+        b = self.budget_s = self.cond.max_wait_s()
+        with _gc_paused(self.mode == "anytime" and b is not None and b <= _GC_PAUSE_MAX_S):
+            return self._run()
+
+    def _run(self) -> PlanResult:
         p = self.p
         pl = self.pl
         # the smoother (and the quick route) need only the outlines and the operating area:

@@ -387,7 +387,7 @@ def test_the_smoothing_grace_is_at_most_half_the_budget() -> None:
         now = [0.0]
         q.clock = lambda now=now: now[0]  # type: ignore[method-assign]
         q.cond = _Fired()
-        q.budget_s = budget
+        q.budget_s = budget                    # as run() reads it from the started Deadline
         cancel = q._smoothing_cancel()
         assert cancel is not None and not cancel()          # fires here: the grace starts
         now[0] = grace * 0.95
