@@ -825,10 +825,7 @@ class CollisionChecker:
         if not len(pieces):
             return ok
         if self._refined.any():
-            if self._poly_tree is None:
-                gids = np.flatnonzero(self._refined)
-                self._poly_tree = (shapely.STRtree(self._b_prime[gids]), gids)
-            tree, gids = self._poly_tree
+            tree, gids = self._refined_tree()
             c = tree.query(pieces)
             if c.shape[1]:
                 hit = shapely.intersects(self._b_prime[gids[c[1]]], pieces[c[0]])
@@ -851,6 +848,26 @@ class CollisionChecker:
         hit = shapely.intersects(self._b_prime[gid], pieces[piece])
         ok[owner[piece[hit]]] = False
         return ok
+
+    def inside(self, xy: NDArray[np.float64]) -> NDArray[np.bool_]:
+        """True for every point in the interior of the B′ of a REFINED group (unrefined groups
+        are not looked at): a polyline with such a vertex meets B′, so `free_polylines` would
+        reject it — a cheap exact early reject (issue 13: most candidate curves are invalid)."""
+        out = np.zeros(len(xy), dtype=bool)
+        if not len(xy) or not self._refined.any():
+            return out
+        tree, gids = self._refined_tree()
+        c = tree.query(shapely.points(xy))
+        if c.shape[1]:
+            hit = shapely.contains_xy(self._b_prime[gids[c[1]]], xy[c[0], 0], xy[c[0], 1])
+            out[c[0][hit]] = True
+        return out
+
+    def _refined_tree(self) -> tuple[shapely.STRtree, NDArray[np.int64]]:
+        if self._poly_tree is None:
+            gids = np.flatnonzero(self._refined)
+            self._poly_tree = (shapely.STRtree(self._b_prime[gids]), gids)
+        return self._poly_tree
 
     def free_segments(self, p: NDArray[np.float64], q: NDArray[np.float64]) -> NDArray[np.bool_]:
         """free_polylines for straight segments p[i] → q[i]."""
@@ -930,6 +947,105 @@ def _turn_table() -> NDArray[np.int8]:
 _TURNS = _turn_table()
 
 
+class DubinsLayout:
+    """The sample layout of Dubins paths for collision checks (`dubins_polylines`): arcs
+    sampled every ≤ step_m, straight pieces by their end point only; zero-length segments have
+    no samples. Sample k (0-based) of segment j lies at the fraction (k + 1) / cnt[j] of it.
+    `xy` computes any subset of the samples with one formula, so a probe of a few samples
+    (`probe`) gives bit for bit the vertices the full polylines have there."""
+
+    def __init__(self, starts: NDArray[np.float64], words: NDArray[np.int8],
+                 segments_m: NDArray[np.float64], *, turn_radius_m: float, step_m: float):
+        st = np.asarray(starts, dtype=np.float64).reshape(-1, 3)
+        n = len(st)
+        turns = _TURNS[np.asarray(words, dtype=np.int64)]            # (n, 3)
+        seg = np.asarray(segments_m, dtype=np.float64).reshape(-1, 3)
+        r = float(turn_radius_m)
+        # samples per segment: arcs ceil(L/step), straights 1 (its end point); zero-length: 0
+        cnt = np.where(turns == 0, 1, np.ceil(seg / step_m)).astype(np.int64)
+        cnt[seg <= 0] = 0
+        # segment start poses
+        seg_start = np.empty((n, 3, 3))
+        pose = st.copy()
+        for k in range(3):
+            seg_start[:, k] = pose
+            pose = _advance(pose, turns[:, k], seg[:, k], r)
+        self.n = n
+        self.r = r
+        self.starts = st
+        self.cnt = cnt                                   # (n, 3)
+        self.flat_cnt = cnt.reshape(-1)
+        self.seg_flat = seg.reshape(-1)
+        self.t_seg = turns.reshape(-1).astype(np.float64)
+        s0 = seg_start.reshape(-1, 3)
+        self.s0 = s0
+        self.sin0, self.cos0 = np.sin(s0[:, 2]), np.cos(s0[:, 2])
+
+    def take(self, idx: NDArray[np.int64]) -> DubinsLayout:
+        """The layout of paths idx only (same floats)."""
+        sub = object.__new__(DubinsLayout)
+        flat = (3 * np.asarray(idx, dtype=np.int64)[:, None] + np.arange(3)).reshape(-1)
+        sub.n, sub.r = len(idx), self.r
+        sub.starts, sub.cnt = self.starts[idx], self.cnt[idx]
+        sub.flat_cnt, sub.seg_flat, sub.t_seg = (self.flat_cnt[flat], self.seg_flat[flat],
+                                                 self.t_seg[flat])
+        sub.s0, sub.sin0, sub.cos0 = self.s0[flat], self.sin0[flat], self.cos0[flat]
+        return sub
+
+    def xy(self, rep: NDArray[np.int64], k_in: NDArray[np.int64]
+           ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Samples k_in of the flat segments rep (path i, segment j: rep = 3 i + j): x, y.
+        The start heading's sin / cos once per segment, the arc terms for arc samples only."""
+        r = self.r
+        frac = (k_in + 1) / self.flat_cnt[rep]
+        d = self.seg_flat[rep] * frac
+        s0, sin0, cos0 = self.s0, self.sin0, self.cos0
+        x0, y0 = s0[rep, 0], s0[rep, 1]
+        px = x0 + d * cos0[rep]
+        py = y0 + d * sin0[rep]
+        arc = np.flatnonzero(self.t_seg[rep] != 0)
+        ra = rep[arc]
+        t = self.t_seg[ra]
+        h2 = s0[ra, 2] + t * d[arc] / r
+        px[arc] = x0[arc] + t * r * (np.sin(h2) - sin0[ra])
+        py[arc] = y0[arc] - t * r * (np.cos(h2) - cos0[ra])
+        return px, py
+
+    def polylines(self) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
+        """(points (T, 2), offsets (N + 1,)): path i = points[offsets[i]:offsets[i+1]], its
+        start position, then its samples in segment order."""
+        n, cnt, flat_cnt = self.n, self.cnt, self.flat_cnt
+        per_path = cnt.sum(axis=1) + 1
+        offsets = np.concatenate([[0], np.cumsum(per_path)]).astype(np.int64)
+        total = int(offsets[-1])
+        pts = np.empty((total, 2))
+        pts[offsets[:-1]] = self.starts[:, :2]
+        rep = np.repeat(np.arange(3 * n), flat_cnt)
+        if len(rep):
+            first = np.concatenate([[0], np.cumsum(flat_cnt)[:-1]])
+            k_in = np.arange(len(rep)) - np.repeat(first, flat_cnt)    # 0..cnt-1 in segment
+            px, py = self.xy(rep, k_in)
+            # destination slots: after the path's start point, in segment order
+            before = np.concatenate([np.zeros((n, 1), np.int64),
+                                     np.cumsum(cnt, axis=1)[:, :-1]], axis=1).reshape(-1)
+            slot = offsets[rep // 3] + 1 + before[rep] + k_in
+            pts[slot, 0] = px
+            pts[slot, 1] = py
+        return pts, offsets
+
+    def probe(self) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
+        """A few of the samples of every path — each segment's middle and last sample — as
+        (points (P, 2), owning path (P,)): vertices of `polylines()` (same floats)."""
+        seg = np.flatnonzero(self.flat_cnt > 0)
+        c = self.flat_cnt[seg]
+        mid = (c - 1) // 2
+        two = mid < c - 1
+        rep = np.concatenate([seg, seg[two]])
+        k_in = np.concatenate([c - 1, mid[two]])
+        px, py = self.xy(rep, k_in)
+        return np.stack([px, py], axis=1), rep // 3
+
+
 def dubins_polylines(starts: NDArray[np.float64], words: NDArray[np.int8],
                      segments_m: NDArray[np.float64], *, turn_radius_m: float, step_m: float
                      ) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
@@ -938,56 +1054,10 @@ def dubins_polylines(starts: NDArray[np.float64], words: NDArray[np.int8],
     (N + 1,)); path i = points[offsets[i]:offsets[i+1]], starting at its start position.
 
     Same geometry as planner.dubins (closed-form arc advance), but far fewer points for the
-    long, mostly straight curves of e_s / e_g / tangent edges.
+    long, mostly straight curves of e_s / e_g / tangent edges. (`DubinsLayout`)
     """
-    st = np.asarray(starts, dtype=np.float64).reshape(-1, 3)
-    n = len(st)
-    turns = _TURNS[np.asarray(words, dtype=np.int64)]            # (n, 3)
-    seg = np.asarray(segments_m, dtype=np.float64).reshape(-1, 3)
-    r = float(turn_radius_m)
-    # samples per segment: arcs ceil(L/step), straights 1 (its end point); zero-length: 0
-    cnt = np.where(turns == 0, 1, np.ceil(seg / step_m)).astype(np.int64)
-    cnt[seg <= 0] = 0
-    # segment start poses
-    seg_start = np.empty((n, 3, 3))
-    pose = st.copy()
-    for k in range(3):
-        seg_start[:, k] = pose
-        pose = _advance(pose, turns[:, k], seg[:, k], r)
-    per_path = cnt.sum(axis=1) + 1
-    offsets = np.concatenate([[0], np.cumsum(per_path)]).astype(np.int64)
-    total = int(offsets[-1])
-    pts = np.empty((total, 2))
-    pts[offsets[:-1]] = st[:, :2]
-    flat_cnt = cnt.reshape(-1)
-    rep = np.repeat(np.arange(3 * n), flat_cnt)
-    if len(rep):
-        first = np.concatenate([[0], np.cumsum(flat_cnt)[:-1]])
-        k_in = np.arange(len(rep)) - np.repeat(first, flat_cnt)    # 0..cnt-1 within segment
-        path = rep // 3
-        frac = (k_in + 1) / flat_cnt[rep]
-        d = seg.reshape(-1)[rep] * frac
-        # the samples as in _advance, with the start heading's sin / cos once per segment and
-        # the arc terms for arc samples only
-        s0 = seg_start.reshape(-1, 3)
-        sin0, cos0 = np.sin(s0[:, 2]), np.cos(s0[:, 2])
-        x0, y0 = s0[rep, 0], s0[rep, 1]
-        px = x0 + d * cos0[rep]
-        py = y0 + d * sin0[rep]
-        t_seg = turns.reshape(-1).astype(np.float64)
-        arc = np.flatnonzero(t_seg[rep] != 0)
-        ra = rep[arc]
-        t = t_seg[ra]
-        h2 = s0[ra, 2] + t * d[arc] / r
-        px[arc] = x0[arc] + t * r * (np.sin(h2) - sin0[ra])
-        py[arc] = y0[arc] - t * r * (np.cos(h2) - cos0[ra])
-        # destination slots: after the path's start point, in segment order
-        before = np.concatenate([np.zeros((n, 1), np.int64), np.cumsum(cnt, axis=1)[:, :-1]],
-                                axis=1).reshape(-1)
-        slot = offsets[path] + 1 + before[rep] + k_in
-        pts[slot, 0] = px
-        pts[slot, 1] = py
-    return pts, offsets
+    return DubinsLayout(starts, words, segments_m, turn_radius_m=turn_radius_m,
+                        step_m=step_m).polylines()
 
 
 def _advance(pose: NDArray[np.float64], turn: NDArray[np.int8], d_m: NDArray[np.float64],

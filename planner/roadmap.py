@@ -52,6 +52,7 @@ from numpy.typing import NDArray
 from planner import dubins
 from planner.geometry import (
     CollisionChecker,
+    DubinsLayout,
     Obstacles,
     collision_step_m,
     dubins_polylines,
@@ -463,15 +464,36 @@ class Roadmap:
 
     def _check_some(self, a: NDArray[np.float64], word: NDArray[np.int8],
                     seg: NDArray[np.float64], t0: float) -> tuple[NDArray[np.bool_], float]:
-        """Validity (bounds, B′) of the Dubins curves from poses a (and the clock after)."""
-        pts, off = dubins_polylines(a, word, seg, turn_radius_m=self.r, step_m=self.step)
+        """Validity (bounds, B′) of the Dubins curves from poses a (and the clock after).
+
+        First a probe: two samples per segment (DubinsLayout.probe, vertices of the full
+        polylines) against the refined B′ polygons (`CollisionChecker.inside`); a curve with
+        one inside is invalid. Most candidates are (~90 % on the RobotX field; the probe finds
+        ~75 % of them), and the probe costs a fraction of their full polylines. The others are
+        sampled in full and checked as before: the same answers."""
+        lay = DubinsLayout(a, word, seg, turn_radius_m=self.r, step_m=self.step)
+        probe, owner = lay.probe()
+        t0 = self._tick("edges", t0)
+        live = np.ones(len(a), dtype=bool)
+        live[owner[self.checker.inside(probe)]] = False
+        t0 = self._tick("collision", t0)
+        idx = np.flatnonzero(live)
+        ok = np.zeros(len(a), dtype=bool)
+        if not len(idx):
+            return ok, t0
+        pts, off = (lay if len(idx) == len(a) else lay.take(idx)).polylines()
         t0 = self._tick("edges", t0)
         inb = self.checker.in_bounds(pts)
         counts = np.diff(off)
-        bad = np.zeros(len(a), dtype=bool)
+        sub_ok = np.ones(len(idx), dtype=bool)
         if not inb.all():
-            bad[np.repeat(np.arange(len(a)), counts)[~inb]] = True
-        ok = ~bad
+            sub_ok[np.repeat(np.arange(len(idx)), counts)[~inb]] = False
+        ok[idx] = self._free_sampled(pts, off, counts, sub_ok)
+        return ok, self._tick("collision", t0)
+
+    def _free_sampled(self, pts: NDArray[np.float64], off: NDArray[np.int64],
+                      counts: NDArray[np.int64], ok: NDArray[np.bool_]) -> NDArray[np.bool_]:
+        """B′ check of the sampled curves still `ok` (in bounds)."""
         if ok.any():
             if ok.all():
                 ok = self.checker.free_polylines(pts, off)
@@ -480,7 +502,7 @@ class Roadmap:
                 sel = np.repeat(ok, counts)
                 sub_off = np.concatenate([[0], np.cumsum(counts[idx])])
                 ok[idx] = self.checker.free_polylines(pts[sel], sub_off)
-        return ok, self._tick("collision", t0)
+        return ok
 
     def _through_cost(self, p: NDArray[np.float64], q: NDArray[np.float64],
                       length: NDArray[np.float64]) -> NDArray[np.float64]:

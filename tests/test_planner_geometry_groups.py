@@ -20,6 +20,7 @@ from planner.geometry import (
     _TOUCH_EPS_M,
     _TURNS,
     CollisionChecker,
+    DubinsLayout,
     Obstacles,
     _advance,
     _min_label_components,
@@ -302,6 +303,76 @@ def test_dubins_polylines_matches_per_sample_advance() -> None:
                 ref.append(_advance(pose, np.array([t]), np.array([L * s / m]), r)[0, :2])
             pose = _advance(pose, np.array([t]), np.array([L]), r)
         np.testing.assert_allclose(pts[off[i]:off[i + 1]], np.array(ref), rtol=0, atol=1e-9)
+
+
+def test_dubins_layout_probe_and_take_give_the_polylines_own_vertices() -> None:
+    """The probe points are vertices of the full polylines, bit for bit (so a probe inside B′
+    means the polyline meets B′), and a layout restricted to some paths gives their
+    polylines unchanged."""
+    rng = np.random.default_rng(11)
+    n = 300
+    starts = np.c_[rng.uniform(-50, 50, (n, 2)), rng.uniform(-4, 4, n)]
+    words = rng.integers(0, len(_TURNS), n).astype(np.int8)
+    segs = rng.uniform(0, 12, (n, 3)) * (rng.random((n, 3)) < 0.8)
+    lay = DubinsLayout(starts, words, segs, turn_radius_m=2.5, step_m=0.45)
+    pts, off = lay.polylines()
+    probe, owner = lay.probe()
+    assert np.all(np.diff(np.sort(owner)) >= 0) and set(owner.tolist()) <= set(range(n))
+    # every path with a non-empty segment is probed: its end point at least
+    assert set(owner.tolist()) == set(np.flatnonzero(np.diff(off) > 1).tolist())
+    bits = pts.view(np.int64)
+    for p, i in zip(probe.view(np.int64), owner, strict=True):
+        assert (bits[off[i]:off[i + 1]] == p).all(axis=1).any()
+    idx = np.array([5, 0, 17, 299, 42])
+    sub_pts, sub_off = lay.take(idx).polylines()
+    for j, i in enumerate(idx):
+        np.testing.assert_array_equal(sub_pts[sub_off[j]:sub_off[j + 1]], pts[off[i]:off[i + 1]])
+
+
+def test_checker_inside_is_the_interior_of_refined_b_prime() -> None:
+    params = PlannerParams()
+    sc = random_scenario(300, seed=scenario_seed(2, 300, 0), params=params)
+    obs = Obstacles(list(sc.obstacles), params, sc.start, sc.goal)
+    chk = CollisionChecker(obs, refine_all=False, bounds=sc.bounds)
+    rng = np.random.default_rng(2)
+    xy = rng.uniform(0, 500, (20000, 2))
+    assert not chk.inside(xy).any()                 # nothing refined: nothing looked at
+    gids = np.arange(0, obs.n_groups, 3)
+    chk.refine(gids)
+    bp = shapely.union_all([obs.group(g).b_prime for g in gids])
+    ref = shapely.contains_xy(bp, xy[:, 0], xy[:, 1])
+    assert ref.sum() > 50
+    np.testing.assert_array_equal(chk.inside(xy), ref)
+
+
+def test_probed_dubins_checks_equal_the_full_check() -> None:
+    """Roadmap._check_some (probe, then the full polylines of the curves it left) gives the
+    validity the full polylines give, on the RobotX field map with its groups refined."""
+    from planner import dubins
+    from planner.roadmap import Roadmap
+
+    sc = load_scenario(str(LEGS / "field_leg3.json"))
+    obs = Obstacles(list(sc.obstacles), sc.params, sc.start, sc.goal)
+    chk = CollisionChecker(obs, refine_all=True, bounds=sc.bounds)
+    rm = Roadmap(obs, chk, sc.params, sc.start, sc.goal, profile={}, clock=lambda: 0.0)
+    rng = np.random.default_rng(5)
+    x0, y0, x1, y1 = sc.bounds
+    n = 1500
+    a = np.c_[rng.uniform(x0, x1, n), rng.uniform(y0, y1, n), rng.uniform(-4, 4, n)]
+    b = np.c_[a[:, :2] + rng.normal(0, 12, (n, 2)), rng.uniform(-4, 4, n)]
+    _, word, seg = dubins.shortest_lengths(a, b, turn_radius_m=rm.r)
+    got, _ = rm._check_some(a, word, seg, 0.0)
+    pts, off = dubins_polylines(a, word, seg, turn_radius_m=rm.r, step_m=rm.step)
+    inb = np.logical_and.reduceat(chk.in_bounds(pts), off[:-1])
+    ref = inb & chk.free_polylines(pts, off)
+    np.testing.assert_array_equal(got, ref)
+    assert 0.05 < ref.mean() < 0.95
+    # the probe decided a good share of the invalid ones by itself
+    probe, owner = DubinsLayout(a, word, seg, turn_radius_m=rm.r, step_m=rm.step).probe()
+    early = np.zeros(n, dtype=bool)
+    early[owner[chk.inside(probe)]] = True
+    assert not (early & ref).any()
+    assert early.sum() > 0.3 * (~ref).sum()
 
 
 def test_planner_reuse_gives_the_plans_of_fresh_planners() -> None:
