@@ -762,6 +762,11 @@ class BoundsTest:
         return np.asarray(((xy >= self._lo) & (xy <= self._hi)).all(axis=1))
 
 
+# `CollisionChecker.inside`: up to this many refined groups, (point, group) candidate pairs come
+# from a numpy box test; beyond, from the STRtree (which needs point geometries)
+_INSIDE_BOX_GROUPS = 32
+
+
 class CollisionChecker:
     """Edge validity against B′ with lazy AABB → polygon refinement (Alg. 3, CD).
 
@@ -787,6 +792,7 @@ class CollisionChecker:
         self._refined = np.zeros(obstacles.n_groups, dtype=bool)
         self._b_prime = np.full(obstacles.n_groups, None, dtype=object)   # prepared B′
         self._poly_tree: tuple[shapely.STRtree, NDArray[np.int64]] | None = None
+        self._poly_boxes: NDArray[np.float64] | None = None
         self.refinements = 0
         if refine_all:
             self.refine(list(range(obstacles.n_groups)))
@@ -857,16 +863,32 @@ class CollisionChecker:
         if not len(xy) or not self._refined.any():
             return out
         tree, gids = self._refined_tree()
-        c = tree.query(shapely.points(xy))
-        if c.shape[1]:
-            hit = shapely.contains_xy(self._b_prime[gids[c[1]]], xy[c[0], 0], xy[c[0], 1])
-            out[c[0][hit]] = True
+        if len(gids) <= _INSIDE_BOX_GROUPS:
+            # (point, group) pairs by the groups' boxes in numpy: cheaper than making point
+            # geometries for the tree when few groups are refined (the RobotX maps: one)
+            box = self._refined_boxes()
+            x, y = xy[:, 0:1], xy[:, 1:2]
+            pt, gi = np.nonzero((x >= box[:, 0]) & (x <= box[:, 2])
+                                & (y >= box[:, 1]) & (y <= box[:, 3]))
+        else:
+            pt, gi = tree.query(shapely.points(xy))
+        if len(pt):
+            hit = shapely.contains_xy(self._b_prime[gids[gi]], xy[pt, 0], xy[pt, 1])
+            out[pt[hit]] = True
         return out
+
+    def _refined_boxes(self) -> NDArray[np.float64]:
+        """(G, 4) bounds of the refined B′ polygons, in `_refined_tree` order."""
+        tree, gids = self._refined_tree()
+        if self._poly_boxes is None or len(self._poly_boxes) != len(gids):
+            self._poly_boxes = shapely.bounds(self._b_prime[gids])
+        return self._poly_boxes
 
     def _refined_tree(self) -> tuple[shapely.STRtree, NDArray[np.int64]]:
         if self._poly_tree is None:
             gids = np.flatnonzero(self._refined)
             self._poly_tree = (shapely.STRtree(self._b_prime[gids]), gids)
+            self._poly_boxes = None
         return self._poly_tree
 
     def free_segments(self, p: NDArray[np.float64], q: NDArray[np.float64]) -> NDArray[np.bool_]:

@@ -16,6 +16,7 @@ from scipy.sparse.csgraph import connected_components
 
 from eval.bench.scenarios import random_scenario, scenario_seed
 from eval.formats.plans import load_scenario
+from planner import geometry
 from planner.geometry import (
     _TOUCH_EPS_M,
     _TURNS,
@@ -337,12 +338,15 @@ def test_checker_inside_is_the_interior_of_refined_b_prime() -> None:
     rng = np.random.default_rng(2)
     xy = rng.uniform(0, 500, (20000, 2))
     assert not chk.inside(xy).any()                 # nothing refined: nothing looked at
-    gids = np.arange(0, obs.n_groups, 3)
-    chk.refine(gids)
-    bp = shapely.union_all([obs.group(g).b_prime for g in gids])
-    ref = shapely.contains_xy(bp, xy[:, 0], xy[:, 1])
-    assert ref.sum() > 50
-    np.testing.assert_array_equal(chk.inside(xy), ref)
+    # a few groups (pairs from the numpy box test), then many (from the STRtree)
+    for gids in (np.arange(0, 60, 6), np.arange(0, obs.n_groups, 3)):
+        chk.refine(gids)
+        done = np.flatnonzero(chk._refined)
+        bp = shapely.union_all([obs.group(g).b_prime for g in done])
+        ref = shapely.contains_xy(bp, xy[:, 0], xy[:, 1])
+        assert ref.sum() > 20
+        np.testing.assert_array_equal(chk.inside(xy), ref)
+    assert len(done) > geometry._INSIDE_BOX_GROUPS
 
 
 def test_probed_dubins_checks_equal_the_full_check() -> None:
