@@ -153,7 +153,8 @@ class DubinsEdgeCache:
     @staticmethod
     def keys(a: NDArray[np.float64], b: NDArray[np.float64]) -> list[bytes]:
         ab = np.ascontiguousarray(np.concatenate([a, b], axis=1), dtype=np.float64)
-        return [row.tobytes() for row in ab]
+        keys: list[bytes] = ab.view(np.dtype((np.void, ab.shape[1] * 8))).ravel().tolist()
+        return keys
 
     def usable(self, caps: NDArray[np.float64], centres: NDArray[np.float64],
                radii: NDArray[np.float64]) -> NDArray[np.bool_]:
@@ -433,19 +434,24 @@ class Roadmap:
         it fires, the curves not checked are invalid here (dropped) and not cached."""
         ok = np.zeros(len(a), dtype=bool)
         done = len(a)
+        cache = self.edge_cache
+        want = keys is not None and cache is not None
+        caps_all = np.empty((len(a), 3, 5)) if want else None
         for c0 in range(0, len(a), _CHECK_SUB):
             if c0 and self.cancelled():
                 done = c0
                 break
             sl = slice(c0, c0 + _CHECK_SUB)
-            ok[sl], t0 = self._check_some(a[sl], word[sl], seg[sl], t0)
-        cache = self.edge_cache
+            ok[sl], t0, caps = self._check_some(a[sl], word[sl], seg[sl], t0, capsules=want)
+            if caps_all is not None and caps is not None:
+                caps_all[sl] = caps
         room = 0 if cache is None else cache.max_entries - len(cache.entries)
         sel = (np.array([k is not None for k in keys[:done]] + [False] * (len(a) - done),
                         dtype=bool) if keys is not None else np.zeros(0, dtype=bool))
-        if keys is not None and cache is not None and room > 0 and sel.any():
+        if (keys is not None and cache is not None and caps_all is not None and room > 0
+                and sel.any()):
             cand = np.flatnonzero(sel)
-            caps = dubins_capsules(a[cand], word[cand], seg[cand], self.r)
+            caps = caps_all[cand]
             use = cache.usable(caps, *self._sg_discs)
             caps = caps[use][:room]
             store = cand[use][:room]
@@ -463,8 +469,10 @@ class Roadmap:
         return ok
 
     def _check_some(self, a: NDArray[np.float64], word: NDArray[np.int8],
-                    seg: NDArray[np.float64], t0: float) -> tuple[NDArray[np.bool_], float]:
-        """Validity (bounds, B′) of the Dubins curves from poses a (and the clock after).
+                    seg: NDArray[np.float64], t0: float, *, capsules: bool = False
+                    ) -> tuple[NDArray[np.bool_], float, NDArray[np.float64] | None]:
+        """Validity (bounds, B′) of the Dubins curves from poses a, the clock after and (when
+        asked) their capsules (`dubins_capsules`, from the same layout).
 
         First a probe: two samples per segment (DubinsLayout.probe, vertices of the full
         polylines) against the refined B′ polygons (`CollisionChecker.inside`); a curve with
@@ -472,6 +480,7 @@ class Roadmap:
         ~75 % of them), and the probe costs a fraction of their full polylines. The others are
         sampled in full and checked as before: the same answers."""
         lay = DubinsLayout(a, word, seg, turn_radius_m=self.r, step_m=self.step)
+        caps = lay.capsules() if capsules else None
         probe, owner = lay.probe()
         t0 = self._tick("edges", t0)
         live = np.ones(len(a), dtype=bool)
@@ -480,7 +489,7 @@ class Roadmap:
         idx = np.flatnonzero(live)
         ok = np.zeros(len(a), dtype=bool)
         if not len(idx):
-            return ok, t0
+            return ok, t0, caps
         pts, off = (lay if len(idx) == len(a) else lay.take(idx)).polylines()
         t0 = self._tick("edges", t0)
         inb = self.checker.in_bounds(pts)
@@ -489,7 +498,7 @@ class Roadmap:
         if not inb.all():
             sub_ok[np.repeat(np.arange(len(idx)), counts)[~inb]] = False
         ok[idx] = self._free_sampled(pts, off, counts, sub_ok)
-        return ok, self._tick("collision", t0)
+        return ok, self._tick("collision", t0), caps
 
     def _free_sampled(self, pts: NDArray[np.float64], off: NDArray[np.int64],
                       counts: NDArray[np.int64], ok: NDArray[np.bool_]) -> NDArray[np.bool_]:
