@@ -43,7 +43,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 import shapely
@@ -153,8 +153,8 @@ class DubinsEdgeCache:
     @staticmethod
     def keys(a: NDArray[np.float64], b: NDArray[np.float64]) -> list[bytes]:
         ab = np.ascontiguousarray(np.concatenate([a, b], axis=1), dtype=np.float64)
-        keys: list[bytes] = ab.view(np.dtype((np.void, ab.shape[1] * 8))).ravel().tolist()
-        return keys
+        # one void scalar per row: tolist() gives each row's bytes
+        return cast(list[bytes], ab.view(np.dtype((np.void, ab.shape[1] * 8))).ravel().tolist())
 
     def usable(self, caps: NDArray[np.float64], centres: NDArray[np.float64],
                radii: NDArray[np.float64]) -> NDArray[np.bool_]:
