@@ -104,7 +104,7 @@ from planner.geometry import (
     working_outlines,
 )
 from planner.quick import grid_route
-from planner.roadmap import DubinsEdgeCache, Roadmap
+from planner.roadmap import Roadmap
 from planner.search import shortest_path
 from planner.smoothing import Smoother, SmoothResult
 from planner.termination import Never, TerminationCondition
@@ -231,8 +231,6 @@ class VVPlanner:
         self._base: Obstacles | None = None
         # the worker of the map's long builds (obstacle set, V′ pieces), planner.geometry
         self._builds = Builds()
-        # Dubins edges checked on this map, reused by later queries (planner/roadmap.py)
-        self.edge_cache = DubinsEdgeCache()
 
     def wait_builds(self) -> None:
         """Wait for the builds a query left running when its termination condition fired
@@ -425,7 +423,7 @@ class _Query:
         self.checker = CollisionChecker(obs, refine_all=self.mode == "batch", bounds=pl.bounds)
         self.profile["buffer"] += self.clock() - t
         self.rm = Roadmap(obs, self.checker, p, self.start, self.goal, profile=self.profile,
-                          clock=self.clock, edge_cache=pl.edge_cache)
+                          clock=self.clock)
         t = self.clock()
         for key, pose in ((0, self.start), (1, self.goal)):
             if self.mode == "anytime" and self.cond():

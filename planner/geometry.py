@@ -995,7 +995,6 @@ class DubinsLayout:
         self.n = n
         self.r = r
         self.starts = st
-        self.end = pose                                  # (n, 3) end poses
         self.cnt = cnt                                   # (n, 3)
         self.flat_cnt = cnt.reshape(-1)
         self.seg_flat = seg.reshape(-1)
@@ -1009,7 +1008,7 @@ class DubinsLayout:
         sub = object.__new__(DubinsLayout)
         flat = (3 * np.asarray(idx, dtype=np.int64)[:, None] + np.arange(3)).reshape(-1)
         sub.n, sub.r = len(idx), self.r
-        sub.starts, sub.cnt, sub.end = self.starts[idx], self.cnt[idx], self.end[idx]
+        sub.starts, sub.cnt = self.starts[idx], self.cnt[idx]
         sub.flat_cnt, sub.seg_flat, sub.t_seg = (self.flat_cnt[flat], self.seg_flat[flat],
                                                  self.t_seg[flat])
         sub.s0, sub.sin0, sub.cos0 = self.s0[flat], self.sin0[flat], self.cos0[flat]
@@ -1055,25 +1054,6 @@ class DubinsLayout:
             pts[slot, 0] = px
             pts[slot, 1] = py
         return pts, offsets
-
-    def capsules(self) -> NDArray[np.float64]:
-        """(n, 3, 5) capsules covering the curves, as planner.roadmap.dubins_capsules makes
-        them (same floats): an arc by its turning disc (centre, centre, r), a straight or a
-        zero-length arc by its segment (start, end, 0)."""
-        n, r = self.n, self.r
-        s0 = self.s0.reshape(n, 3, 3)
-        nxt = np.concatenate([s0[:, 1:, :2], self.end[:, None, :2]], axis=1)
-        t = self.t_seg.reshape(n, 3)
-        arc = (t != 0) & (self.seg_flat.reshape(n, 3) > 0)
-        cx = s0[:, :, 0] - t * r * self.sin0.reshape(n, 3)
-        cy = s0[:, :, 1] + t * r * self.cos0.reshape(n, 3)
-        caps = np.empty((n, 3, 5))
-        caps[:, :, 0] = np.where(arc, cx, s0[:, :, 0])
-        caps[:, :, 1] = np.where(arc, cy, s0[:, :, 1])
-        caps[:, :, 2] = np.where(arc, cx, nxt[:, :, 0])
-        caps[:, :, 3] = np.where(arc, cy, nxt[:, :, 1])
-        caps[:, :, 4] = np.where(arc, r, 0.0)
-        return caps
 
     def probe(self) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
         """A few of the samples of every path — each segment's middle and last sample — as

@@ -43,7 +43,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any, cast
+from typing import Any
 
 import numpy as np
 import shapely
@@ -56,7 +56,6 @@ from planner.geometry import (
     Obstacles,
     collision_step_m,
     dubins_polylines,
-    relief_discs,
 )
 from planner.types import PlannerParams, Pose2D
 from planner.voronoi import VPrime, build_vprime
@@ -126,78 +125,6 @@ class _Vertices:
                 ("xy", "prev", "nxt", "node_plus", "node_minus", "ring", "local", "ring_len")}
 
 
-class DubinsEdgeCache:
-    """Dubins edge candidates checked on one obstacle map, shared by the queries on it (issue
-    13 part 1: the legs of a waypoint request and replans on an unchanged map).
-
-    Key: the exact bytes of the two end poses (x, y, ψ) — the ring vertices and the ports on
-    ∂b are the same floats in every query on the map. Value (one float row): Dubins length,
-    word, the three segment lengths, validity (bounds and B′) and the curve's three pieces as
-    capsules (arc: its turning circle, centre and radius r; straight: the segment). B′ =
-    ((b − SG) ∪ K) shrunk by ε depends on the query only inside its relief region SG (K ⊂ b,
-    `Obstacles._k_in_b`), so a result is stored only when every capsule keeps `margin_m` from
-    every disc of the SG of the query that checked it, and reused only when it does so from
-    the SG of the query that asks: B′ of the two queries is then the same polygon near the
-    curve, and the answer is the one a cold check gives (same edges, same ids, same plans).
-    Bounded: at most `max_entries` rows are kept."""
-
-    ROW = 21     # length, word, seg (3), ok, capsules 3 × (px, py, qx, qy, radius)
-
-    def __init__(self, *, margin_m: float = 0.1, max_entries: int = 200_000) -> None:
-        self.margin_m = margin_m
-        self.max_entries = max_entries
-        self.entries: dict[bytes, NDArray[np.float64]] = {}
-        self.hits = 0
-        self.misses = 0
-
-    @staticmethod
-    def keys(a: NDArray[np.float64], b: NDArray[np.float64]) -> list[bytes]:
-        ab = np.ascontiguousarray(np.concatenate([a, b], axis=1), dtype=np.float64)
-        # one void scalar per row: tolist() gives each row's bytes
-        return cast(list[bytes], ab.view(np.dtype((np.void, ab.shape[1] * 8))).ravel().tolist())
-
-    def usable(self, caps: NDArray[np.float64], centres: NDArray[np.float64],
-               radii: NDArray[np.float64]) -> NDArray[np.bool_]:
-        """caps (n, 3, 5): True where every capsule keeps margin_m from every SG disc."""
-        if not len(centres) or not len(caps):
-            return np.ones(len(caps), dtype=bool)
-        p = caps[:, :, None, 0:2]                      # (n, 3, 1, 2)
-        q = caps[:, :, None, 2:4]
-        c = centres[None, None, :, :]                  # (1, 1, k, 2)
-        d = q - p
-        dd = (d * d).sum(axis=-1)
-        t = np.clip(((c - p) * d).sum(axis=-1) / np.where(dd > 0, dd, 1.0), 0.0, 1.0)
-        foot = p + t[..., None] * d
-        dist = np.hypot(*(c - foot).transpose(3, 0, 1, 2))
-        near = dist <= caps[:, :, None, 4] + radii[None, None, :] + self.margin_m
-        return np.asarray(~near.any(axis=(1, 2)))
-
-
-def dubins_capsules(a: NDArray[np.float64], word: NDArray[np.int8], seg: NDArray[np.float64],
-                    r: float) -> NDArray[np.float64]:
-    """(n, 3, 5) capsules covering the Dubins curves from poses a: an arc by its whole turning
-    disc (centre, radius r; its sampled chords lie inside it), a straight piece by its segment
-    (radius 0)."""
-    from planner.geometry import _TURNS, _advance
-
-    turns = _TURNS[np.asarray(word, dtype=np.int64)]
-    caps = np.zeros((len(a), 3, 5))
-    pose = np.asarray(a, dtype=np.float64)
-    for k in range(3):
-        t = turns[:, k].astype(np.float64)
-        nxt = _advance(pose, turns[:, k], seg[:, k], r)
-        arc = (t != 0) & (seg[:, k] > 0)      # a zero-length arc is its point
-        cx = pose[:, 0] - t * r * np.sin(pose[:, 2])
-        cy = pose[:, 1] + t * r * np.cos(pose[:, 2])
-        caps[:, k, 0] = np.where(arc, cx, pose[:, 0])
-        caps[:, k, 1] = np.where(arc, cy, pose[:, 1])
-        caps[:, k, 2] = np.where(arc, cx, nxt[:, 0])
-        caps[:, k, 3] = np.where(arc, cy, nxt[:, 1])
-        caps[:, k, 4] = np.where(arc, r, 0.0)
-        pose = nxt
-    return caps
-
-
 @dataclass
 class _Pending:
     """Snapshots of one add_groups(defer_links=True) step for add_pending."""
@@ -225,12 +152,8 @@ class Roadmap:
 
     def __init__(self, obstacles: Obstacles, checker: CollisionChecker, params: PlannerParams,
                  start: Pose2D, goal: Pose2D, *, profile: dict[str, float],
-                 clock: Callable[[], float],
-                 edge_cache: DubinsEdgeCache | None = None) -> None:
+                 clock: Callable[[], float]) -> None:
         self.obs = obstacles
-        # map-level Dubins results (DubinsEdgeCache): only where B′ near SG cannot differ
-        self.edge_cache = edge_cache if obstacles._k_in_b else None
-        self._sg_discs = relief_discs(params, start, goal)
         self.checker = checker
         self.params = params
         self.r = params.turn_radius_m
@@ -383,96 +306,25 @@ class Roadmap:
                                                      length[keep], word[keep], seg[keep])
                 if not len(src):
                     return
-        cache = self.edge_cache
-        keys: list[bytes | None] | None = None
-        known = np.zeros(len(src), dtype=bool)
-        ok = np.zeros(len(src), dtype=bool)
-        if cache is not None:
-            keys, known, ok = self._cached(cache, src, dst, a, b)
-        todo = np.flatnonzero(~known)
-        if cache is not None:
-            cache.hits += len(known) - len(todo)
-            cache.misses += len(todo)
-        if len(todo):
-            ok[todo] = self._check_dubins(a[todo], word[todo], seg[todo], t0,
-                                          None if keys is None else [keys[i] for i in todo],
-                                          length[todo])
-        else:
-            self._tick("edges", t0)
+        ok = self._check_dubins(a, word, seg, t0)
         self._push(src[ok], dst[ok], length[ok], KIND_DUBINS, word[ok], seg[ok])
 
-    def _cached(self, cache: DubinsEdgeCache, src: NDArray[np.int64], dst: NDArray[np.int64],
-                a: NDArray[np.float64], b: NDArray[np.float64]
-                ) -> tuple[list[bytes | None], NDArray[np.bool_], NDArray[np.bool_]]:
-        """Cache keys of the pairs (None: a curve from n_s / into n_g or their manoeuvre
-        nodes — this query's only, neither looked up nor stored) and, where the cache holds a
-        validity that stands for this query's SG, that validity (`known`, `ok`)."""
-        n = len(src)
-        mapl = ~(np.isin(src, self.start_nodes) | np.isin(dst, self.goal_nodes))
-        keys: list[bytes | None] = [None] * n
-        idx = np.flatnonzero(mapl)
-        for i, k in zip(idx.tolist(), cache.keys(a[idx], b[idx]), strict=True):
-            keys[i] = k
-        known = np.zeros(n, dtype=bool)
-        ok = np.zeros(n, dtype=bool)
-        hit = [(i, cache.entries.get(k)) for i, k in enumerate(keys) if k is not None]
-        hit = [(i, r) for i, r in hit if r is not None]
-        if hit:
-            hi = np.array([i for i, _ in hit], dtype=np.int64)
-            rows = np.stack([r for _, r in hit if r is not None])
-            known[hi] = cache.usable(rows[:, 6:].reshape(-1, 3, 5), *self._sg_discs)
-            ok[hi] = rows[:, 5] > 0.5
-            ok[~known] = False
-        return keys, known, ok
-
     def _check_dubins(self, a: NDArray[np.float64], word: NDArray[np.int8],
-                      seg: NDArray[np.float64], t0: float, keys: list[bytes | None] | None,
-                      length: NDArray[np.float64]) -> NDArray[np.bool_]:
-        """Validity (bounds, B′) of the Dubins curves from poses a; stores the results that do
-        not depend on this query's SG in the edge cache (when `keys` is given). Checked
-        `_CHECK_SUB` curves at a time, polling the termination condition between them: when
-        it fires, the curves not checked are invalid here (dropped) and not cached."""
+                      seg: NDArray[np.float64], t0: float) -> NDArray[np.bool_]:
+        """Validity (bounds, B′) of the Dubins curves from poses a, checked `_CHECK_SUB`
+        curves at a time, polling the termination condition between them: when it fires, the
+        curves not checked are invalid here (dropped)."""
         ok = np.zeros(len(a), dtype=bool)
-        done = len(a)
-        cache = self.edge_cache
-        want = keys is not None and cache is not None
-        caps_all = np.empty((len(a), 3, 5)) if want else None
         for c0 in range(0, len(a), _CHECK_SUB):
             if c0 and self.cancelled():
-                done = c0
                 break
             sl = slice(c0, c0 + _CHECK_SUB)
-            ok[sl], t0, caps = self._check_some(a[sl], word[sl], seg[sl], t0, capsules=want)
-            if caps_all is not None and caps is not None:
-                caps_all[sl] = caps
-        room = 0 if cache is None else cache.max_entries - len(cache.entries)
-        sel = (np.array([k is not None for k in keys[:done]] + [False] * (len(a) - done),
-                        dtype=bool) if keys is not None else np.zeros(0, dtype=bool))
-        if (keys is not None and cache is not None and caps_all is not None and room > 0
-                and sel.any()):
-            cand = np.flatnonzero(sel)
-            caps = caps_all[cand]
-            use = cache.usable(caps, *self._sg_discs)
-            caps = caps[use][:room]
-            store = cand[use][:room]
-            rows = np.empty((len(store), DubinsEdgeCache.ROW))
-            rows[:, 0] = length[store]
-            rows[:, 1] = word[store]
-            rows[:, 2:5] = seg[store]
-            rows[:, 5] = ok[store]
-            rows[:, 6:] = caps.reshape(len(store), 15)
-            for j, i in enumerate(store.tolist()):
-                key = keys[i]
-                if key is not None:
-                    cache.entries[key] = rows[j]
-            self._tick("collision", t0)
+            ok[sl], t0 = self._check_some(a[sl], word[sl], seg[sl], t0)
         return ok
 
     def _check_some(self, a: NDArray[np.float64], word: NDArray[np.int8],
-                    seg: NDArray[np.float64], t0: float, *, capsules: bool = False
-                    ) -> tuple[NDArray[np.bool_], float, NDArray[np.float64] | None]:
-        """Validity (bounds, B′) of the Dubins curves from poses a, the clock after and (when
-        asked) their capsules (`dubins_capsules`, from the same layout).
+                    seg: NDArray[np.float64], t0: float) -> tuple[NDArray[np.bool_], float]:
+        """Validity (bounds, B′) of the Dubins curves from poses a (and the clock after).
 
         First a probe: two samples per segment (DubinsLayout.probe, vertices of the full
         polylines) against the refined B′ polygons (`CollisionChecker.inside`); a curve with
@@ -480,7 +332,6 @@ class Roadmap:
         ~75 % of them), and the probe costs a fraction of their full polylines. The others are
         sampled in full and checked as before: the same answers."""
         lay = DubinsLayout(a, word, seg, turn_radius_m=self.r, step_m=self.step)
-        caps = lay.capsules() if capsules else None
         probe, owner = lay.probe()
         t0 = self._tick("edges", t0)
         live = np.ones(len(a), dtype=bool)
@@ -489,7 +340,7 @@ class Roadmap:
         idx = np.flatnonzero(live)
         ok = np.zeros(len(a), dtype=bool)
         if not len(idx):
-            return ok, t0, caps
+            return ok, t0
         pts, off = (lay if len(idx) == len(a) else lay.take(idx)).polylines()
         t0 = self._tick("edges", t0)
         inb = self.checker.in_bounds(pts)
@@ -498,7 +349,7 @@ class Roadmap:
         if not inb.all():
             sub_ok[np.repeat(np.arange(len(idx)), counts)[~inb]] = False
         ok[idx] = self._free_sampled(pts, off, counts, sub_ok)
-        return ok, self._tick("collision", t0), caps
+        return ok, self._tick("collision", t0)
 
     def _free_sampled(self, pts: NDArray[np.float64], off: NDArray[np.int64],
                       counts: NDArray[np.int64], ok: NDArray[np.bool_]) -> NDArray[np.bool_]:

@@ -365,7 +365,7 @@ def test_probed_dubins_checks_equal_the_full_check() -> None:
     a = np.c_[rng.uniform(x0, x1, n), rng.uniform(y0, y1, n), rng.uniform(-4, 4, n)]
     b = np.c_[a[:, :2] + rng.normal(0, 12, (n, 2)), rng.uniform(-4, 4, n)]
     _, word, seg = dubins.shortest_lengths(a, b, turn_radius_m=rm.r)
-    got, _, caps = rm._check_some(a, word, seg, 0.0, capsules=True)
+    got, _ = rm._check_some(a, word, seg, 0.0)
     pts, off = dubins_polylines(a, word, seg, turn_radius_m=rm.r, step_m=rm.step)
     inb = np.logical_and.reduceat(chk.in_bounds(pts), off[:-1])
     ref = inb & chk.free_polylines(pts, off)
@@ -377,11 +377,6 @@ def test_probed_dubins_checks_equal_the_full_check() -> None:
     early[owner[chk.inside(probe)]] = True
     assert not (early & ref).any()
     assert early.sum() > 0.3 * (~ref).sum()
-    # the capsules the edge cache stores, from the same layout: as dubins_capsules makes them
-    from planner.roadmap import dubins_capsules
-
-    assert caps is not None
-    np.testing.assert_array_equal(caps, dubins_capsules(a, word, seg, rm.r))
 
 
 def test_planner_reuse_gives_the_plans_of_fresh_planners() -> None:
