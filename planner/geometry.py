@@ -986,12 +986,23 @@ class DubinsLayout:
         # samples per segment: arcs ceil(L/step), straights 1 (its end point); zero-length: 0
         cnt = np.where(turns == 0, 1, np.ceil(seg / step_m)).astype(np.int64)
         cnt[seg <= 0] = 0
-        # segment start poses
+        # segment start poses and their heading's sin / cos, as `_advance` computes them (each
+        # segment's are the previous one's end values: one sin / cos pair per segment)
         seg_start = np.empty((n, 3, 3))
-        pose = st.copy()
+        trig = np.empty((2, n, 3))
+        x, y, h = st[:, 0].copy(), st[:, 1].copy(), st[:, 2].copy()
+        sh, ch = np.sin(h), np.cos(h)
         for k in range(3):
-            seg_start[:, k] = pose
-            pose = _advance(pose, turns[:, k], seg[:, k], r)
+            seg_start[:, k, 0], seg_start[:, k, 1], seg_start[:, k, 2] = x, y, h
+            trig[0, :, k], trig[1, :, k] = sh, ch
+            t = turns[:, k].astype(np.float64)
+            d = seg[:, k]
+            h2 = h + t * d / r
+            sh2, ch2 = np.sin(h2), np.cos(h2)
+            straight = turns[:, k] == 0
+            x = np.where(straight, x + d * ch, x + t * r * (sh2 - sh))
+            y = np.where(straight, y + d * sh, y - t * r * (ch2 - ch))
+            h, sh, ch = h2, sh2, ch2
         self.n = n
         self.r = r
         self.starts = st
@@ -1001,7 +1012,7 @@ class DubinsLayout:
         self.t_seg = turns.reshape(-1).astype(np.float64)
         s0 = seg_start.reshape(-1, 3)
         self.s0 = s0
-        self.sin0, self.cos0 = np.sin(s0[:, 2]), np.cos(s0[:, 2])
+        self.sin0, self.cos0 = trig[0].reshape(-1), trig[1].reshape(-1)
 
     def take(self, idx: NDArray[np.int64]) -> DubinsLayout:
         """The layout of paths idx only (same floats)."""
