@@ -986,8 +986,8 @@ class DubinsLayout:
         # samples per segment: arcs ceil(L/step), straights 1 (its end point); zero-length: 0
         cnt = np.where(turns == 0, 1, np.ceil(seg / step_m)).astype(np.int64)
         cnt[seg <= 0] = 0
-        # segment start poses and their heading's sin / cos, as `_advance` computes them (each
-        # segment's are the previous one's end values: one sin / cos pair per segment)
+        # segment start poses (closed-form straight / arc advance) and their heading's sin / cos
+        # (each segment's are the previous one's end values: one sin / cos pair per segment)
         seg_start = np.empty((n, 3, 3))
         trig = np.empty((2, n, 3))
         x, y, h = st[:, 0].copy(), st[:, 1].copy(), st[:, 2].copy()
@@ -1091,15 +1091,3 @@ def dubins_polylines(starts: NDArray[np.float64], words: NDArray[np.int8],
     """
     return DubinsLayout(starts, words, segments_m, turn_radius_m=turn_radius_m,
                         step_m=step_m).polylines()
-
-
-def _advance(pose: NDArray[np.float64], turn: NDArray[np.int8], d_m: NDArray[np.float64],
-             r: float) -> NDArray[np.float64]:
-    """Pose after travelling d_m along a straight (turn 0) or an arc of radius r (turn ±1)."""
-    x, y, h = pose[:, 0], pose[:, 1], pose[:, 2]
-    t = turn.astype(np.float64)
-    h2 = h + t * d_m / r
-    straight = turn == 0
-    x2 = np.where(straight, x + d_m * np.cos(h), x + t * r * (np.sin(h2) - np.sin(h)))
-    y2 = np.where(straight, y + d_m * np.sin(h), y - t * r * (np.cos(h2) - np.cos(h)))
-    return np.stack([x2, y2, h2], axis=1)

@@ -23,7 +23,6 @@ from planner.geometry import (
     CollisionChecker,
     DubinsLayout,
     Obstacles,
-    _advance,
     _min_label_components,
     boundary_rings,
     dubins_polylines,
@@ -282,6 +281,19 @@ def test_split_pieces_cover_each_polyline() -> None:
         assert shapely.union_all(mine).buffer(1e-9).covers(line)
         assert (shapely.length(mine) <= 2 * 10.0 + 1e-9).all()      # ≤ piece_m + one segment
     assert split_pieces(np.empty((0, 2)), np.array([0]), 10.0)[0].shape == (0,)
+
+
+def _advance(pose: np.ndarray, turn: np.ndarray, d_m: np.ndarray, r: float) -> np.ndarray:
+    """Reference pose after d_m along a straight (turn 0) or an arc of radius r (turn ±1),
+    the arc by rotating about its turning centre."""
+    x, y, h = pose[:, 0], pose[:, 1], pose[:, 2]
+    t = turn.astype(float)
+    h2 = h + t * d_m / r
+    cx, cy = x - t * r * np.sin(h), y + t * r * np.cos(h)
+    arc_x, arc_y = cx + t * r * np.sin(h2), cy - t * r * np.cos(h2)
+    straight = turn == 0
+    return np.stack([np.where(straight, x + d_m * np.cos(h), arc_x),
+                     np.where(straight, y + d_m * np.sin(h), arc_y), h2], axis=1)
 
 
 def test_dubins_polylines_matches_per_sample_advance() -> None:
