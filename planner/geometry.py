@@ -765,6 +765,9 @@ class BoundsTest:
 # `CollisionChecker.inside`: up to this many refined groups, (point, group) candidate pairs come
 # from a numpy box test; beyond, from the STRtree (which needs point geometries)
 _INSIDE_BOX_GROUPS = 32
+# `CollisionChecker.free_polylines`: with every group refined and at most this many groups,
+# whole lines are tested against each B′ (no pieces, no tree)
+_WHOLE_LINE_GROUPS = 4
 
 
 class CollisionChecker:
@@ -827,6 +830,8 @@ class CollisionChecker:
         ok = np.ones(n_lines, dtype=bool)
         if self._aabb_tree is None:
             return ok
+        if self.obs.n_groups <= _WHOLE_LINE_GROUPS and self._refined.all():
+            return self._free_whole(points_xy, offsets, ok)
         pieces, owner = split_pieces(points_xy, offsets, self.piece_m)
         if not len(pieces):
             return ok
@@ -853,6 +858,32 @@ class CollisionChecker:
         self.refine(np.unique(gid))
         hit = shapely.intersects(self._b_prime[gid], pieces[piece])
         ok[owner[piece[hit]]] = False
+        return ok
+
+    def _free_whole(self, points_xy: NDArray[np.float64], offsets: NDArray[np.int64],
+                    ok: NDArray[np.bool_]) -> NDArray[np.bool_]:
+        """free_polylines when every group is refined and there are few of them (the RobotX
+        maps: one group): each polyline whole against each B′ whose box its box meets. Cutting
+        lines into pieces only tightens the envelopes for a tree of many polygons; the
+        predicate over the pieces is the predicate over the line (the same segments)."""
+        counts = np.diff(offsets)
+        idx = np.flatnonzero(counts >= 2)            # a single point has no segment to check
+        if not len(idx):
+            return ok
+        sel = np.repeat(counts >= 2, counts)
+        sub_off = np.concatenate([[0], np.cumsum(counts[idx])])
+        pts = points_xy[sel]
+        lines = lines_from_points(pts, sub_off)
+        lo = np.minimum.reduceat(pts, sub_off[:-1], axis=0)
+        hi = np.maximum.reduceat(pts, sub_off[:-1], axis=0)
+        _, gids = self._refined_tree()
+        for g, (x0, y0, x1, y1) in zip(gids.tolist(), self._refined_boxes().tolist(),
+                                       strict=True):
+            near = np.flatnonzero((hi[:, 0] >= x0) & (lo[:, 0] <= x1)
+                                  & (hi[:, 1] >= y0) & (lo[:, 1] <= y1) & ok[idx])
+            if len(near):
+                hit = shapely.intersects(self._b_prime[g], lines[near])
+                ok[idx[near[hit]]] = False
         return ok
 
     def inside(self, xy: NDArray[np.float64]) -> NDArray[np.bool_]:

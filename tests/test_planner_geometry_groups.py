@@ -263,6 +263,34 @@ def test_checker_matches_brute_force_and_refines_only_what_it_meets() -> None:
     assert 0 < refined.sum() < obs.n_groups
 
 
+def test_checker_on_few_groups_tests_whole_lines_like_the_brute_force() -> None:
+    """With every group refined and at most _WHOLE_LINE_GROUPS of them (the RobotX field map:
+    one), free_polylines tests whole lines (no pieces, no tree): the same answers as the
+    brute force, before and after the groups are refined."""
+    sc = load_scenario(str(LEGS / "field_leg3.json"))
+    obs = Obstacles(list(sc.obstacles), sc.params, sc.start, sc.goal)
+    assert 1 <= obs.n_groups <= geometry._WHOLE_LINE_GROUPS
+    rng = np.random.default_rng(9)
+    x0, y0, x1, y1 = sc.bounds
+    n = 600
+    starts = np.c_[rng.uniform(x0, x1, n), rng.uniform(y0, y1, n), rng.uniform(-4, 4, n)]
+    words = rng.integers(0, len(_TURNS), n).astype(np.int8)
+    segs = rng.uniform(0, 25, (n, 3)) * (rng.random((n, 3)) < 0.8)
+    pts, off = dubins_polylines(starts, words, segs, turn_radius_m=2.5, step_m=0.4)
+    bp = shapely.union_all([obs.group(g).b_prime for g in range(obs.n_groups)])
+    lines = [shapely.LineString(pts[a:b]) if b - a > 1 else shapely.Point(pts[a])
+             for a, b in zip(off[:-1], off[1:], strict=True)]
+    ref = ~shapely.intersects(bp, np.asarray(lines, dtype=object))
+    ref |= np.diff(off) < 2
+    assert 0.05 < ref.mean() < 0.95
+    lazy = CollisionChecker(obs, refine_all=False, bounds=sc.bounds)
+    for _ in range(2):                  # first call refines (pieces), the second whole lines
+        np.testing.assert_array_equal(lazy.free_polylines(pts, off), ref)
+    assert lazy._refined.all()
+    batch = CollisionChecker(obs, refine_all=True, bounds=sc.bounds)
+    np.testing.assert_array_equal(batch.free_polylines(pts, off), ref)
+
+
 def test_split_pieces_cover_each_polyline() -> None:
     rng = np.random.default_rng(4)
     cnt = rng.integers(0, 9, 80)
