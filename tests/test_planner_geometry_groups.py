@@ -233,29 +233,39 @@ def test_base_reuse_shares_static_parts() -> None:
     assert other.clearance(sc.start.x, sc.start.y) == first.clearance(sc.start.x, sc.start.y)
 
 
+def random_curves_and_brute_force(obs: Obstacles, box: tuple[float, float, float, float],
+                                  n: int, *, seed: int, max_seg_m: float):
+    """n random Dubins-shaped polylines in box, their lines, and the brute-force answer of
+    free_polylines: True where a line misses the union of every group's B′ (a single point
+    has no segment to check)."""
+    rng = np.random.default_rng(seed)
+    x0, y0, x1, y1 = box
+    starts = np.c_[rng.uniform(x0, x1, n), rng.uniform(y0, y1, n),
+                   rng.uniform(-math.pi, math.pi, n)]
+    words = rng.integers(0, len(_TURNS), n).astype(np.int8)
+    segs = rng.uniform(0, max_seg_m, (n, 3)) * (rng.random((n, 3)) < 0.8)
+    pts, off = dubins_polylines(starts, words, segs, turn_radius_m=2.5, step_m=0.4)
+    bp = shapely.union_all([obs.group(g).b_prime for g in range(obs.n_groups)])
+    lines = np.asarray([shapely.LineString(pts[a:b]) if b - a > 1 else shapely.Point(pts[a])
+                        for a, b in zip(off[:-1], off[1:], strict=True)], dtype=object)
+    ref = ~shapely.intersects(bp, lines) | (np.diff(off) < 2)
+    return pts, off, lines, ref
+
+
 def test_checker_matches_brute_force_and_refines_only_what_it_meets() -> None:
     params = PlannerParams()
     sc = random_scenario(300, seed=scenario_seed(2, 300, 0), params=params)
     obs = Obstacles(list(sc.obstacles), params, sc.start, sc.goal)
     lazy = CollisionChecker(obs, refine_all=False, bounds=sc.bounds)
     batch = CollisionChecker(obs, refine_all=True, bounds=sc.bounds)
-    rng = np.random.default_rng(0)
-    n = 400
-    starts = np.c_[rng.uniform(0, 500, (n, 2)), rng.uniform(-math.pi, math.pi, n)]
-    words = rng.integers(0, len(_TURNS), n).astype(np.int8)
-    segs = rng.uniform(0, 40, (n, 3)) * (rng.random((n, 3)) < 0.8)
-    pts, off = dubins_polylines(starts, words, segs, turn_radius_m=2.5, step_m=0.4)
-    bp = shapely.union_all([obs.group(g).b_prime for g in range(obs.n_groups)])
-    lines = [shapely.LineString(pts[a:b]) if b - a > 1 else shapely.Point(pts[a])
-             for a, b in zip(off[:-1], off[1:], strict=True)]
-    ref = ~shapely.intersects(bp, np.asarray(lines, dtype=object))
-    ref |= np.diff(off) < 2                       # a single point has no segment to check
+    pts, off, lines, ref = random_curves_and_brute_force(obs, (0.0, 0.0, 500.0, 500.0), 400,
+                                                          seed=0, max_seg_m=40.0)
     for _ in range(2):                            # second round: everything refined already
         np.testing.assert_array_equal(lazy.free_polylines(pts, off), ref)
     np.testing.assert_array_equal(batch.free_polylines(pts, off), ref)
     # only groups whose AABB some line meets are refined, and for every free line all of them
     # (an accepted edge has been checked against the true B′ of everything it comes near)
-    reach = shapely.STRtree(obs.aabb).query(np.asarray(lines, dtype=object), predicate="intersects")
+    reach = shapely.STRtree(obs.aabb).query(lines, predicate="intersects")
     refined = lazy._refined
     assert set(np.flatnonzero(refined)) <= set(obs.group_of[reach[1]].tolist())
     free_line = ref[reach[0]] & (np.diff(off) >= 2)[reach[0]]
@@ -270,18 +280,8 @@ def test_checker_on_few_groups_tests_whole_lines_like_the_brute_force() -> None:
     sc = load_scenario(str(LEGS / "field_leg3.json"))
     obs = Obstacles(list(sc.obstacles), sc.params, sc.start, sc.goal)
     assert 1 <= obs.n_groups <= geometry._WHOLE_LINE_GROUPS
-    rng = np.random.default_rng(9)
-    x0, y0, x1, y1 = sc.bounds
-    n = 600
-    starts = np.c_[rng.uniform(x0, x1, n), rng.uniform(y0, y1, n), rng.uniform(-4, 4, n)]
-    words = rng.integers(0, len(_TURNS), n).astype(np.int8)
-    segs = rng.uniform(0, 25, (n, 3)) * (rng.random((n, 3)) < 0.8)
-    pts, off = dubins_polylines(starts, words, segs, turn_radius_m=2.5, step_m=0.4)
-    bp = shapely.union_all([obs.group(g).b_prime for g in range(obs.n_groups)])
-    lines = [shapely.LineString(pts[a:b]) if b - a > 1 else shapely.Point(pts[a])
-             for a, b in zip(off[:-1], off[1:], strict=True)]
-    ref = ~shapely.intersects(bp, np.asarray(lines, dtype=object))
-    ref |= np.diff(off) < 2
+    pts, off, _, ref = random_curves_and_brute_force(obs, sc.bounds, 600, seed=9,
+                                                      max_seg_m=25.0)
     assert 0.05 < ref.mean() < 0.95
     lazy = CollisionChecker(obs, refine_all=False, bounds=sc.bounds)
     for _ in range(2):                  # first call refines (pieces), the second whole lines
