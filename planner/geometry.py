@@ -910,7 +910,7 @@ class CollisionChecker:
 
     def _refined_boxes(self) -> NDArray[np.float64]:
         """(G, 4) bounds of the refined B′ polygons, in `_refined_tree` order."""
-        tree, gids = self._refined_tree()
+        _, gids = self._refined_tree()
         if self._poly_boxes is None or len(self._poly_boxes) != len(gids):
             self._poly_boxes = shapely.bounds(self._b_prime[gids])
         return self._poly_boxes

@@ -329,7 +329,7 @@ class Roadmap:
         First a probe: two samples per segment (DubinsLayout.probe, vertices of the full
         polylines) against the refined B′ polygons (`CollisionChecker.inside`); a curve with
         one inside is invalid. Most candidates are (~90 % on the RobotX field; the probe finds
-        ~75 % of them), and the probe costs a fraction of their full polylines. The others are
+        ~80 % of them), and the probe costs a fraction of their full polylines. The others are
         sampled in full and checked as before: the same answers."""
         lay = DubinsLayout(a, word, seg, turn_radius_m=self.r, step_m=self.step)
         probe, owner = lay.probe()
