@@ -406,9 +406,13 @@ def test_probed_dubins_checks_equal_the_full_check() -> None:
     b = np.c_[a[:, :2] + rng.normal(0, 12, (n, 2)), rng.uniform(-4, 4, n)]
     _, word, seg = dubins.shortest_lengths(a, b, turn_radius_m=rm.r)
     got, _ = rm._check_some(a, word, seg, 0.0)
+    # reference by brute force: every sample in bounds and the whole line off the union of B′
     pts, off = dubins_polylines(a, word, seg, turn_radius_m=rm.r, step_m=rm.step)
     inb = np.logical_and.reduceat(chk.in_bounds(pts), off[:-1])
-    ref = inb & chk.free_polylines(pts, off)
+    bp = shapely.union_all([obs.group(g).b_prime for g in range(obs.n_groups)])
+    lines = np.asarray([shapely.LineString(pts[p:q]) if q - p > 1 else shapely.Point(pts[p])
+                        for p, q in zip(off[:-1], off[1:], strict=True)], dtype=object)
+    ref = inb & (~shapely.intersects(bp, lines) | (np.diff(off) < 2))
     np.testing.assert_array_equal(got, ref)
     assert 0.05 < ref.mean() < 0.95
     # the probe decided a good share of the invalid ones by itself
