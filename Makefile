@@ -20,7 +20,7 @@ $(STAMP): pyproject.toml scripts/system-deps.sh
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
 	$(PY) -m pip install --quiet -e '.[$(EXTRAS)]'
-	$(PY) -c "import open3d, rerun, shapely, rosbags, mcap, pyvoronoi; print('vvplan environment ready')"
+	$(PY) -c "import open3d, rerun, shapely, rosbags, mcap, pyvoronoi, numba; print('vvplan environment ready')"
 	@touch $(STAMP)
 
 demo: setup

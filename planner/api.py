@@ -93,6 +93,7 @@ import shapely
 from numpy.typing import NDArray
 
 from planner import dubins
+from planner._jit import kernels as _kernels
 from planner.escape import can_escape, manoeuvres, near_groups, turning_circles_blocked
 from planner.geometry import (
     BoundsTest,
@@ -212,6 +213,7 @@ class VVPlanner:
     def __init__(self, obstacles: Sequence[shapely.Geometry],
                  params: PlannerParams = PlannerParams(),  # noqa: B008 (frozen value)
                  *, bounds: tuple[float, float, float, float] | None = None) -> None:
+        _kernels()      # the compiled loops (planner/_jit.py): loaded here, never in a query
         polys = list(obstacles)
         for i, o in enumerate(polys):
             if not isinstance(o, shapely.Geometry) or o.geom_type not in ("Polygon", "MultiPolygon"):

@@ -37,6 +37,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from planner._jit import kernels as _kernels
 from planner.types import Pose2D
 
 __all__ = [
@@ -425,13 +426,9 @@ class DubinsPath:
         return pts
 
 
-def _sample(
-    starts: NDArray[np.float64],
-    turns: NDArray[np.int8],
-    segments_m: NDArray[np.float64],
-    r: float,
-    step_m: float,
-) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
+def _spacing(segments_m: NDArray[np.float64], step_m: float
+             ) -> tuple[NDArray[np.float64], NDArray[np.int64], NDArray[np.int64]]:
+    """Uniform sample spacing of each path (<= step_m), its sample counts and offsets."""
     step = float(step_m)
     if not (math.isfinite(step) and step > 0.0):
         raise ValueError(f"step_m must be a finite number > 0, got {step_m!r}")
@@ -443,10 +440,40 @@ def _sample(
     counts = np.maximum(counts, 1)
     offsets = np.zeros(len(lengths) + 1, dtype=np.int64)
     np.cumsum(counts, out=offsets[1:])
-    idx = np.repeat(np.arange(len(lengths)), counts)
+    spacing = np.where(n_int > 0, lengths / np.maximum(n_int, 1), 0.0)
+    return spacing, counts, offsets
+
+
+def _sample(
+    starts: NDArray[np.float64],
+    turns: NDArray[np.int8],
+    segments_m: NDArray[np.float64],
+    r: float,
+    step_m: float,
+) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
+    """Poses of every path at its uniform spacing (`_spacing`): the compiled loop of
+    `_sample_numpy` (planner/_kernels().py; same floats)."""
+    spacing, _, offsets = _spacing(segments_m, step_m)
+    pts = np.empty((int(offsets[-1]), 3))
+    _kernels().sample_paths(np.ascontiguousarray(starts, dtype=np.float64),
+                          np.ascontiguousarray(turns, dtype=np.int8),
+                          np.ascontiguousarray(segments_m, dtype=np.float64), r, spacing,
+                          offsets, pts)
+    return pts, offsets
+
+
+def _sample_numpy(
+    starts: NDArray[np.float64],
+    turns: NDArray[np.int8],
+    segments_m: NDArray[np.float64],
+    r: float,
+    step_m: float,
+) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
+    """`_sample` in numpy: the reference the compiled loop is tested against."""
+    spacing, counts, offsets = _spacing(segments_m, step_m)
+    idx = np.repeat(np.arange(len(counts)), counts)
     j = np.arange(offsets[-1], dtype=np.int64)
     j -= np.repeat(offsets[:-1], counts)
-    spacing = np.where(n_int > 0, lengths / np.maximum(n_int, 1), 0.0)
     s = j * np.repeat(spacing, counts)
     knots = _knots(starts, turns, segments_m, r)
     pts = _poses_on(knots, turns, segments_m, s, idx, r)
@@ -469,6 +496,18 @@ def shortest_lengths(
     if len(a) != len(b) and 1 not in (len(a), len(b)):
         raise ValueError(f"starts and goals cannot be broadcast together: {len(a)} and {len(b)} "
                          "rows")
+    n = len(b) if len(a) == 1 else len(a)   # numpy broadcasting of the rows
+    length, word, seg = np.empty(n), np.empty(n, dtype=np.int8), np.empty((n, 3))
+    # the compiled loop of `_candidates` + argmin (planner/_kernels().py; same floats)
+    _kernels().dubins_shortest(np.ascontiguousarray(a), np.ascontiguousarray(b), r, length,
+                             word, seg)
+    return length, word, seg
+
+
+def _shortest_numpy(a: NDArray[np.float64], b: NDArray[np.float64], r: float
+                    ) -> tuple[NDArray[np.float64], NDArray[np.int8], NDArray[np.float64]]:
+    """`shortest_lengths` in numpy (`_candidates` + argmin): the reference the compiled loop
+    is tested against (tests/test_kernels().py)."""
     totals, seg = _candidates(a, b, r)
     words = totals.argmin(axis=0)
     flat = words * len(words)               # index into the flattened (word, pair) axes

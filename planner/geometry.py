@@ -56,6 +56,7 @@ import numpy as np
 import shapely
 from numpy.typing import NDArray
 
+from planner._jit import kernels as _kernels
 from planner.types import PlannerParams, Pose2D
 
 _MARGIN_M = 0.015        # extra buffer distance (m): sampled-curve chord error + shrink + slack
@@ -1012,28 +1013,16 @@ class DubinsLayout:
         st = np.asarray(starts, dtype=np.float64).reshape(-1, 3)
         n = len(st)
         turns = _TURNS[np.asarray(words, dtype=np.int64)]            # (n, 3)
-        seg = np.asarray(segments_m, dtype=np.float64).reshape(-1, 3)
+        seg = np.ascontiguousarray(segments_m, dtype=np.float64).reshape(-1, 3)
         r = float(turn_radius_m)
-        # samples per segment: arcs ceil(L/step), straights 1 (its end point); zero-length: 0
-        cnt = np.where(turns == 0, 1, np.ceil(seg / step_m)).astype(np.int64)
-        cnt[seg <= 0] = 0
-        # segment start poses (closed-form straight / arc advance) and their heading's sin / cos
-        # (each segment's are the previous one's end values: one sin / cos pair per segment)
-        seg_start = np.empty((n, 3, 3))
-        trig = np.empty((2, n, 3))
-        x, y, h = st[:, 0].copy(), st[:, 1].copy(), st[:, 2].copy()
-        sh, ch = np.sin(h), np.cos(h)
-        for k in range(3):
-            seg_start[:, k, 0], seg_start[:, k, 1], seg_start[:, k, 2] = x, y, h
-            trig[0, :, k], trig[1, :, k] = sh, ch
-            t = turns[:, k].astype(np.float64)
-            d = seg[:, k]
-            h2 = h + t * d / r
-            sh2, ch2 = np.sin(h2), np.cos(h2)
-            straight = turns[:, k] == 0
-            x = np.where(straight, x + d * ch, x + t * r * (sh2 - sh))
-            y = np.where(straight, y + d * sh, y - t * r * (ch2 - ch))
-            h, sh, ch = h2, sh2, ch2
+        # samples per segment (arcs ceil(L/step), straights 1 (its end point), zero-length 0),
+        # segment start poses (closed-form straight / arc advance) and their heading's sin /
+        # cos (each segment's are the previous one's end values): planner/_kernels().py
+        cnt = np.empty((n, 3), dtype=np.int64)
+        s0 = np.empty((3 * n, 3))
+        sin0, cos0 = np.empty(3 * n), np.empty(3 * n)
+        _kernels().layout_init(np.ascontiguousarray(st), np.ascontiguousarray(turns),
+                             np.ascontiguousarray(seg), r, float(step_m), cnt, s0, sin0, cos0)
         self.n = n
         self.r = r
         self.starts = st
@@ -1041,9 +1030,8 @@ class DubinsLayout:
         self.flat_cnt = cnt.reshape(-1)
         self.seg_flat = seg.reshape(-1)
         self.t_seg = turns.reshape(-1).astype(np.float64)
-        s0 = seg_start.reshape(-1, 3)
         self.s0 = s0
-        self.sin0, self.cos0 = trig[0].reshape(-1), trig[1].reshape(-1)
+        self.sin0, self.cos0 = sin0, cos0
 
     def take(self, idx: NDArray[np.int64]) -> DubinsLayout:
         """The layout of paths idx only (same floats)."""
@@ -1060,41 +1048,22 @@ class DubinsLayout:
            ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """Samples k_in of the flat segments rep (path i, segment j: rep = 3 i + j): x, y.
         The start heading's sin / cos once per segment, the arc terms for arc samples only."""
-        r = self.r
-        frac = (k_in + 1) / self.flat_cnt[rep]
-        d = self.seg_flat[rep] * frac
-        s0, sin0, cos0 = self.s0, self.sin0, self.cos0
-        x0, y0 = s0[rep, 0], s0[rep, 1]
-        px = x0 + d * cos0[rep]
-        py = y0 + d * sin0[rep]
-        arc = np.flatnonzero(self.t_seg[rep] != 0)
-        ra = rep[arc]
-        t = self.t_seg[ra]
-        h2 = s0[ra, 2] + t * d[arc] / r
-        px[arc] = x0[arc] + t * r * (np.sin(h2) - sin0[ra])
-        py[arc] = y0[arc] - t * r * (np.cos(h2) - cos0[ra])
+        out = np.empty((len(rep), 2))
+        _kernels().layout_xy(np.ascontiguousarray(rep, dtype=np.int64),
+                           np.ascontiguousarray(k_in, dtype=np.int64), self.flat_cnt,
+                           self.seg_flat, self.t_seg, self.s0, self.sin0, self.cos0, self.r, out)
+        px, py = out[:, 0], out[:, 1]
         return px, py
 
     def polylines(self) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
         """(points (T, 2), offsets (N + 1,)): path i = points[offsets[i]:offsets[i+1]], its
         start position, then its samples in segment order."""
-        n, cnt, flat_cnt = self.n, self.cnt, self.flat_cnt
-        per_path = cnt.sum(axis=1) + 1
+        per_path = self.cnt.sum(axis=1) + 1
         offsets = np.concatenate([[0], np.cumsum(per_path)]).astype(np.int64)
-        total = int(offsets[-1])
-        pts = np.empty((total, 2))
-        pts[offsets[:-1]] = self.starts[:, :2]
-        rep = np.repeat(np.arange(3 * n), flat_cnt)
-        if len(rep):
-            first = np.concatenate([[0], np.cumsum(flat_cnt)[:-1]])
-            k_in = np.arange(len(rep)) - np.repeat(first, flat_cnt)    # 0..cnt-1 in segment
-            px, py = self.xy(rep, k_in)
-            # destination slots: after the path's start point, in segment order
-            before = np.concatenate([np.zeros((n, 1), np.int64),
-                                     np.cumsum(cnt, axis=1)[:, :-1]], axis=1).reshape(-1)
-            slot = offsets[rep // 3] + 1 + before[rep] + k_in
-            pts[slot, 0] = px
-            pts[slot, 1] = py
+        pts = np.empty((int(offsets[-1]), 2))
+        _kernels().layout_polylines(np.ascontiguousarray(self.starts), self.flat_cnt,
+                                  self.seg_flat, self.t_seg, self.s0, self.sin0, self.cos0,
+                                  self.r, offsets, pts)
         return pts, offsets
 
     def probe(self) -> tuple[NDArray[np.float64], NDArray[np.int64]]:

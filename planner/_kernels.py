@@ -1,0 +1,361 @@
+"""Compiled (numba) loops of the Dubins solver and the Dubins sample layouts.
+
+The planner asks for Dubins curves in thousands of small batches (a smoothing fan: ~20 targets;
+a roadmap chunk: a few hundred), where a vectorised numpy formula costs mostly its per-call
+overhead (~90 µs for one pair, ~170 µs for 20). These loops compute the same formulas, one
+pair or one sample at a time, in the same operation order as the numpy references kept in
+planner/dubins.py (`_candidates`, `_sample`) and planner/geometry.py (`DubinsLayout`), so the
+floats are the same to the last bit: tests/test_kernels.py compares them on random and
+degenerate inputs. numba's `math.sin` / `cos` / `atan2` / `hypot` / `sqrt` and `%` are the C
+library's and Python's, as numpy's float64 loops are on this platform (the tests would show a
+platform where they are not).
+
+Every kernel has an explicit signature and `cache=True`: it is compiled when this module is
+first imported on a machine (a few seconds, once) and loaded from `__pycache__` afterwards, so
+no plan ever pays for a compilation.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+
+_TWO_PI = 2.0 * math.pi
+_ZERO_ARC_TOL_RAD = 1e-10
+_SAME_CENTRE_TOL = 1e-12
+_SAME_POSE_TOL = 1e-9
+_INF = math.inf
+
+_f8 = nb.float64
+_i8 = nb.int64
+_i1 = nb.int8
+# inputs are read-only array types (a writable array matches them too; a slice of a
+# broadcast view does not match a writable one); outputs are writable C arrays
+_F1 = nb.types.Array(_f8, 1, "C", readonly=True)
+_F2 = nb.types.Array(_f8, 2, "C", readonly=True)
+_I1 = nb.types.Array(_i8, 1, "C", readonly=True)
+_B2 = nb.types.Array(_i1, 2, "C", readonly=True)
+
+
+@nb.njit(_f8(_f8), cache=True, nogil=True)
+def _mod2pi(a):
+    a = a % _TWO_PI
+    if a > _TWO_PI - _ZERO_ARC_TOL_RAD:
+        a = 0.0
+    return a
+
+
+@nb.njit(nb.void(_F2, _F2, _f8, _f8[::1], _i1[::1], _f8[:, ::1]),
+         cache=True, nogil=True)
+def dubins_shortest(starts, goals, r, out_len, out_word, out_seg):
+    """Shortest Dubins word of every (start, goal) pair (rows broadcast when one side has one
+    row): length, word id (ties: the lower id) and segment lengths, as planner.dubins
+    `_candidates` + `shortest_lengths` compute them."""
+    n = out_len.shape[0]
+    one_a = starts.shape[0] == 1
+    one_b = goals.shape[0] == 1
+    four_rr = 4.0 * r * r
+    inner_lim = 4.0 * r * r * (1.0 - 1e-12)
+    near_lim = 4.0 * r * (1.0 + 1e-12)
+    same_c = _SAME_CENTRE_TOL * r
+    seg = np.empty((6, 3))
+    for i in range(n):
+        ia = 0 if one_a else i
+        ib = 0 if one_b else i
+        dx = goals[ib, 0] - starts[ia, 0]
+        dy = goals[ib, 1] - starts[ia, 1]
+        h0 = starts[ia, 2]
+        h1 = goals[ib, 2]
+        hm = (h0 + h1) * 0.5
+        hd = (h1 - h0) * 0.5
+        s0 = math.sin(h0)
+        s1 = math.sin(h1)
+        shm = math.sin(hm)
+        shd = math.sin(hd)
+        c0 = math.cos(h0)
+        c1 = math.cos(h1)
+        chm = math.cos(hm)
+        # q = r [[s1 - s0, s1 + s0], [c1 - c0, c1 + c0]] without cancellation
+        q00 = chm * 2.0 * shd * r
+        q10 = shm * -2.0 * shd * r
+        q01 = (s0 + s1) * r
+        q11 = (c0 + c1) * r
+        # CSC words LSL, RSR (outer tangents), LSR, RSL (inner tangents)
+        for w in range(4):
+            if w == 0:
+                lx = q00 * -1.0 + dx
+                ly = q10 * 1.0 + dy
+                sa = 1.0
+                sb = 1.0
+            elif w == 1:
+                lx = q00 * 1.0 + dx
+                ly = q10 * -1.0 + dy
+                sa = -1.0
+                sb = -1.0
+            elif w == 2:
+                lx = q01 * 1.0 + dx
+                ly = q11 * -1.0 + dy
+                sa = 1.0
+                sb = -1.0
+            else:
+                lx = q01 * -1.0 + dx
+                ly = q11 * 1.0 + dy
+                sa = -1.0
+                sb = 1.0
+            phi = math.atan2(ly, lx)
+            ok = True
+            if w < 2:
+                mid = math.hypot(lx, ly)
+                if mid <= same_c:
+                    phi = h0
+            else:
+                d2 = lx * lx + ly * ly
+                ok = d2 >= inner_lim
+                mid = math.sqrt(max(d2 - four_rr, 0.0))
+                beta = math.atan2(2.0 * r, mid)
+                if w == 2:
+                    phi += beta
+                else:
+                    phi -= beta
+            if ok:
+                seg[w, 0] = _mod2pi((phi - h0) * sa) * r
+                seg[w, 1] = mid
+                seg[w, 2] = _mod2pi((h1 - phi) * sb) * r
+            else:
+                seg[w, 0] = _INF
+                seg[w, 1] = _INF
+                seg[w, 2] = _INF
+        # CCC words RLR, LRL: a middle circle tangent to both end circles
+        rs0 = r * s0
+        rs1 = r * s1
+        rc0 = r * c0
+        rc1 = r * c1
+        for w in range(2):
+            sg = 1.0 if w == 0 else -1.0          # centre sign (right circles for RLR)
+            k = -1.0 if w == 0 else 1.0           # turn of the end arcs
+            ax = rs0 * sg
+            ay = rc0 * -sg
+            bx = rs1 * sg + dx
+            by = rc1 * -sg + dy
+            vx = bx - ax
+            vy = by - ay
+            d = math.hypot(vx, vy)
+            if d > near_lim:
+                seg[4 + w, 0] = _INF
+                seg[4 + w, 1] = _INF
+                seg[4 + w, 2] = _INF
+                continue
+            if d <= same_c:
+                ux = 1.0
+                uy = 0.0
+            else:
+                ux = vx / d
+                uy = vy / d
+            off = 0.25 * d
+            off *= d
+            off = math.sqrt(max(four_rr - off, 0.0))
+            mx = 0.5 * vx + ax
+            my = 0.5 * vy + ay
+            px = uy * -1.0 * off
+            py = ux * 1.0 * off
+            contact = k * 0.5 * math.pi
+            bt = 0.0
+            for side in range(2):
+                if side == 0:
+                    cx = mx + px
+                    cy = my + py
+                else:
+                    cx = mx - px
+                    cy = my - py
+                psa = math.atan2(cy - ay, cx - ax) + contact
+                psb = math.atan2(cy - by, cx - bx) + contact
+                a0 = _mod2pi((psa - h0) * k) * r
+                a1 = _mod2pi((psb - psa) * -k) * r
+                a2 = _mod2pi((h1 - psb) * k) * r
+                t = a0 + a1
+                t += a2
+                if side == 0 or t < bt:
+                    seg[4 + w, 0] = a0
+                    seg[4 + w, 1] = a1
+                    seg[4 + w, 2] = a2
+                    bt = t
+        dist = math.hypot(dx, dy)
+        if dist <= _SAME_POSE_TOL and \
+                abs((h1 - h0 + math.pi) % _TWO_PI - math.pi) <= _SAME_POSE_TOL:
+            seg[0, 0] = 0.0
+            seg[0, 2] = 0.0
+            seg[0, 1] = dist
+        bw = 0
+        best = _INF
+        for w in range(6):
+            t = seg[w, 0] + seg[w, 1]
+            t += seg[w, 2]
+            if w == 0 or t < best:
+                best = t
+                bw = w
+        out_len[i] = best
+        out_word[i] = bw
+        out_seg[i, 0] = seg[bw, 0]
+        out_seg[i, 1] = seg[bw, 1]
+        out_seg[i, 2] = seg[bw, 2]
+
+
+@nb.njit(nb.void(_F2, _B2, _F2, _f8, _f8, _i8[:, ::1], _f8[:, ::1], _f8[::1], _f8[::1]),
+         cache=True, nogil=True)
+def layout_init(starts, turns, seg, r, step, cnt, s0, sin0, cos0):
+    """planner.geometry.DubinsLayout: samples per segment (arcs ceil(L / step), straights 1,
+    zero-length 0), each segment's start pose and its heading's sin / cos."""
+    n = starts.shape[0]
+    for i in range(n):
+        x = starts[i, 0]
+        y = starts[i, 1]
+        h = starts[i, 2]
+        sh = math.sin(h)
+        ch = math.cos(h)
+        for k in range(3):
+            f = 3 * i + k
+            d = seg[i, k]
+            tk = turns[i, k]
+            if d <= 0.0:
+                cnt[i, k] = 0
+            elif tk == 0:
+                cnt[i, k] = 1
+            else:
+                cnt[i, k] = np.int64(math.ceil(d / step))
+            s0[f, 0] = x
+            s0[f, 1] = y
+            s0[f, 2] = h
+            sin0[f] = sh
+            cos0[f] = ch
+            t = np.float64(tk)
+            h2 = h + t * d / r
+            sh2 = math.sin(h2)
+            ch2 = math.cos(h2)
+            if tk == 0:
+                x = x + d * ch
+                y = y + d * sh
+            else:
+                x = x + t * r * (sh2 - sh)
+                y = y - t * r * (ch2 - ch)
+            h = h2
+            sh = sh2
+            ch = ch2
+
+
+@nb.njit(nb.void(_I1, _I1, _I1, _F1, _F1, _F2, _F1, _F1, _f8, _f8[:, ::1]),
+         cache=True, nogil=True)
+def layout_xy(rep, k_in, flat_cnt, seg_flat, t_seg, s0, sin0, cos0, r, out):
+    """Sample k_in[m] of flat segment rep[m] (DubinsLayout.xy): at the fraction
+    (k + 1) / cnt of the segment from its start pose."""
+    for m in range(rep.shape[0]):
+        f = rep[m]
+        frac = (k_in[m] + 1) / flat_cnt[f]
+        d = seg_flat[f] * frac
+        t = t_seg[f]
+        if t == 0.0:
+            out[m, 0] = s0[f, 0] + d * cos0[f]
+            out[m, 1] = s0[f, 1] + d * sin0[f]
+        else:
+            h2 = s0[f, 2] + t * d / r
+            out[m, 0] = s0[f, 0] + t * r * (math.sin(h2) - sin0[f])
+            out[m, 1] = s0[f, 1] - t * r * (math.cos(h2) - cos0[f])
+
+
+@nb.njit(nb.void(_F2, _I1, _F1, _F1, _F2, _F1, _F1, _f8, _I1, _f8[:, ::1]),
+         cache=True, nogil=True)
+def layout_polylines(starts, flat_cnt, seg_flat, t_seg, s0, sin0, cos0, r, offsets, out):
+    """Every path's start position, then its samples in segment order (DubinsLayout.polylines);
+    offsets (n + 1,) are given."""
+    n = starts.shape[0]
+    for i in range(n):
+        p = offsets[i]
+        out[p, 0] = starts[i, 0]
+        out[p, 1] = starts[i, 1]
+        p += 1
+        for j in range(3):
+            f = 3 * i + j
+            c = flat_cnt[f]
+            t = t_seg[f]
+            for k in range(c):
+                frac = (k + 1) / c
+                d = seg_flat[f] * frac
+                if t == 0.0:
+                    out[p, 0] = s0[f, 0] + d * cos0[f]
+                    out[p, 1] = s0[f, 1] + d * sin0[f]
+                else:
+                    h2 = s0[f, 2] + t * d / r
+                    out[p, 0] = s0[f, 0] + t * r * (math.sin(h2) - sin0[f])
+                    out[p, 1] = s0[f, 1] - t * r * (math.cos(h2) - cos0[f])
+                p += 1
+
+
+@nb.njit(nb.void(_F2, _B2, _F2, _f8, _F1, _I1, _f8[:, ::1]),
+         cache=True, nogil=True)
+def sample_paths(starts, turns, seg, r, spacing, offsets, out):
+    """planner.dubins `_sample`: path i sampled at s = j · spacing[i], j = 0 .. count − 1
+    (offsets), each sample advanced from the start pose of its segment (`_knots`,
+    `_poses_on`); the first sample is the start pose, the last the analytic end pose."""
+    n = starts.shape[0]
+    kx = np.empty(4)
+    ky = np.empty(4)
+    kh = np.empty(4)
+    for i in range(n):
+        # knots: the start of each segment and the end pose
+        kx[0] = starts[i, 0]
+        ky[0] = starts[i, 1]
+        kh[0] = starts[i, 2]
+        for j in range(3):
+            k = np.float64(turns[i, j])
+            phi = seg[i, j] / r
+            kh[j + 1] = kh[j] + k * phi
+        for j in range(3):
+            k = np.float64(turns[i, j])
+            phi = seg[i, j] / r
+            if k == 0.0:
+                chord = seg[i, j]
+            else:
+                chord = math.sin(0.5 * phi) * (2.0 * r)
+            mid = 0.5 * k * phi + kh[j]
+            kx[j + 1] = kx[j] + chord * math.cos(mid)
+            ky[j + 1] = ky[j] + chord * math.sin(mid)
+        c0 = seg[i, 0]
+        c1 = c0 + seg[i, 1]
+        a = offsets[i]
+        b = offsets[i + 1]
+        sp = spacing[i]
+        for m in range(a, b):
+            s = (m - a) * sp
+            j = 0
+            before = 0.0
+            if s > c0:
+                j = 1
+                before = c0
+            if s > c1:
+                j = 2
+                before = c1
+            local = s - before
+            if local < 0.0:
+                local = 0.0
+            if local > seg[i, j]:
+                local = seg[i, j]
+            k = np.float64(turns[i, j])
+            if k == 0.0:
+                hl = kh[j] + 0.0
+                out[m, 2] = hl
+                out[m, 0] = kx[j] + local * math.cos(hl)
+                out[m, 1] = ky[j] + local * math.sin(hl)
+            else:
+                phi = local / r
+                mid = 0.5 * k * phi + kh[j]
+                out[m, 2] = k * phi + kh[j]
+                chord = math.sin(0.5 * phi) * (2.0 * r)
+                out[m, 0] = kx[j] + math.cos(mid) * chord
+                out[m, 1] = ky[j] + math.sin(mid) * chord
+        out[b - 1, 0] = kx[3]
+        out[b - 1, 1] = ky[3]
+        out[b - 1, 2] = kh[3]
+        out[a, 0] = starts[i, 0]
+        out[a, 1] = starts[i, 1]
+        out[a, 2] = starts[i, 2]
