@@ -359,3 +359,137 @@ def sample_paths(starts, turns, seg, r, spacing, offsets, out):
         out[a, 0] = starts[i, 0]
         out[a, 1] = starts[i, 1]
         out[a, 2] = starts[i, 2]
+
+
+# -- distances to polygons (the smoother's clearance; GEOS's formulas) ------------------------
+@nb.njit(_f8(_f8, _f8, _f8, _f8, _f8, _f8), cache=True, nogil=True)
+def _point_segment(px, py, ax, ay, bx, by):
+    """Distance from p to segment ab, as GEOS's algorithm::Distance::pointToSegment."""
+    if ax == bx and ay == by:
+        dx = px - ax
+        dy = py - ay
+        return math.sqrt(dx * dx + dy * dy)
+    len2 = (bx - ax) * (bx - ax) + (by - ay) * (by - ay)
+    r = ((px - ax) * (bx - ax) + (py - ay) * (by - ay)) / len2
+    if r <= 0.0:
+        dx = px - ax
+        dy = py - ay
+        return math.sqrt(dx * dx + dy * dy)
+    if r >= 1.0:
+        dx = px - bx
+        dy = py - by
+        return math.sqrt(dx * dx + dy * dy)
+    s = ((ay - py) * (bx - ax) - (ax - px) * (by - ay)) / len2
+    return abs(s) * math.sqrt(len2)
+
+
+@nb.njit(_f8(_f8, _f8, _f8, _f8, _f8, _f8, _f8, _f8), cache=True, nogil=True)
+def _segment_segment(ax, ay, bx, by, cx, cy, dx, dy):
+    """Distance between segments ab and cd, as GEOS's algorithm::Distance::segmentToSegment:
+    0 where they intersect, else the least of the four end-point distances."""
+    if ax == bx and ay == by:
+        return _point_segment(ax, ay, cx, cy, dx, dy)
+    if cx == dx and cy == dy:
+        return _point_segment(dx, dy, ax, ay, bx, by)
+    hit = not (max(ax, bx) < min(cx, dx) or min(ax, bx) > max(cx, dx)
+               or max(ay, by) < min(cy, dy) or min(ay, by) > max(cy, dy))
+    if hit:
+        denom = (bx - ax) * (dy - cy) - (by - ay) * (dx - cx)
+        if denom == 0.0:
+            hit = False
+        else:
+            r_num = (ay - cy) * (dx - cx) - (ax - cx) * (dy - cy)
+            s_num = (ay - cy) * (bx - ax) - (ax - cx) * (by - ay)
+            s = s_num / denom
+            r = r_num / denom
+            if r < 0.0 or r > 1.0 or s < 0.0 or s > 1.0:
+                hit = False
+    if hit:
+        return 0.0
+    return min(_point_segment(ax, ay, cx, cy, dx, dy), _point_segment(bx, by, cx, cy, dx, dy),
+               _point_segment(cx, cy, ax, ay, bx, by), _point_segment(dx, dy, ax, ay, bx, by))
+
+
+@nb.njit(nb.boolean(_f8, _f8, _F1, _F1, _F1, _F1, _i8, _i8), cache=True, nogil=True)
+def _inside_part(px, py, ex0, ey0, ex1, ey1, lo, hi):
+    """Crossing-number test of p against the rings of one polygon part (edges lo..hi): odd =
+    inside. Only used where p is farther than the cap from every edge (a point on or within
+    rounding error of an edge has distance ~0 whichever way this falls)."""
+    inside = False
+    for e in range(lo, hi):
+        y0 = ey0[e]
+        y1 = ey1[e]
+        if (y0 > py) != (y1 > py):
+            xc = ex0[e] + (py - y0) * (ex1[e] - ex0[e]) / (y1 - y0)
+            if px < xc:
+                inside = not inside
+    return inside
+
+
+@nb.njit(nb.void(_F2, _I1, _f8, _F1, _F1, _F1, _F1, _F2, _I1, _I1, _I1, _I1, _F2, _I1, _I1,
+                 _f8, _f8, _f8, _i8, _i8, _f8[::1]), cache=True, nogil=True)
+def polyline_distances(pts, offsets, cap, ex0, ey0, ex1, ey1, chunk_box, chunk_lo, chunk_hi,
+                       cell_start, cell_chunk, part_box, part_lo, part_hi, gx0, gy0, cell,
+                       nx, ny, out):
+    """Distance of each polyline pts[offsets[k]:offsets[k + 1]] (one vertex: a point) to the
+    nearest polygon, as GEOS computes it (0 inside or crossing), where it is <= cap; inf
+    where every polygon is farther than cap. Polygon edges are found through a uniform grid
+    of edge chunks (cell_start / cell_chunk: CSR over cells, chunk boxes) and the parts
+    through their boxes (linear scan, only for a polyline's first vertex)."""
+    n = offsets.shape[0] - 1
+    n_parts = part_box.shape[0]
+    for k in range(n):
+        a = offsets[k]
+        b = offsets[k + 1]
+        best = _INF
+        if b == a:
+            out[k] = _INF
+            continue
+        m_last = b - 1 if b - a > 1 else b
+        for m in range(a, max(m_last, a + 1)):
+            px0 = pts[m, 0]
+            py0 = pts[m, 1]
+            if b - a > 1:
+                px1 = pts[m + 1, 0]
+                py1 = pts[m + 1, 1]
+            else:
+                px1 = px0
+                py1 = py0
+            lo_x = min(px0, px1) - cap
+            hi_x = max(px0, px1) + cap
+            lo_y = min(py0, py1) - cap
+            hi_y = max(py0, py1) + cap
+            cx0 = max(int(math.floor((lo_x - gx0) / cell)), 0)
+            cx1 = min(int(math.floor((hi_x - gx0) / cell)), nx - 1)
+            cy0 = max(int(math.floor((lo_y - gy0) / cell)), 0)
+            cy1 = min(int(math.floor((hi_y - gy0) / cell)), ny - 1)
+            for ix in range(cx0, cx1 + 1):
+                for iy in range(cy0, cy1 + 1):
+                    c = ix * ny + iy
+                    for q in range(cell_start[c], cell_start[c + 1]):
+                        ch = cell_chunk[q]
+                        if chunk_box[ch, 0] > hi_x or chunk_box[ch, 2] < lo_x or \
+                                chunk_box[ch, 1] > hi_y or chunk_box[ch, 3] < lo_y:
+                            continue
+                        for e in range(chunk_lo[ch], chunk_hi[ch]):
+                            if b - a > 1:
+                                d = _segment_segment(px0, py0, px1, py1, ex0[e], ey0[e],
+                                                     ex1[e], ey1[e])
+                            else:
+                                d = _point_segment(px0, py0, ex0[e], ey0[e], ex1[e], ey1[e])
+                            if d < best:
+                                best = d
+            if best == 0.0:
+                break
+        if best > 0.0:
+            # a polyline with no edge within cap is inside a part or outside all: its first
+            # vertex decides
+            px0 = pts[a, 0]
+            py0 = pts[a, 1]
+            for p in range(n_parts):
+                if part_box[p, 0] <= px0 <= part_box[p, 2] and \
+                        part_box[p, 1] <= py0 <= part_box[p, 3]:
+                    if _inside_part(px0, py0, ex0, ey0, ex1, ey1, part_lo[p], part_hi[p]):
+                        best = 0.0
+                        break
+        out[k] = best if best <= cap else _INF

@@ -94,6 +94,7 @@ from numpy.typing import NDArray
 
 from planner import dubins
 from planner._jit import kernels as _kernels
+from planner.clearance import EdgeIndex
 from planner.escape import can_escape, manoeuvres, near_groups, turning_circles_blocked
 from planner.geometry import (
     BoundsTest,
@@ -107,7 +108,7 @@ from planner.geometry import (
 from planner.quick import grid_route
 from planner.roadmap import Roadmap
 from planner.search import shortest_path
-from planner.smoothing import Smoother, SmoothResult
+from planner.smoothing import Smoother, SmoothResult, clearance_cap_m
 from planner.termination import Never, TerminationCondition
 from planner.types import (
     IterationEvent,
@@ -231,6 +232,7 @@ class VVPlanner:
         self.params = params
         self.bounds = box
         self._base: Obstacles | None = None
+        self._edge_index: EdgeIndex | None = None
         # the worker of the map's long builds (obstacle set, V′ pieces), planner.geometry
         self._builds = Builds()
 
@@ -366,8 +368,11 @@ class _Query:
         pl = self.pl
         # the smoother (and the quick route) need only the outlines and the operating area:
         # the quick route runs before the buffers and groups are built
-        self.smoother = Smoother(np.asarray(pl._outlines, dtype=object), p,
-                                 BoundsTest(pl.bounds))
+        outlines = np.asarray(pl._outlines, dtype=object)
+        if pl._edge_index is None and len(outlines):
+            # the outlines' edge index (planner/clearance.py), kept for the map's next queries
+            pl._edge_index = EdgeIndex(outlines, clearance_cap_m(p))
+        self.smoother = Smoother(outlines, p, BoundsTest(pl.bounds), pl._edge_index)
         # invalid terminals are answered before the obstacle set is built (same test as
         # `_run_query`'s, on the outlines' STRtree)
         if not self._valid(self.start):
@@ -523,7 +528,7 @@ class _Query:
             if self.mode == "anytime" and self.cond():
                 return          # out of time: keep what was emitted before (valid or none)
             t = self.clock()
-            raw = [rm.edge_geometry(int(i), _CAND_STEP_M) for i in res.edge_ids]
+            raw = rm.edge_geometries(res.edge_ids, _CAND_STEP_M)
             sm = self.smoother.smooth(raw, self._smoothing_cancel())
             self.profile["smoothing"] = self.profile.get("smoothing", 0.0) + self.clock() - t
             if sm.interrupted:

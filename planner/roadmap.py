@@ -903,6 +903,45 @@ class Roadmap:
         h = math.atan2(q[1] - p[1], q[0] - p[0]) if L > 0 else 0.0
         return np.column_stack([xy, np.full(len(t), h)])
 
+    def edge_geometries(self, ids: NDArray[np.int64], step_m: float
+                        ) -> list[NDArray[np.float64]]:
+        """`edge_geometry` of every edge in ids, in that order (the same floats): the Dubins
+        edges sampled in one batch, the straight ones laid out together."""
+        e = self.edge_arrays()
+        self._sync()
+        ids = np.asarray(ids, dtype=np.int64)
+        out: list[NDArray[np.float64]] = [np.empty((0, 3))] * len(ids)
+        is_d = e.kind[ids] == KIND_DUBINS
+        dub = np.flatnonzero(is_d)
+        if len(dub):
+            i = ids[dub]
+            pts, off = dubins.sample_batch(self.poses(e.src[i]), e.word[i], e.seg[i],
+                                           turn_radius_m=self.r, step_m=step_m)
+            for k, m in enumerate(dub.tolist()):
+                out[m] = pts[off[k]:off[k + 1]]
+        line = np.flatnonzero(~is_d)
+        if len(line):
+            i = ids[line]
+            p = np.stack([self.nx[e.src[i]], self.ny[e.src[i]]], axis=1)
+            q = np.stack([self.nx[e.dst[i]], self.ny[e.dst[i]]], axis=1)
+            d = q - p
+            # as edge_geometry: L = norm(q - p), n = max(1, ceil(L / step)) intervals, the
+            # fractions of np.linspace(0, 1, n + 1) (k · (1 / n), the last exactly 1)
+            n = np.array([max(1, math.ceil(float(np.linalg.norm(v)) / step_m)) for v in d],
+                         dtype=np.int64)
+            h = [math.atan2(v[1], v[0]) if float(np.linalg.norm(v)) > 0 else 0.0 for v in d]
+            own = np.repeat(np.arange(len(i)), n + 1)
+            first = np.concatenate([[0], np.cumsum(n + 1)])
+            t = (np.arange(len(own)) - first[own]).astype(np.float64)
+            t *= (1.0 / n)[own]
+            t += 0.0
+            t[first[1:] - 1] = 1.0
+            xy = p[own] + d[own] * t[:, None]
+            for k, m in enumerate(line.tolist()):
+                a, b = first[k], first[k + 1]
+                out[m] = np.column_stack([xy[a:b], np.full(b - a, h[k])])
+        return out
+
     def voronoi_strips(self) -> tuple[NDArray[np.float64], ...]:
         """The V′ segments in R as (2, 2) polylines, group by group."""
         return tuple(seg for blk in self.voronoi_blocks for seg in blk)

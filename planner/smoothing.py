@@ -21,15 +21,15 @@ roadmap edge where it happened) so the planner can fall back to the next-best pa
 Deterministic: no randomness, fixed candidate order.
 
 Cost: every check is a batch over the targets of one waypoint (`_Fan`), so the price is a fixed
-number of numpy / GEOS calls per waypoint, not per target. One `shortest_lengths` call gives the
-Dubins curves to the coarse targets AND to the refinement targets of every gap (which gap gets
-refined is only known after the coarse check); the collision polylines
+number of numpy calls and compiled loops per waypoint, not per target. One `shortest_lengths`
+call gives the Dubins curves to the coarse targets AND to the refinement targets of every gap
+(which gap gets refined is only known after the coarse check); the collision polylines
 (planner.geometry.dubins_polylines) of every target that passes the length test are built in one
-batch at the first check and kept across the tiers. The run-wide clearance is one STRtree
-`dwithin` query with each curve as one LineString (measured cheaper than cutting curves into
-10 m pieces, whose construction costs more than the tighter envelopes save); the final check
-cuts the 0.05 m samples into chunks of `_FINAL_CHUNK` steps. The roadmap clearance of the
-candidates is the exact GEOS distance over the (point, polygon) pairs of one `dwithin` query.
+batch at the first check, with their distance to the obstacles (planner/clearance.py
+`EdgeIndex`: GEOS's distance formulas, up to the cap `clearance_cap_m`), kept across the
+tiers: a tier's requirement is then one comparison (GEOS's `dwithin(req)` is `distance <=
+req`). The pointwise tier, the final check and the roadmap clearance of the candidates are
+distances from the same index.
 """
 
 from __future__ import annotations
@@ -44,6 +44,7 @@ import shapely
 from numpy.typing import NDArray
 
 from planner import dubins
+from planner.clearance import EdgeIndex
 from planner.geometry import collision_step_m, dubins_polylines
 from planner.types import PlannerParams
 
@@ -53,8 +54,13 @@ _HARD_MARGIN_M = 0.015    # coarse-sample chord error (≤ 0.01 m) + slack
 _FINAL_MARGIN_M = 1e-6
 _LOCAL_STEP_M = 0.5       # pointwise clearance tier: sample spacing of a connection (m)
 _LOCAL_WIN_M = 1.0        # ... compared with the roadmap clearance within ± this arc length (m)
-_FINAL_CHUNK = 200        # final check: LineStrings of ≤ 200 sample steps (10 m at 0.05 m)
 _REFINE_N = 10            # a gap (lo, hi) is refined at round(linspace(lo, hi, 10))[1:-1]
+
+
+def clearance_cap_m(params: PlannerParams) -> float:
+    """The largest clearance the smoother ever asks about (the EdgeIndex cap): d_safe, or
+    the hard d_min + margin if that is larger."""
+    return max(params.d_safe_m, params.d_min_m + _HARD_MARGIN_M)
 
 
 @dataclass(frozen=True)
@@ -70,19 +76,6 @@ def _wrap(a: NDArray[np.float64]) -> NDArray[np.float64]:
     return (a + np.pi) % (2 * np.pi) - np.pi
 
 
-def _lines(points_xy: NDArray[np.float64], offsets: NDArray[np.int64]
-           ) -> tuple[NDArray[np.object_], NDArray[np.int64]]:
-    """One LineString per polyline points[offsets[k]:offsets[k+1]] that has ≥ 2 points, and the
-    index k of each (a one-point polyline has no segment, so nothing to be near)."""
-    cnt = np.diff(offsets)
-    has = np.flatnonzero(cnt >= 2)
-    if len(has) == len(cnt):
-        return shapely.linestrings(points_xy, indices=np.repeat(np.arange(len(cnt)), cnt)), has
-    keep = np.repeat(cnt >= 2, cnt)
-    ids = np.repeat(np.arange(len(has)), cnt[has])
-    return shapely.linestrings(points_xy[keep], indices=ids), has
-
-
 @functools.lru_cache(maxsize=8192)
 def _gap_offsets(gap: int) -> tuple[int, ...]:
     """Refinement targets of a gap (lo, lo + gap) relative to lo: round(linspace(lo, lo + gap,
@@ -93,21 +86,6 @@ def _gap_offsets(gap: int) -> tuple[int, ...]:
     k = np.arange(1, _REFINE_N - 1, dtype=np.float64)
     y = np.rint(k * (float(gap) / (_REFINE_N - 1))).astype(np.int64).tolist()
     return tuple(sorted({v for v in y if 0 < v < gap}))
-
-
-def _chunks(points_xy: NDArray[np.float64], offsets: NDArray[np.int64], per: int
-            ) -> tuple[NDArray[np.object_], NDArray[np.int64]]:
-    """Polylines points[offsets[k]:offsets[k+1]] cut into LineStrings of ≤ `per` segments
-    (consecutive chunks share their end point), and the polyline index k of each chunk."""
-    cnt = np.diff(offsets)
-    nch = (np.maximum(cnt - 1, 0) + per - 1) // per
-    owner = np.repeat(np.arange(len(cnt)), nch)
-    c_in = np.arange(len(owner)) - np.repeat(np.cumsum(nch) - nch, nch)
-    start = offsets[owner] + c_in * per
-    size = np.minimum(start + per, offsets[owner + 1] - 1) - start + 1
-    rows = np.repeat(start - np.cumsum(size) + size, size) + np.arange(int(size.sum()))
-    lines = shapely.linestrings(points_xy[rows], indices=np.repeat(np.arange(len(size)), size))
-    return lines, owner
 
 
 def _targets(i: int, m: int) -> tuple[NDArray[np.int64], int, NDArray[np.int64]]:
@@ -148,8 +126,9 @@ class _Fan:
         self.raw_min = np.minimum.accumulate(clear[i:])[self.js - i]
         self.built = np.zeros(n, dtype=bool)
         self.inb = np.zeros(n, dtype=bool)
-        self.has_line = np.zeros(n, dtype=bool)
-        self.lines = np.empty(n, dtype=object)
+        # distance of each built curve to the obstacles where <= the smoother's cap, else inf
+        # (inf too for a one-point curve: no segment, nothing to be near)
+        self.dist = np.full(n, np.inf)
 
     def build(self, sm: Smoother, pos: NDArray[np.int64]) -> None:
         """Collision polylines (in_bounds flag, LineString) of the targets at positions pos
@@ -162,17 +141,24 @@ class _Fan:
         pts, off = dubins_polylines(self.a[need], self.word[need], self.segs[need],
                                     turn_radius_m=sm.r, step_m=sm.step)
         self.inb[need] = np.logical_and.reduceat(sm.in_bounds(pts), off[:-1])
-        lines, has = _lines(pts, off)
-        self.lines[need[has]] = lines
-        self.has_line[need[has]] = True
+        if sm.index is not None:
+            d = sm.index.distances(pts, off)
+            d[np.diff(off) < 2] = np.inf
+            self.dist[need] = d
         self.built[need] = True
 
 
 class Smoother:
     def __init__(self, polys: NDArray[np.object_], params: PlannerParams,
-                 in_bounds: Callable[[NDArray[np.float64]], NDArray[np.bool_]]) -> None:
+                 in_bounds: Callable[[NDArray[np.float64]], NDArray[np.bool_]],
+                 index: EdgeIndex | None = None) -> None:
+        """index: the polygons' EdgeIndex for cap `clearance_cap_m(params)` (built here
+        if not given; a planner keeps one per map)."""
         self.polys = polys
         self.tree = shapely.STRtree(polys) if len(polys) else None
+        if index is None and len(polys):
+            index = EdgeIndex(polys, clearance_cap_m(params))
+        self.index = index if len(polys) else None
         self.p = params
         self.r = params.turn_radius_m
         self.step = collision_step_m(self.r)
@@ -184,14 +170,9 @@ class Smoother:
     def _clear_points(self, xy: NDArray[np.float64]) -> NDArray[np.float64]:
         """Distance (m) of each point to the nearest obstacle, d_safe where none is within
         d_safe: exact GEOS distances over the (point, polygon) pairs of one `dwithin` query."""
-        out = np.full(len(xy), self.p.d_safe_m)
-        if self.tree is None or not len(xy):
-            return out
-        pts = shapely.points(xy)
-        pt, poly = self.tree.query(pts, predicate="dwithin", distance=self.p.d_safe_m)
-        if len(pt):
-            np.minimum.at(out, pt, shapely.distance(pts[pt], self.polys[poly]))
-        return out
+        if self.index is None or not len(xy):
+            return np.full(len(xy), self.p.d_safe_m)
+        return np.minimum(self.index.point_distances(xy), self.p.d_safe_m)
 
     # -- main -----------------------------------------------------------------------------
     def smooth(self, raw: list[NDArray[np.float64]],
@@ -242,11 +223,9 @@ class Smoother:
         pts, off = dubins.sample_batch(starts, words, segs, turn_radius_m=self.r,
                                        step_m=self.p.sample_step_m)
         bad = np.empty(0, dtype=np.int64)
-        if self.tree is not None:
-            lines, owner = _chunks(pts[:, :2], off, _FINAL_CHUNK)
-            near = self.tree.query(lines, predicate="dwithin",
-                                   distance=self.p.d_min_m + margin_m)
-            bad = np.unique(owner[near[0]])
+        if self.index is not None:
+            d = self.index.distances(pts, off)
+            bad = np.flatnonzero((d <= self.p.d_min_m + margin_m) & (np.diff(off) >= 2))
         fail = SmoothResult(False, np.empty((0, 3)), None, -1)
         if len(bad):
             return fail, int(bad[0])
@@ -368,15 +347,12 @@ class Smoother:
         fan.build(self, idx)
         good = fan.inb[idx].copy()
         raw_min = fan.raw_min[idx]
-        if self.tree is not None:
-            # run-wide requirement (necessary for the pointwise one below, and cheap)
+        if self.index is not None:
+            # run-wide requirement (necessary for the pointwise one below, and cheap): GEOS's
+            # dwithin(req) is distance <= req, and req <= the index's cap
             req = np.maximum(self.p.d_min_m + _HARD_MARGIN_M,
                              np.minimum(self.p.d_safe_m, raw_min) - tol)
-            q = np.flatnonzero(good & fan.has_line[idx])
-            if len(q):
-                near = self.tree.query(fan.lines[idx[q]], predicate="dwithin",
-                                       distance=req[q])
-                good[q[near[0]]] = False
+            good &= ~(fan.dist[idx] <= req)
             # pointwise requirement, where the run's clearance varies (below d_safe somewhere)
             if math.isfinite(tol):
                 sub = np.flatnonzero(good & (raw_min < self.p.d_safe_m))
@@ -403,9 +379,9 @@ class Smoother:
         loc = self._clear_local(s, clear)
         req = np.maximum(self.p.d_min_m + _HARD_MARGIN_M,
                          np.minimum(self.p.d_safe_m, np.interp(s_pt, s, loc)) - tol)
-        assert self.tree is not None           # only called when there are obstacles
-        near = self.tree.query(shapely.points(pts[:, :2]), predicate="dwithin", distance=req)
-        return np.unique(owner[near[0]])
+        assert self.index is not None          # only called when there are obstacles
+        near = self.index.point_distances(pts) <= req
+        return np.unique(owner[near])
 
     def _clear_local(self, s: NDArray[np.float64], clear: NDArray[np.float64]) -> NDArray[np.float64]:
         """min of the roadmap clearance within ±_LOCAL_WIN_M of arc length (cached per path)."""

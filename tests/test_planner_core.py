@@ -323,3 +323,28 @@ def test_turning_circle_blocked_exactly_at_d_min(gap: float, blocked: bool) -> N
     bounds = (-50.0, -50.0, 50.0, 2 * r - 0.1)
     assert turning_circles_blocked(obs, p, turn_radius_m=r, bounds=bounds) is blocked
     assert not turning_circles_blocked(obs, p, turn_radius_m=r, bounds=(-50, -50, 50, 50))
+
+
+def test_edge_geometries_equal_edge_geometry_one_by_one() -> None:
+    """The batched samples of a path's edges (what smoothing gets) are edge_geometry's, edge by
+    edge, bit for bit: Dubins edges, straight bitangents, ∂b arcs and V′ pieces of the field."""
+    from eval.bench.suite_robotx import LEGS, _load
+    from planner.geometry import CollisionChecker, Obstacles
+    from planner.roadmap import KIND_DUBINS, Roadmap
+
+    sc = _load(LEGS[2])
+    obs = Obstacles(list(sc.obstacles), sc.params, sc.start, sc.goal)
+    chk = CollisionChecker(obs, refine_all=True, bounds=sc.bounds)
+    rm = Roadmap(obs, chk, sc.params, sc.start, sc.goal, profile={}, clock=lambda: 0.0)
+    rm.add_direct()
+    assert rm.add_groups(list(range(obs.n_groups)), vprime=set(range(obs.n_groups)))
+    e = rm.edge_arrays()
+    ids = np.random.default_rng(3).permutation(len(e.src))[:400]
+    kinds = e.kind[ids]
+    assert (kinds == KIND_DUBINS).any() and (kinds != KIND_DUBINS).any()
+    for step in (0.5, 0.05):
+        got = rm.edge_geometries(ids, step)
+        assert len(got) == len(ids)
+        for g, i in zip(got, ids.tolist(), strict=True):
+            assert g.tobytes() == rm.edge_geometry(i, step).tobytes()
+    assert rm.edge_geometries(np.empty(0, np.int64), 0.5) == []

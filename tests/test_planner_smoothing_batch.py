@@ -18,9 +18,7 @@ from planner.geometry import collision_step_m, dubins_polylines
 from planner.smoothing import (
     _CAND_STEP_M,
     Smoother,
-    _chunks,
     _gap_offsets,
-    _lines,
     _targets,
     _wrap,
 )
@@ -163,35 +161,6 @@ def test_clear_points_equal_nearest_distance_capped_at_d_safe() -> None:
 
 
 # -- polylines ----------------------------------------------------------------------------
-def test_chunks_cover_every_polyline_and_skip_single_points() -> None:
-    rng = np.random.default_rng(2)
-    cnt = np.array([1, 2, 5, 200, 201, 202, 401, 1, 1000])
-    off = np.concatenate([[0], np.cumsum(cnt)])
-    pts = rng.uniform(0, 10, (int(off[-1]), 2))
-    lines, owner = _chunks(pts, off, 200)
-    assert set(owner.tolist()) == {k for k in range(len(cnt)) if cnt[k] >= 2}
-    assert np.all(shapely.get_num_coordinates(lines) <= 201)
-    for k in range(len(cnt)):
-        parts = [shapely.get_coordinates(g) for g in lines[owner == k]]
-        if cnt[k] < 2:
-            assert not parts
-            continue
-        for a, b in zip(parts[:-1], parts[1:], strict=True):
-            assert np.array_equal(a[-1], b[0])             # consecutive chunks share a point
-        joined = np.concatenate([parts[0]] + [p[1:] for p in parts[1:]])
-        assert np.array_equal(joined, pts[off[k]:off[k + 1]])
-
-
-def test_lines_are_the_polylines_with_two_or_more_points() -> None:
-    cnt = np.array([3, 1, 2, 1, 4])
-    off = np.concatenate([[0], np.cumsum(cnt)])
-    pts = np.arange(2 * int(off[-1]), dtype=np.float64).reshape(-1, 2)
-    lines, has = _lines(pts, off)
-    assert has.tolist() == [0, 2, 4]
-    for g, k in zip(lines, has, strict=True):
-        assert np.array_equal(shapely.get_coordinates(g), pts[off[k]:off[k + 1]])
-
-
 def test_batched_collision_polylines_do_not_depend_on_the_batch() -> None:
     """A target's polyline (built with many others at once) is the one it gets alone."""
     rng = np.random.default_rng(8)
