@@ -493,3 +493,122 @@ def polyline_distances(pts, offsets, cap, ex0, ey0, ex1, ey1, chunk_box, chunk_l
                         best = 0.0
                         break
         out[k] = best if best <= cap else _INF
+
+
+# -- intersections with polygons (the collision checker's B′) ---------------------------------
+@nb.njit(_f8(_f8, _f8, _f8, _f8, _f8, _f8), cache=True, nogil=True)
+def _orient(ax, ay, bx, by, cx, cy):
+    return (bx - ax) * (cy - ay) - (by - ay) * (cx - ax)
+
+
+@nb.njit(nb.boolean(_f8, _f8, _f8, _f8, _f8, _f8, _f8, _f8), cache=True, nogil=True)
+def _segments_meet(ax, ay, bx, by, cx, cy, dx, dy):
+    """Closed segments ab and cd share a point (orientation tests in floating point)."""
+    if max(ax, bx) < min(cx, dx) or min(ax, bx) > max(cx, dx) or \
+            max(ay, by) < min(cy, dy) or min(ay, by) > max(cy, dy):
+        return False
+    d1 = _orient(cx, cy, dx, dy, ax, ay)
+    d2 = _orient(cx, cy, dx, dy, bx, by)
+    d3 = _orient(ax, ay, bx, by, cx, cy)
+    d4 = _orient(ax, ay, bx, by, dx, dy)
+    if ((d1 > 0.0 and d2 < 0.0) or (d1 < 0.0 and d2 > 0.0)) and \
+            ((d3 > 0.0 and d4 < 0.0) or (d3 < 0.0 and d4 > 0.0)):
+        return True
+    # touching or collinear: an end point on the other segment (the boxes overlap)
+    if d1 == 0.0 and min(cx, dx) <= ax <= max(cx, dx) and min(cy, dy) <= ay <= max(cy, dy):
+        return True
+    if d2 == 0.0 and min(cx, dx) <= bx <= max(cx, dx) and min(cy, dy) <= by <= max(cy, dy):
+        return True
+    if d3 == 0.0 and min(ax, bx) <= cx <= max(ax, bx) and min(ay, by) <= cy <= max(ay, by):
+        return True
+    if d4 == 0.0 and min(ax, bx) <= dx <= max(ax, bx) and min(ay, by) <= dy <= max(ay, by):
+        return True
+    return False
+
+
+@nb.njit(nb.boolean(_f8, _f8, _F1, _F1, _F1, _F1, _I1, _I1, _f8, _f8, _i8), cache=True,
+         nogil=True)
+def _inside_rows(px, py, ex0, ey0, ex1, ey1, row_start, row_edge, gy0, cell, ny):
+    """p inside the polygons: crossing number of the ray from p towards +x, over the edges
+    registered in p's grid row (each edge once per row it spans). The parts must be disjoint
+    (one valid polygon or multipolygon); a point on a ring may fall either way."""
+    iy = int(math.floor((py - gy0) / cell))
+    if iy < 0 or iy >= ny:
+        return False
+    inside = False
+    for q in range(row_start[iy], row_start[iy + 1]):
+        e = row_edge[q]
+        y0 = ey0[e]
+        y1 = ey1[e]
+        if (y0 > py) != (y1 > py):
+            if px < ex0[e] + (py - y0) * (ex1[e] - ex0[e]) / (y1 - y0):
+                inside = not inside
+    return inside
+
+
+@nb.njit(nb.void(_F2, _I1, nb.types.Array(nb.boolean, 1, "C", readonly=True), _F1, _F1, _F1,
+                 _F1, _F2, _I1, _I1, _I1, _I1, _I1, _I1, _f8, _f8, _f8, _i8, _i8,
+                 nb.boolean[::1]), cache=True, nogil=True)
+def polyline_hits(pts, offsets, active, ex0, ey0, ex1, ey1, chunk_box, chunk_lo, chunk_hi,
+                  cell_start, cell_chunk, row_start, row_edge, gx0, gy0, cell, nx, ny, out):
+    """For each active polyline with >= 2 vertices: does it meet the (disjoint) polygons (a
+    segment meets a ring edge, or its first vertex is inside)? Sets out[k] = True where it
+    does (others untouched)."""
+    n = offsets.shape[0] - 1
+    for k in range(n):
+        if not active[k]:
+            continue
+        a = offsets[k]
+        b = offsets[k + 1]
+        if b - a < 2:
+            continue
+        hit = False
+        for m in range(a, b - 1):
+            px0 = pts[m, 0]
+            py0 = pts[m, 1]
+            px1 = pts[m + 1, 0]
+            py1 = pts[m + 1, 1]
+            lo_x = min(px0, px1)
+            hi_x = max(px0, px1)
+            lo_y = min(py0, py1)
+            hi_y = max(py0, py1)
+            cx0 = max(int(math.floor((lo_x - gx0) / cell)), 0)
+            cx1 = min(int(math.floor((hi_x - gx0) / cell)), nx - 1)
+            cy0 = max(int(math.floor((lo_y - gy0) / cell)), 0)
+            cy1 = min(int(math.floor((hi_y - gy0) / cell)), ny - 1)
+            for ix in range(cx0, cx1 + 1):
+                for iy in range(cy0, cy1 + 1):
+                    c = ix * ny + iy
+                    for q in range(cell_start[c], cell_start[c + 1]):
+                        ch = cell_chunk[q]
+                        if chunk_box[ch, 0] > hi_x or chunk_box[ch, 2] < lo_x or \
+                                chunk_box[ch, 1] > hi_y or chunk_box[ch, 3] < lo_y:
+                            continue
+                        for e in range(chunk_lo[ch], chunk_hi[ch]):
+                            if _segments_meet(px0, py0, px1, py1, ex0[e], ey0[e], ex1[e],
+                                              ey1[e]):
+                                hit = True
+                                break
+                        if hit:
+                            break
+                    if hit:
+                        break
+                if hit:
+                    break
+            if hit:
+                break
+        if not hit:
+            hit = _inside_rows(pts[a, 0], pts[a, 1], ex0, ey0, ex1, ey1, row_start, row_edge,
+                               gy0, cell, ny)
+        if hit:
+            out[k] = True
+
+
+@nb.njit(nb.void(_F2, _F1, _F1, _F1, _F1, _I1, _I1, _f8, _f8, _i8, nb.boolean[::1]),
+         cache=True, nogil=True)
+def points_inside(xy, ex0, ey0, ex1, ey1, row_start, row_edge, gy0, cell, ny, out):
+    """out[k] = True where point k is inside the (disjoint) polygons (`_inside_rows`)."""
+    for k in range(xy.shape[0]):
+        if _inside_rows(xy[k, 0], xy[k, 1], ex0, ey0, ex1, ey1, row_start, row_edge, gy0, cell,
+                        ny):
+            out[k] = True

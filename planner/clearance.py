@@ -100,6 +100,15 @@ class EdgeIndex:
         self.cell_chunk = np.ascontiguousarray(ch[order].astype(np.int64))
         self.cell_start = np.searchsorted(cid[order], np.arange(self.nx * self.ny + 1)).astype(
             np.int64)
+        # grid rows: every edge in each row its y-range spans (the inside test's ray)
+        r0 = np.floor((np.minimum(self.ey0, self.ey1) - y0) / self.cell).astype(np.int64)
+        r1 = np.floor((np.maximum(self.ey0, self.ey1) - y0) / self.cell).astype(np.int64)
+        span_r = r1 - r0 + 1
+        edge = np.repeat(np.arange(len(r0)), span_r)
+        row = r0[edge] + np.arange(len(edge)) - np.repeat(np.cumsum(span_r) - span_r, span_r)
+        order = np.argsort(row, kind="stable")
+        self.row_edge = np.ascontiguousarray(edge[order].astype(np.int64))
+        self.row_start = np.searchsorted(row[order], np.arange(self.ny + 1)).astype(np.int64)
 
     def distances(self, pts: NDArray[np.float64], offsets: NDArray[np.int64]
                   ) -> NDArray[np.float64]:
@@ -119,3 +128,26 @@ class EdgeIndex:
     def point_distances(self, xy: NDArray[np.float64]) -> NDArray[np.float64]:
         """`distances` of single points."""
         return self.distances(xy, np.arange(len(xy) + 1, dtype=np.int64))
+
+    def hits(self, pts: NDArray[np.float64], offsets: NDArray[np.int64],
+             active: NDArray[np.bool_], out: NDArray[np.bool_]) -> None:
+        """out[k] |= polyline k (active, >= 2 vertices) meets the polygons: a segment meets a
+        ring edge, or it lies inside (floating-point orientation tests: the answer can differ
+        from GEOS's exact one only for a curve within rounding error of touching). The
+        polygons must be disjoint (one valid polygon or multipolygon: a B′)."""
+        if len(offsets) < 2:
+            return
+        _kernels().polyline_hits(
+            np.ascontiguousarray(pts[:, :2], dtype=np.float64),
+            np.ascontiguousarray(offsets, dtype=np.int64), np.ascontiguousarray(active),
+            self.ex0, self.ey0, self.ex1, self.ey1, self.chunk_box, self.chunk_lo,
+            self.chunk_hi, self.cell_start, self.cell_chunk, self.row_start, self.row_edge,
+            self.gx0, self.gy0, self.cell, self.nx, self.ny, out)
+
+    def inside(self, xy: NDArray[np.float64], out: NDArray[np.bool_]) -> None:
+        """out[k] |= point k is inside the (disjoint) polygons (on a ring: either way)."""
+        if not len(xy):
+            return
+        _kernels().points_inside(np.ascontiguousarray(xy[:, :2], dtype=np.float64), self.ex0,
+                                 self.ey0, self.ex1, self.ey1, self.row_start, self.row_edge,
+                                 self.gy0, self.cell, self.ny, out)

@@ -57,6 +57,7 @@ import shapely
 from numpy.typing import NDArray
 
 from planner._jit import kernels as _kernels
+from planner.clearance import EdgeIndex
 from planner.types import PlannerParams, Pose2D
 
 _MARGIN_M = 0.015        # extra buffer distance (m): sampled-curve chord error + shrink + slack
@@ -261,15 +262,6 @@ def relief_region(params: PlannerParams, start: Pose2D, goal: Pose2D) -> shapely
 def collision_step_m(turn_radius_m: float, sagitta_m: float = 0.01) -> float:
     """Sampling step for collision checks of curves: chord sagitta step²/(8 r) ≤ sagitta_m."""
     return min(0.5, math.sqrt(8.0 * turn_radius_m * sagitta_m))
-
-
-def lines_from_points(points_xy: NDArray[np.float64], offsets: NDArray[np.int64]
-                      ) -> NDArray[np.object_]:
-    """Polylines from concatenated points: path i = points[offsets[i]:offsets[i+1]] (≥ 2 pts)."""
-    counts = np.diff(offsets)
-    idx = np.repeat(np.arange(len(counts)), counts)
-    lines: NDArray[np.object_] = shapely.linestrings(points_xy, indices=idx)
-    return lines
 
 
 @dataclass
@@ -763,12 +755,11 @@ class BoundsTest:
         return np.asarray(((xy >= self._lo) & (xy <= self._hi)).all(axis=1))
 
 
-# `CollisionChecker.inside`: up to this many refined groups, (point, group) candidate pairs come
-# from a numpy box test; beyond, from the STRtree (which needs point geometries)
-_INSIDE_BOX_GROUPS = 32
-# `CollisionChecker.free_polylines`: with every group refined and at most this many groups,
-# whole lines are tested against each B′ (no pieces, no tree)
-_WHOLE_LINE_GROUPS = 4
+# `CollisionChecker`: up to this many refined groups, lines and points are tested against each
+# refined B′ by its compiled edge index (planner/clearance.py; candidate (line, group) pairs
+# from a numpy box test); beyond, pieces and points go through an STRtree of the B′ polygons
+# to GEOS's prepared predicates
+_INDEX_GROUPS = 32
 
 
 class CollisionChecker:
@@ -797,6 +788,7 @@ class CollisionChecker:
         self._b_prime = np.full(obstacles.n_groups, None, dtype=object)   # prepared B′
         self._poly_tree: tuple[shapely.STRtree, NDArray[np.int64]] | None = None
         self._poly_boxes: NDArray[np.float64] | None = None
+        self._b_index: dict[int, EdgeIndex] = {}      # compiled edge index of a refined B′
         self.refinements = 0
         if refine_all:
             self.refine(list(range(obstacles.n_groups)))
@@ -831,60 +823,99 @@ class CollisionChecker:
         ok = np.ones(n_lines, dtype=bool)
         if self._aabb_tree is None:
             return ok
-        if self.obs.n_groups <= _WHOLE_LINE_GROUPS and self._refined.all():
-            return self._free_whole(points_xy, offsets, ok)
+        if np.count_nonzero(self._refined) <= _INDEX_GROUPS:
+            return self._free_indexed(points_xy, offsets, ok)
         pieces, owner = split_pieces(points_xy, offsets, self.piece_m)
         if not len(pieces):
             return ok
-        if self._refined.any():
-            tree, gids = self._refined_tree()
-            c = tree.query(pieces)
-            if c.shape[1]:
-                hit = shapely.intersects(self._b_prime[gids[c[1]]], pieces[c[0]])
-                ok[owner[c[0][hit]]] = False
+        tree, gids = self._refined_tree()
+        c = tree.query(pieces)
+        if c.shape[1]:
+            hit = shapely.intersects(self._b_prime[gids[c[1]]], pieces[c[0]])
+            ok[owner[c[0][hit]]] = False
         sel = np.flatnonzero(ok[owner])
         if not len(sel):
             return ok
-        group_of = self.obs.group_of
-        c = self._aabb_tree.query(pieces[sel])
-        c = c[:, ~self._refined[group_of[c[1]]]]
-        # the exact box test (GEOS takes its rectangle fast path: cheaper than the tree's
-        # predicate, which prepares every piece)
-        c = c[:, shapely.intersects(self.obs.aabb[c[1]], pieces[sel[c[0]]])]
-        if not c.shape[1]:
-            return ok
-        n_groups = self.obs.n_groups
-        pair = np.unique(sel[c[0]] * n_groups + group_of[c[1]])     # (piece, group)
-        piece, gid = pair // n_groups, pair % n_groups
-        self.refine(np.unique(gid))
-        hit = shapely.intersects(self._b_prime[gid], pieces[piece])
-        ok[owner[piece[hit]]] = False
+        pair = self._unrefined_pairs(pieces[sel])
+        if pair is not None:
+            piece, gid = pair
+            self.refine(np.unique(gid))
+            hit = shapely.intersects(self._b_prime[gid], pieces[sel][piece])
+            ok[owner[sel][piece[hit]]] = False
         return ok
 
-    def _free_whole(self, points_xy: NDArray[np.float64], offsets: NDArray[np.int64],
-                    ok: NDArray[np.bool_]) -> NDArray[np.bool_]:
-        """free_polylines when every group is refined and there are few of them (the RobotX
-        maps: one group): each polyline whole against each B′ whose box its box meets. Cutting
-        lines into pieces only tightens the envelopes for a tree of many polygons; the
-        predicate over the pieces is the predicate over the line (the same segments)."""
+    def _unrefined_pairs(self, pieces: NDArray[np.object_]
+                         ) -> tuple[NDArray[np.int64], NDArray[np.int64]] | None:
+        """(piece, group) pairs of the pieces that meet an AABB of an unrefined group (the
+        exact box test: GEOS takes its rectangle fast path, cheaper than the tree's predicate,
+        which prepares every piece), de-duplicated; None if there are none."""
+        group_of = self.obs.group_of
+        assert self._aabb_tree is not None            # (free_polylines returns before)
+        c = self._aabb_tree.query(pieces)
+        c = c[:, ~self._refined[group_of[c[1]]]]
+        c = c[:, shapely.intersects(self.obs.aabb[c[1]], pieces[c[0]])]
+        if not c.shape[1]:
+            return None
+        n_groups = self.obs.n_groups
+        pair = np.unique(c[0] * n_groups + group_of[c[1]])
+        return pair // n_groups, pair % n_groups
+
+    def _index(self, g: int) -> EdgeIndex:
+        idx = self._b_index.get(g)
+        if idx is None:
+            idx = self._b_index[g] = EdgeIndex(np.array([self._b_prime[g]], dtype=object), 0.0)
+        return idx
+
+    def _free_indexed(self, points_xy: NDArray[np.float64], offsets: NDArray[np.int64],
+                      ok: NDArray[np.bool_]) -> NDArray[np.bool_]:
+        """free_polylines with few refined groups: every line whole against each refined B′
+        whose box its box meets, by the compiled edge index (no pieces, no tree); then the
+        lines still free go to the AABBs of the unrefined groups, the groups they meet are
+        refined and those lines tested against them the same way. The same segments as the
+        GEOS path; only a line within rounding error of touching B′ could get another
+        answer."""
         counts = np.diff(offsets)
-        idx = np.flatnonzero(counts >= 2)            # a single point has no segment to check
-        if not len(idx):
+        seg = counts >= 2                            # a single point has no segment to check
+        if not seg.any():
             return ok
-        sel = np.repeat(counts >= 2, counts)
-        sub_off = np.concatenate([[0], np.cumsum(counts[idx])])
-        pts = points_xy[sel]
-        lines = lines_from_points(pts, sub_off)
-        lo = np.minimum.reduceat(pts, sub_off[:-1], axis=0)
-        hi = np.maximum.reduceat(pts, sub_off[:-1], axis=0)
-        _, gids = self._refined_tree()
-        for g, (x0, y0, x1, y1) in zip(gids.tolist(), self._refined_boxes().tolist(),
-                                       strict=True):
-            near = np.flatnonzero((hi[:, 0] >= x0) & (lo[:, 0] <= x1)
-                                  & (hi[:, 1] >= y0) & (lo[:, 1] <= y1) & ok[idx])
-            if len(near):
-                hit = shapely.intersects(self._b_prime[g], lines[near])
-                ok[idx[near[hit]]] = False
+        x, y = points_xy[:, 0], points_xy[:, 1]
+        first = np.minimum(offsets[:-1], max(len(points_xy) - 1, 0))
+        lo_x, hi_x = np.minimum.reduceat(x, first), np.maximum.reduceat(x, first)
+        lo_y, hi_y = np.minimum.reduceat(y, first), np.maximum.reduceat(y, first)
+        hit = np.zeros(len(ok), dtype=bool)
+
+        def test(gids: list[int], lines: NDArray[np.bool_]) -> None:
+            boxes = shapely.bounds(self._b_prime[gids]).reshape(-1, 4)
+            for g, (x0, y0, x1, y1) in zip(gids, boxes.tolist(), strict=True):
+                near = lines & ~hit & (hi_x >= x0) & (lo_x <= x1) & (hi_y >= y0) & (lo_y <= y1)
+                if near.any():
+                    self._index(g).hits(points_xy, offsets, near, hit)
+
+        refined = np.flatnonzero(self._refined).tolist()
+        if refined:
+            test(refined, seg)
+        ok &= ~hit
+        if self._refined.all():
+            return ok
+        sel = np.flatnonzero(ok & seg)
+        if not len(sel):
+            return ok
+        sub_cnt = counts[sel]
+        rows = np.repeat(offsets[sel], sub_cnt) + np.arange(int(sub_cnt.sum())) - np.repeat(
+            np.cumsum(sub_cnt) - sub_cnt, sub_cnt)
+        sub_off = np.concatenate([[0], np.cumsum(sub_cnt)])
+        pieces, owner = split_pieces(points_xy[rows], sub_off, self.piece_m)
+        pair = self._unrefined_pairs(pieces)
+        if pair is None:
+            return ok
+        owner = sel[owner]
+        piece, gid = pair
+        self.refine(np.unique(gid))
+        for g in np.unique(gid).tolist():
+            lines = np.zeros(len(ok), dtype=bool)
+            lines[owner[piece[gid == g]]] = True
+            test([g], lines)
+        ok &= ~hit
         return ok
 
     def inside(self, xy: NDArray[np.float64]) -> NDArray[np.bool_]:
@@ -895,15 +926,19 @@ class CollisionChecker:
         if not len(xy) or not self._refined.any():
             return out
         tree, gids = self._refined_tree()
-        if len(gids) <= _INSIDE_BOX_GROUPS:
-            # (point, group) pairs by the groups' boxes in numpy: cheaper than making point
-            # geometries for the tree when few groups are refined (the RobotX maps: one)
+        if len(gids) <= _INDEX_GROUPS:
+            # by each refined B′'s compiled edge index, for the points in its box (the RobotX
+            # maps: one group); a point on ∂B′ may fall either way
             box = self._refined_boxes()
-            x, y = xy[:, 0:1], xy[:, 1:2]
-            pt, gi = np.nonzero((x >= box[:, 0]) & (x <= box[:, 2])
-                                & (y >= box[:, 1]) & (y <= box[:, 3]))
-        else:
-            pt, gi = tree.query(shapely.points(xy))
+            x, y = xy[:, 0], xy[:, 1]
+            for g, (x0, y0, x1, y1) in zip(gids.tolist(), box.tolist(), strict=True):
+                near = np.flatnonzero((x >= x0) & (x <= x1) & (y >= y0) & (y <= y1) & ~out)
+                if len(near):
+                    sub = np.zeros(len(near), dtype=bool)
+                    self._index(g).inside(xy[near], sub)
+                    out[near[sub]] = True
+            return out
+        pt, gi = tree.query(shapely.points(xy))
         if len(pt):
             hit = shapely.contains_xy(self._b_prime[gids[gi]], xy[pt, 0], xy[pt, 1])
             out[pt[hit]] = True

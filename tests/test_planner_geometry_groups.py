@@ -274,17 +274,17 @@ def test_checker_matches_brute_force_and_refines_only_what_it_meets() -> None:
 
 
 def test_checker_on_few_groups_tests_whole_lines_like_the_brute_force() -> None:
-    """With every group refined and at most _WHOLE_LINE_GROUPS of them (the RobotX field map:
-    one), free_polylines tests whole lines (no pieces, no tree): the same answers as the
+    """With at most _INDEX_GROUPS refined groups (the RobotX field map: one), free_polylines
+    tests whole lines by the B′ edge indices (no pieces, no tree): the same answers as the
     brute force, before and after the groups are refined."""
     sc = load_scenario(str(LEGS / "field_leg3.json"))
     obs = Obstacles(list(sc.obstacles), sc.params, sc.start, sc.goal)
-    assert 1 <= obs.n_groups <= geometry._WHOLE_LINE_GROUPS
+    assert 1 <= obs.n_groups <= geometry._INDEX_GROUPS
     pts, off, _, ref = random_curves_and_brute_force(obs, sc.bounds, 600, seed=9,
                                                       max_seg_m=25.0)
     assert 0.05 < ref.mean() < 0.95
     lazy = CollisionChecker(obs, refine_all=False, bounds=sc.bounds)
-    for _ in range(2):                  # first call refines (pieces), the second whole lines
+    for _ in range(2):                  # the first call refines, the second has all refined
         np.testing.assert_array_equal(lazy.free_polylines(pts, off), ref)
     assert lazy._refined.all()
     batch = CollisionChecker(obs, refine_all=True, bounds=sc.bounds)
@@ -386,7 +386,7 @@ def test_checker_inside_is_the_interior_of_refined_b_prime() -> None:
         ref = shapely.contains_xy(bp, xy[:, 0], xy[:, 1])
         assert ref.sum() > 20
         np.testing.assert_array_equal(chk.inside(xy), ref)
-    assert len(done) > geometry._INSIDE_BOX_GROUPS
+    assert len(done) > geometry._INDEX_GROUPS
 
 
 def test_probed_dubins_checks_equal_the_full_check() -> None:
