@@ -612,3 +612,148 @@ def points_inside(xy, ex0, ey0, ex1, ey1, row_start, row_edge, gy0, cell, ny, ou
         if _inside_rows(xy[k, 0], xy[k, 1], ex0, ey0, ex1, ey1, row_start, row_edge, gy0, cell,
                         ny):
             out[k] = True
+
+
+_A1 = _f8[::1]
+_L1 = _i8[::1]
+
+
+@nb.njit(nb.types.Tuple((_A1, _A1, _A1, _A1, _L1, _L1, _f8[:, ::1], _L1, _L1, _f8[:, ::1], _L1,
+                         _L1, _L1, _L1, _f8, _f8, _f8, _i8, _i8))(
+    _F2, _I1, _I1, _i8, _f8, _i8, _i8), cache=True, nogil=True)
+def index_build(xy, ring_of, ring_part, n_parts, cap, chunk, max_cells):
+    """planner.clearance.EdgeIndex from the rings' coordinates (xy, ring id of each vertex,
+    part id of each ring; rings closed): edges, chunks of <= `chunk` consecutive edges of one
+    ring with their boxes, the parts' edge ranges and boxes, the uniform grid of chunks (CSR
+    over cells) and the grid rows of edges (CSR over rows)."""
+    nv = xy.shape[0]
+    ne = 0
+    for i in range(nv - 1):
+        if ring_of[i + 1] == ring_of[i]:
+            ne += 1
+    ex0 = np.empty(ne)
+    ey0 = np.empty(ne)
+    ex1 = np.empty(ne)
+    ey1 = np.empty(ne)
+    part_lo = np.zeros(n_parts, dtype=np.int64)
+    part_hi = np.zeros(n_parts, dtype=np.int64)
+    part_box = np.empty((n_parts, 4))
+    for p in range(n_parts):
+        part_box[p, 0] = _INF
+        part_box[p, 1] = _INF
+        part_box[p, 2] = -_INF
+        part_box[p, 3] = -_INF
+    lo = np.empty(ne + 1, dtype=np.int64)
+    n_ch = 0
+    e = 0
+    k_in = 0
+    prev_ring = -1
+    seen = np.zeros(n_parts, dtype=np.bool_)
+    for i in range(nv - 1):
+        r = ring_of[i]
+        if ring_of[i + 1] != r:
+            continue
+        if r != prev_ring:
+            k_in = 0
+            prev_ring = r
+        if k_in % chunk == 0:
+            lo[n_ch] = e
+            n_ch += 1
+        k_in += 1
+        ex0[e] = xy[i, 0]
+        ey0[e] = xy[i, 1]
+        ex1[e] = xy[i + 1, 0]
+        ey1[e] = xy[i + 1, 1]
+        p = ring_part[r]
+        if not seen[p]:
+            seen[p] = True
+            part_lo[p] = e
+        part_hi[p] = e + 1
+        for x, y in ((xy[i, 0], xy[i, 1]), (xy[i + 1, 0], xy[i + 1, 1])):
+            if x < part_box[p, 0]:
+                part_box[p, 0] = x
+            if y < part_box[p, 1]:
+                part_box[p, 1] = y
+            if x > part_box[p, 2]:
+                part_box[p, 2] = x
+            if y > part_box[p, 3]:
+                part_box[p, 3] = y
+        e += 1
+    chunk_lo = lo[:n_ch].copy()
+    chunk_hi = np.empty(n_ch, dtype=np.int64)
+    chunk_box = np.empty((n_ch, 4))
+    x0 = _INF
+    y0 = _INF
+    x1 = -_INF
+    y1 = -_INF
+    for c in range(n_ch):
+        chunk_hi[c] = lo[c + 1] if c + 1 < n_ch else ne
+        bx0 = _INF
+        by0 = _INF
+        bx1 = -_INF
+        by1 = -_INF
+        for j in range(chunk_lo[c], chunk_hi[c]):
+            bx0 = min(bx0, ex0[j], ex1[j])
+            by0 = min(by0, ey0[j], ey1[j])
+            bx1 = max(bx1, ex0[j], ex1[j])
+            by1 = max(by1, ey0[j], ey1[j])
+        chunk_box[c, 0] = bx0
+        chunk_box[c, 1] = by0
+        chunk_box[c, 2] = bx1
+        chunk_box[c, 3] = by1
+        x0 = min(x0, bx0)
+        y0 = min(y0, by0)
+        x1 = max(x1, bx1)
+        y1 = max(y1, by1)
+    if n_ch == 0:
+        x0 = 0.0
+        y0 = 0.0
+        x1 = 1.0
+        y1 = 1.0
+    span = max(x1 - x0, y1 - y0, 1e-9)
+    cell = max(cap, 1.0, span / max_cells)
+    nx = int(math.floor((x1 - x0) / cell)) + 1
+    ny = int(math.floor((y1 - y0) / cell)) + 1
+    # chunks per cell (two passes: counts, then fill)
+    cell_start = np.zeros(nx * ny + 1, dtype=np.int64)
+    for c in range(n_ch):
+        ix0 = int(math.floor((chunk_box[c, 0] - x0) / cell))
+        ix1 = int(math.floor((chunk_box[c, 2] - x0) / cell))
+        iy0 = int(math.floor((chunk_box[c, 1] - y0) / cell))
+        iy1 = int(math.floor((chunk_box[c, 3] - y0) / cell))
+        for ix in range(ix0, ix1 + 1):
+            for iy in range(iy0, iy1 + 1):
+                cell_start[ix * ny + iy + 1] += 1
+    for c in range(nx * ny):
+        cell_start[c + 1] += cell_start[c]
+    fill = cell_start[:-1].copy()
+    cell_chunk = np.empty(cell_start[nx * ny], dtype=np.int64)
+    for c in range(n_ch):
+        ix0 = int(math.floor((chunk_box[c, 0] - x0) / cell))
+        ix1 = int(math.floor((chunk_box[c, 2] - x0) / cell))
+        iy0 = int(math.floor((chunk_box[c, 1] - y0) / cell))
+        iy1 = int(math.floor((chunk_box[c, 3] - y0) / cell))
+        for ix in range(ix0, ix1 + 1):
+            for iy in range(iy0, iy1 + 1):
+                q = ix * ny + iy
+                cell_chunk[fill[q]] = c
+                fill[q] += 1
+    # edges per grid row
+    row_start = np.zeros(ny + 1, dtype=np.int64)
+    for j in range(ne):
+        r0 = int(math.floor((min(ey0[j], ey1[j]) - y0) / cell))
+        r1 = int(math.floor((max(ey0[j], ey1[j]) - y0) / cell))
+        for r in range(r0, r1 + 1):
+            row_start[r + 1] += 1
+    for r in range(ny):
+        row_start[r + 1] += row_start[r]
+    rfill = row_start[:-1].copy()
+    row_edge = np.empty(row_start[ny], dtype=np.int64)
+    for j in range(ne):
+        r0 = int(math.floor((min(ey0[j], ey1[j]) - y0) / cell))
+        r1 = int(math.floor((max(ey0[j], ey1[j]) - y0) / cell))
+        for r in range(r0, r1 + 1):
+            row_edge[rfill[r]] = j
+            rfill[r] += 1
+    return (ex0, ey0, ex1, ey1, part_lo, part_hi, part_box, chunk_lo, chunk_hi, chunk_box,
+            cell_start, cell_chunk, row_start, row_edge, x0, y0, cell, nx, ny)

@@ -236,6 +236,14 @@ class VVPlanner:
         # the worker of the map's long builds (obstacle set, V′ pieces), planner.geometry
         self._builds = Builds()
 
+    def _smoother_index(self) -> EdgeIndex:
+        """The outlines' edge index for the smoother (planner/clearance.py), made at the first
+        query that asks and kept for the map's next ones."""
+        if self._edge_index is None:
+            self._edge_index = EdgeIndex(np.asarray(self._outlines, dtype=object),
+                                         clearance_cap_m(self.params))
+        return self._edge_index
+
     def wait_builds(self) -> None:
         """Wait for the builds a query left running when its termination condition fired
         (planner.geometry.Builds; the next query on this planner waits for them first).
@@ -368,11 +376,8 @@ class _Query:
         pl = self.pl
         # the smoother (and the quick route) need only the outlines and the operating area:
         # the quick route runs before the buffers and groups are built
-        outlines = np.asarray(pl._outlines, dtype=object)
-        if pl._edge_index is None and len(outlines):
-            # the outlines' edge index (planner/clearance.py), kept for the map's next queries
-            pl._edge_index = EdgeIndex(outlines, clearance_cap_m(p))
-        self.smoother = Smoother(outlines, p, BoundsTest(pl.bounds), pl._edge_index)
+        self.smoother = Smoother(np.asarray(pl._outlines, dtype=object), p,
+                                 BoundsTest(pl.bounds), pl._smoother_index)
         # invalid terminals are answered before the obstacle set is built (same test as
         # `_run_query`'s, on the outlines' STRtree)
         if not self._valid(self.start):

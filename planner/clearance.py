@@ -17,8 +17,6 @@ the polygon parts' boxes for the inside test.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import shapely
 from numpy.typing import NDArray
@@ -36,79 +34,14 @@ class EdgeIndex:
             np.empty(0, dtype=object)
         rings, ring_part = shapely.get_rings(parts, return_index=True)
         xy, ring_of = shapely.get_coordinates(rings, return_index=True)
-        # edges: consecutive vertices of one ring (rings are closed)
-        same = ring_of[1:] == ring_of[:-1]
-        a = np.flatnonzero(same)
-        self.ex0 = np.ascontiguousarray(xy[a, 0])
-        self.ey0 = np.ascontiguousarray(xy[a, 1])
-        self.ex1 = np.ascontiguousarray(xy[a + 1, 0])
-        self.ey1 = np.ascontiguousarray(xy[a + 1, 1])
-        edge_ring = ring_of[a]
-        edge_part = ring_part[edge_ring] if len(a) else np.empty(0, np.int64)
-        n_parts = len(parts)
-        # the edges of a part are contiguous (rings come part by part)
-        self.part_lo = np.searchsorted(edge_part, np.arange(n_parts)).astype(np.int64)
-        self.part_hi = np.searchsorted(edge_part, np.arange(n_parts), side="right").astype(
-            np.int64)
-        self.part_box = np.ascontiguousarray(shapely.bounds(parts).reshape(-1, 4)) \
-            if n_parts else np.empty((0, 4))
-        # chunks of <= _CHUNK consecutive edges of one ring
-        if len(a):
-            ring_first = np.r_[True, edge_ring[1:] != edge_ring[:-1]]
-            start = np.flatnonzero(ring_first)
-            k_in = np.arange(len(a)) - np.repeat(start, np.diff(np.r_[start, len(a)]))
-            new_chunk = ring_first | (k_in % _CHUNK == 0)
-            lo = np.flatnonzero(new_chunk)
-            hi = np.r_[lo[1:], len(a)]
-            bx0 = np.minimum(self.ex0, self.ex1)
-            bx1 = np.maximum(self.ex0, self.ex1)
-            by0 = np.minimum(self.ey0, self.ey1)
-            by1 = np.maximum(self.ey0, self.ey1)
-            box = np.stack([np.minimum.reduceat(bx0, lo), np.minimum.reduceat(by0, lo),
-                            np.maximum.reduceat(bx1, lo), np.maximum.reduceat(by1, lo)],
-                           axis=1)
-        else:
-            lo = hi = np.empty(0, np.int64)
-            box = np.empty((0, 4))
-        self.chunk_lo = lo.astype(np.int64)
-        self.chunk_hi = hi.astype(np.int64)
-        self.chunk_box = np.ascontiguousarray(box)
-        # uniform grid over the chunk boxes
-        if len(box):
-            x0, y0 = float(box[:, 0].min()), float(box[:, 1].min())
-            x1, y1 = float(box[:, 2].max()), float(box[:, 3].max())
-        else:
-            x0 = y0 = 0.0
-            x1 = y1 = 1.0
-        span = max(x1 - x0, y1 - y0, 1e-9)
-        self.cell = max(self.cap, 1.0, span / _MAX_CELLS)
-        self.gx0, self.gy0 = x0, y0
-        self.nx = int(math.floor((x1 - x0) / self.cell)) + 1
-        self.ny = int(math.floor((y1 - y0) / self.cell)) + 1
-        ix0 = np.floor((box[:, 0] - x0) / self.cell).astype(np.int64)
-        ix1 = np.floor((box[:, 2] - x0) / self.cell).astype(np.int64)
-        iy0 = np.floor((box[:, 1] - y0) / self.cell).astype(np.int64)
-        iy1 = np.floor((box[:, 3] - y0) / self.cell).astype(np.int64)
-        wx, wy = ix1 - ix0 + 1, iy1 - iy0 + 1
-        per = wx * wy
-        ch = np.repeat(np.arange(len(box)), per)
-        j = np.arange(len(ch)) - np.repeat(np.cumsum(per) - per, per)
-        cx = ix0[ch] + j // wy[ch]
-        cy = iy0[ch] + j % wy[ch]
-        cid = cx * self.ny + cy
-        order = np.argsort(cid, kind="stable")
-        self.cell_chunk = np.ascontiguousarray(ch[order].astype(np.int64))
-        self.cell_start = np.searchsorted(cid[order], np.arange(self.nx * self.ny + 1)).astype(
-            np.int64)
-        # grid rows: every edge in each row its y-range spans (the inside test's ray)
-        r0 = np.floor((np.minimum(self.ey0, self.ey1) - y0) / self.cell).astype(np.int64)
-        r1 = np.floor((np.maximum(self.ey0, self.ey1) - y0) / self.cell).astype(np.int64)
-        span_r = r1 - r0 + 1
-        edge = np.repeat(np.arange(len(r0)), span_r)
-        row = r0[edge] + np.arange(len(edge)) - np.repeat(np.cumsum(span_r) - span_r, span_r)
-        order = np.argsort(row, kind="stable")
-        self.row_edge = np.ascontiguousarray(edge[order].astype(np.int64))
-        self.row_start = np.searchsorted(row[order], np.arange(self.ny + 1)).astype(np.int64)
+        (self.ex0, self.ey0, self.ex1, self.ey1, self.part_lo, self.part_hi, self.part_box,
+         self.chunk_lo, self.chunk_hi, self.chunk_box, self.cell_start, self.cell_chunk,
+         self.row_start, self.row_edge, self.gx0, self.gy0, self.cell, self.nx,
+         self.ny) = _kernels().index_build(
+            np.ascontiguousarray(xy, dtype=np.float64),
+            np.ascontiguousarray(ring_of, dtype=np.int64),
+            np.ascontiguousarray(ring_part, dtype=np.int64), len(parts), self.cap, _CHUNK,
+            _MAX_CELLS)
 
     def distances(self, pts: NDArray[np.float64], offsets: NDArray[np.int64]
                   ) -> NDArray[np.float64]:

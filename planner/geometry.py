@@ -755,10 +755,10 @@ class BoundsTest:
         return np.asarray(((xy >= self._lo) & (xy <= self._hi)).all(axis=1))
 
 
-# `CollisionChecker`: up to this many refined groups, lines and points are tested against each
-# refined B′ by its compiled edge index (planner/clearance.py; candidate (line, group) pairs
-# from a numpy box test); beyond, pieces and points go through an STRtree of the B′ polygons
-# to GEOS's prepared predicates
+# `CollisionChecker`: with every group refined and at most this many groups (the RobotX field
+# after its first leg), lines and points are tested against each B′ by its compiled edge index
+# (planner/clearance.py; candidate (line, group) pairs from a numpy box test); otherwise pieces
+# and points go through an STRtree of the B′ polygons to GEOS's prepared predicates
 _INDEX_GROUPS = 32
 
 
@@ -823,7 +823,7 @@ class CollisionChecker:
         ok = np.ones(n_lines, dtype=bool)
         if self._aabb_tree is None:
             return ok
-        if np.count_nonzero(self._refined) <= _INDEX_GROUPS:
+        if self._indexed():
             return self._free_indexed(points_xy, offsets, ok)
         pieces, owner = split_pieces(points_xy, offsets, self.piece_m)
         if not len(pieces):
@@ -860,6 +860,12 @@ class CollisionChecker:
         pair = np.unique(c[0] * n_groups + group_of[c[1]])
         return pair // n_groups, pair % n_groups
 
+    def _indexed(self) -> bool:
+        """Lines and points go to the B′ edge indices (else: pieces, trees and GEOS) once every
+        group is refined and there are at most `_INDEX_GROUPS` (measured: on a map still being
+        refined, the dock, the per-group indices and the AABB stage cost more than they save)."""
+        return self.obs.n_groups <= _INDEX_GROUPS and bool(self._refined.all())
+
     def _index(self, g: int) -> EdgeIndex:
         idx = self._b_index.get(g)
         if idx is None:
@@ -868,12 +874,10 @@ class CollisionChecker:
 
     def _free_indexed(self, points_xy: NDArray[np.float64], offsets: NDArray[np.int64],
                       ok: NDArray[np.bool_]) -> NDArray[np.bool_]:
-        """free_polylines with few refined groups: every line whole against each refined B′
-        whose box its box meets, by the compiled edge index (no pieces, no tree); then the
-        lines still free go to the AABBs of the unrefined groups, the groups they meet are
-        refined and those lines tested against them the same way. The same segments as the
-        GEOS path; only a line within rounding error of touching B′ could get another
-        answer."""
+        """free_polylines with every group refined and few groups (`_indexed`): every line
+        whole against each B′ whose box its box meets, by the compiled edge index (no pieces,
+        no tree). The same segments as the GEOS path; only a line within rounding error of
+        touching B′ could get another answer."""
         counts = np.diff(offsets)
         seg = counts >= 2                            # a single point has no segment to check
         if not seg.any():
@@ -883,38 +887,12 @@ class CollisionChecker:
         lo_x, hi_x = np.minimum.reduceat(x, first), np.maximum.reduceat(x, first)
         lo_y, hi_y = np.minimum.reduceat(y, first), np.maximum.reduceat(y, first)
         hit = np.zeros(len(ok), dtype=bool)
-
-        def test(gids: list[int], lines: NDArray[np.bool_]) -> None:
-            boxes = shapely.bounds(self._b_prime[gids]).reshape(-1, 4)
-            for g, (x0, y0, x1, y1) in zip(gids, boxes.tolist(), strict=True):
-                near = lines & ~hit & (hi_x >= x0) & (lo_x <= x1) & (hi_y >= y0) & (lo_y <= y1)
-                if near.any():
-                    self._index(g).hits(points_xy, offsets, near, hit)
-
-        refined = np.flatnonzero(self._refined).tolist()
-        if refined:
-            test(refined, seg)
-        ok &= ~hit
-        if self._refined.all():
-            return ok
-        sel = np.flatnonzero(ok & seg)
-        if not len(sel):
-            return ok
-        sub_cnt = counts[sel]
-        rows = np.repeat(offsets[sel], sub_cnt) + np.arange(int(sub_cnt.sum())) - np.repeat(
-            np.cumsum(sub_cnt) - sub_cnt, sub_cnt)
-        sub_off = np.concatenate([[0], np.cumsum(sub_cnt)])
-        pieces, owner = split_pieces(points_xy[rows], sub_off, self.piece_m)
-        pair = self._unrefined_pairs(pieces)
-        if pair is None:
-            return ok
-        owner = sel[owner]
-        piece, gid = pair
-        self.refine(np.unique(gid))
-        for g in np.unique(gid).tolist():
-            lines = np.zeros(len(ok), dtype=bool)
-            lines[owner[piece[gid == g]]] = True
-            test([g], lines)
+        _, gids = self._refined_tree()
+        for g, (x0, y0, x1, y1) in zip(gids.tolist(), self._refined_boxes().tolist(),
+                                       strict=True):
+            near = seg & ~hit & (hi_x >= x0) & (lo_x <= x1) & (hi_y >= y0) & (lo_y <= y1)
+            if near.any():
+                self._index(g).hits(points_xy, offsets, near, hit)
         ok &= ~hit
         return ok
 
@@ -926,9 +904,9 @@ class CollisionChecker:
         if not len(xy) or not self._refined.any():
             return out
         tree, gids = self._refined_tree()
-        if len(gids) <= _INDEX_GROUPS:
-            # by each refined B′'s compiled edge index, for the points in its box (the RobotX
-            # maps: one group); a point on ∂B′ may fall either way
+        if self._indexed():
+            # by each B′'s compiled edge index, for the points in its box (the RobotX field:
+            # one group); a point on ∂B′ may fall either way
             box = self._refined_boxes()
             x, y = xy[:, 0], xy[:, 1]
             for g, (x0, y0, x1, y1) in zip(gids.tolist(), box.tolist(), strict=True):

@@ -151,20 +151,28 @@ class _Fan:
 class Smoother:
     def __init__(self, polys: NDArray[np.object_], params: PlannerParams,
                  in_bounds: Callable[[NDArray[np.float64]], NDArray[np.bool_]],
-                 index: EdgeIndex | None = None) -> None:
-        """index: the polygons' EdgeIndex for cap `clearance_cap_m(params)` (built here
-        if not given; a planner keeps one per map)."""
+                 index: Callable[[], EdgeIndex] | None = None) -> None:
+        """index: gives the polygons' EdgeIndex for cap `clearance_cap_m(params)` (a planner
+        keeps one per map); called at the first clearance question (~3 ms at 2000 objects:
+        a query that never smooths does not pay it). Without it the index is built here."""
         self.polys = polys
         self.tree = shapely.STRtree(polys) if len(polys) else None
-        if index is None and len(polys):
-            index = EdgeIndex(polys, clearance_cap_m(params))
-        self.index = index if len(polys) else None
+        self._index_of = index
+        self._index: EdgeIndex | None = None
         self.p = params
         self.r = params.turn_radius_m
         self.step = collision_step_m(self.r)
         self.in_bounds = in_bounds
         self._loc_key: NDArray[np.float64] | None = None
         self._loc: NDArray[np.float64] = np.empty(0)
+
+    @property
+    def index(self) -> EdgeIndex | None:
+        """The obstacles' EdgeIndex (None without obstacles), made on first use."""
+        if self._index is None and len(self.polys):
+            self._index = self._index_of() if self._index_of is not None else \
+                EdgeIndex(self.polys, clearance_cap_m(self.p))
+        return self._index
 
     # -- clearance ------------------------------------------------------------------------
     def _clear_points(self, xy: NDArray[np.float64]) -> NDArray[np.float64]:
