@@ -463,8 +463,9 @@ class _Query:
         cancel = self._smoothing_cancel() or _never
 
         sm: SmoothResult | None = None
-        route = grid_route(self.smoother.polys, self.smoother.tree, self.p, self.start,
-                           self.goal, self.pl.bounds, cancel, self.smoother.in_bounds)
+        sm_ = self.smoother
+        route = grid_route(sm_.polys, sm_.tree, self.p, self.start, self.goal, self.pl.bounds,
+                           cancel, sm_.in_bounds, index=lambda: sm_.index)
         if route is not None and not cancel():
             if route.poses is not None:
                 sm = self.smoother.through(route.poses)

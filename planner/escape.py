@@ -37,7 +37,8 @@ import math
 import numpy as np
 import shapely
 
-from planner.geometry import Obstacles, collision_step_m, dubins_polylines, split_pieces
+from planner.clearance import EdgeIndex
+from planner.geometry import Obstacles, collision_step_m, dubins_polylines
 from planner.types import Pose2D
 
 _GRIDS_RAD = tuple(math.radians(d) for d in (1.0, 0.25, 0.1))   # coarse → fine
@@ -115,14 +116,11 @@ def _free(obs: Obstacles, p: Pose2D, turn_radius_m: float,
         polys = [shapely.intersection(obs.group(int(g)).b_prime, box).buffer(-extra)
                  for g in gids]
         polys = [q for q in polys if not q.is_empty]
-        if polys:
-            # each (large) polygon prepared once, tested against all pieces: an STRtree
-            # query with a predicate would prepare every piece and test it against the
-            # polygon unprepared
-            pieces, owner = split_pieces(pts, off, 5.0)
-            for q in polys:
-                shapely.prepare(q)
-                blocked[np.unique(owner[shapely.intersects(q, pieces)])] = True
+        # each polygon's compiled edge index (planner/clearance.py) against the whole
+        # polylines still free: the same segments as GEOS's intersects (an answer can differ
+        # only for a motion within rounding error of touching)
+        for q in polys:
+            EdgeIndex(np.array([q], dtype=object), 0.0).hits(pts, off, ~blocked, blocked)
     return ~blocked
 
 

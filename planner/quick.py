@@ -51,6 +51,7 @@ from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
 from planner import dubins
+from planner.clearance import EdgeIndex
 from planner.geometry import collision_step_m, dubins_polylines
 from planner.types import PlannerParams, Pose2D
 
@@ -70,7 +71,7 @@ _PIECE_STEP_M = 0.5      # sample spacing of the raw pieces (the smoother's wayp
 _NBR = np.array([(1, 0), (-1, 0), (0, 1), (0, -1), (1, 1), (1, -1), (-1, 1), (-1, -1)])
 
 
-def _lead(grid: _Grid, free: NDArray[np.bool_], tree: shapely.STRtree | None,
+def _lead(grid: _Grid, free: NDArray[np.bool_], dist: _Distances,
           p: NDArray[np.float64], u: NDArray[np.float64], r: float, d_need: float
           ) -> NDArray[np.float64]:
     """The lead point of a terminal p (u: the direction to leave it in): the nearest of
@@ -81,7 +82,7 @@ def _lead(grid: _Grid, free: NDArray[np.bool_], tree: shapely.STRtree | None,
     for k in (1.0, 2.0, 3.0, 4.0, 6.0):
         q = p + _LEAD_R * k * r * u
         ij = grid.cell(q)
-        if not grid.inside(ij) or not _clear_segment(tree, p, q, d_need):
+        if not grid.inside(ij) or not dist.segment_clear(p, q, d_need):
             break
         best = q
         if free[ij]:
@@ -89,18 +90,57 @@ def _lead(grid: _Grid, free: NDArray[np.bool_], tree: shapely.STRtree | None,
     return best
 
 
-def _clearance(tree: shapely.STRtree, geoms: NDArray[np.object_], cap_m: float
-               ) -> NDArray[np.float64]:
-    """min(cap_m, exact distance of each geometry to the nearest obstacle of `tree`)."""
-    out = np.full(len(geoms), cap_m)
-    g, o = tree.query(geoms, predicate="dwithin", distance=cap_m)
-    if len(g):
-        np.minimum.at(out, g, shapely.distance(geoms[g], tree.geometries[o]))
-    return out
+class _Distances:
+    """Exact distances to the obstacles (GEOS's values): from the smoother's EdgeIndex
+    (planner/clearance.py) when there is one and the cap is within its own, else GEOS's
+    queries on the outlines' STRtree."""
+
+    def __init__(self, tree: shapely.STRtree | None,
+                 index: Callable[[], EdgeIndex | None] | None) -> None:
+        self.tree = tree
+        self._index_of = index
+
+    def _index(self, cap_m: float) -> EdgeIndex | None:
+        idx = self._index_of() if self._index_of is not None else None
+        return idx if idx is not None and cap_m <= idx.cap else None
+
+    def polylines(self, pts: NDArray[np.float64], off: NDArray[np.int64], cap_m: float
+                  ) -> NDArray[np.float64]:
+        """min(cap_m, distance) of each polyline pts[off[k]:off[k + 1]] (one vertex: a
+        point)."""
+        assert self.tree is not None
+        idx = self._index(cap_m)
+        if idx is not None:
+            return np.minimum(idx.distances(pts, off), cap_m)
+        cnt = np.diff(off)
+        geoms = np.empty(len(cnt), dtype=object)
+        long = np.repeat(cnt >= 2, cnt)              # a zero-length curve is its point
+        curve, dense = np.unique(np.repeat(np.arange(len(cnt)), cnt)[long], return_inverse=True)
+        if len(curve):
+            geoms[curve] = shapely.linestrings(pts[long], indices=dense)
+        short = np.flatnonzero(cnt < 2)
+        if len(short):
+            geoms[short] = shapely.points(pts[off[short]])
+        out = np.full(len(geoms), cap_m)
+        g, o = self.tree.query(geoms, predicate="dwithin", distance=cap_m)
+        if len(g):
+            np.minimum.at(out, g, shapely.distance(geoms[g], self.tree.geometries[o]))
+        return out
+
+    def segment_clear(self, p: NDArray[np.float64], q: NDArray[np.float64], d_m: float
+                      ) -> bool:
+        """The straight p → q keeps more than d_m from every obstacle."""
+        if self.tree is None:
+            return True
+        idx = self._index(d_m)
+        if idx is not None:
+            return bool(idx.distances(np.stack([p, q]), np.array([0, 2]))[0] > d_m)
+        seg = shapely.linestrings(np.stack([p, q]))
+        return len(self.tree.query(seg, predicate="dwithin", distance=d_m)) == 0
 
 
 def _headings(xy: NDArray[np.float64], fixed: NDArray[np.float64], r: float,
-              tree: shapely.STRtree | None, d_m: float, d_safe: float,
+              dist: _Distances, d_m: float, d_safe: float,
               in_bounds: Callable[[NDArray[np.float64]], NDArray[np.bool_]]
               ) -> NDArray[np.float64] | None:
     """Headings at the route's corners for a chain of shortest Dubins curves: each free corner
@@ -143,23 +183,15 @@ def _headings(xy: NDArray[np.float64], fixed: NDArray[np.float64], r: float,
     inb = in_bounds(pts)
     if not inb.all():
         ok[np.repeat(np.arange(len(a)), np.diff(off))[~inb]] = False
-    cnt = np.diff(off)
-    if tree is not None:
+    if dist.tree is not None:
         # clearance of every curve (its chords) and of the straight piece it replaces, both
         # capped at d_safe: a curve must keep > d_m, and stay within a tier of _CHAIN_TOLS_M of
         # the piece's own clearance below d_safe (the smoother's tiers), so the chain keeps the
         # route's distance from the obstacles instead of cutting every corner to d_min
-        geoms = np.empty(len(a), dtype=object)
-        long = np.repeat(cnt >= 2, cnt)              # a zero-length curve is its point
-        curve, dense = np.unique(np.repeat(np.arange(len(a)), cnt)[long], return_inverse=True)
-        if len(curve):
-            geoms[curve] = shapely.linestrings(pts[long], indices=dense)
-        short = np.flatnonzero(cnt < 2)
-        if len(short):
-            geoms[short] = shapely.points(pts[off[short]])
-        c_curve = _clearance(tree, geoms, d_safe)
-        c_piece = _clearance(tree, shapely.linestrings(np.stack([xy[:-1], xy[1:]], axis=1)),
-                             d_safe)
+        c_curve = dist.polylines(pts, off, d_safe)
+        seg_xy = np.empty((2 * (n - 1), 2))
+        seg_xy[0::2], seg_xy[1::2] = xy[:-1], xy[1:]
+        c_piece = dist.polylines(seg_xy, np.arange(0, 2 * n - 1, 2, dtype=np.int64), d_safe)
         ok &= c_curve > d_m
         ref = np.minimum(d_safe, c_piece[ii])
         for tol in _CHAIN_TOLS_M:                   # the smoother's tiers: 5 cm, then 0.5 m
@@ -192,14 +224,6 @@ def _cheapest_chain(opts: NDArray[np.float64], length: NDArray[np.float64]
         k = int(back[i - 1, k])
     out[0] = opts[0, k]
     return out
-
-
-def _clear_segment(tree: shapely.STRtree | None, p: NDArray[np.float64],
-                   q: NDArray[np.float64], d_m: float) -> bool:
-    if tree is None:
-        return True
-    seg = shapely.linestrings(np.stack([p, q]))
-    return len(tree.query(seg, predicate="dwithin", distance=d_m)) == 0
 
 
 def _piece(p: NDArray[np.float64], q: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -362,9 +386,12 @@ def grid_route(polys: NDArray[np.object_], tree: shapely.STRtree | None, params:
                start: Pose2D, goal: Pose2D,
                bounds: tuple[float, float, float, float] | None,
                cancelled: Callable[[], bool] | None = None,
-               in_bounds: Callable[[NDArray[np.float64]], NDArray[np.bool_]] | None = None
-               ) -> Route | None:
-    """A cheap route n_s → n_g on a clearance grid, or None (module docstring)."""
+               in_bounds: Callable[[NDArray[np.float64]], NDArray[np.bool_]] | None = None,
+               index: Callable[[], EdgeIndex | None] | None = None) -> Route | None:
+    """A cheap route n_s → n_g on a clearance grid, or None (module docstring). `index`
+    gives the outlines' EdgeIndex (the smoother's) for the exact distances; without it they
+    come from GEOS on `tree` (the same values)."""
+    dist = _Distances(tree, index)
     r = params.turn_radius_m
     d_need = params.d_min_m + _MARGIN_M
     if in_bounds is None:
@@ -377,7 +404,7 @@ def grid_route(polys: NDArray[np.object_], tree: shapely.STRtree | None, params:
     # the direct curve first: the one-piece route n_s → n_g, under the same clearance tiers
     ends = np.stack([s, g])
     if float(np.hypot(*(g - s))) > 1e-9:
-        direct = _headings(ends, np.array([start.heading_rad, goal.heading_rad]), r, tree,
+        direct = _headings(ends, np.array([start.heading_rad, goal.heading_rad]), r, dist,
                            params.d_min_m + _CHAIN_MARGIN_M, params.d_safe_m, in_bounds)
         if direct is not None:
             piece = _piece(s, g)
@@ -404,8 +431,8 @@ def grid_route(polys: NDArray[np.object_], tree: shapely.STRtree | None, params:
         return None
     free = (grid.clear > d_need) & (grid.segment_distance(s, g) <= half_w)
     d_lead = params.d_min_m + _LEAD_MARGIN_M
-    ps = _lead(grid, free, tree, s, us, r, d_lead)
-    pg = _lead(grid, free, tree, g, -ug, r, d_lead)
+    ps = _lead(grid, free, dist, s, us, r, d_lead)
+    pg = _lead(grid, free, dist, g, -ug, r, d_lead)
     a, b = grid.cell(ps), grid.cell(pg)
     if not (grid.inside(a) and grid.inside(b)):
         return None
@@ -420,11 +447,11 @@ def grid_route(polys: NDArray[np.object_], tree: shapely.STRtree | None, params:
         return None
     corners = [s] + ([ps] if ps is not s else []) + list(way[1:-1]) + \
         ([pg] if pg is not g else []) + [g]
-    return _route(corners, start, goal, params, tree, in_bounds)
+    return _route(corners, start, goal, params, dist, in_bounds)
 
 
 def _route(corners: list[NDArray[np.float64]], start: Pose2D, goal: Pose2D,
-           params: PlannerParams, tree: shapely.STRtree | None,
+           params: PlannerParams, dist: _Distances,
            in_bounds: Callable[[NDArray[np.float64]], NDArray[np.bool_]]
            ) -> Route | None:
     """The Route through the corners (n_s, lead, pulled corners, lead, n_g; repeated points
@@ -441,7 +468,7 @@ def _route(corners: list[NDArray[np.float64]], start: Pose2D, goal: Pose2D,
     fixed = np.full(len(pts_xy), np.nan)
     fixed[0] = start.heading_rad
     fixed[-1] = goal.heading_rad
-    head = _headings(pts_xy, fixed, params.turn_radius_m, tree,
+    head = _headings(pts_xy, fixed, params.turn_radius_m, dist,
                      params.d_min_m + _CHAIN_MARGIN_M, params.d_safe_m, in_bounds)
     pieces = [_piece(pts_xy[k], pts_xy[k + 1]) for k in range(len(pts_xy) - 1)]
     pieces[0][0, 2] = start.heading_rad

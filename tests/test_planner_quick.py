@@ -171,3 +171,29 @@ def test_through_rejects_a_curve_that_grazes_d_min() -> None:
     assert not sm.through(poses).ok
     poses_far = poses - np.array([0.5, 0.0, 0.0])
     assert sm.through(poses_far).ok
+
+
+@pytest.mark.parametrize("leg", [2, 3, 4, 6, 8])
+def test_route_with_the_edge_index_equals_the_route_with_geos(leg: int) -> None:
+    """The quick route's exact distances from the smoother's EdgeIndex are GEOS's: the same
+    route (corner poses and pieces, bit for bit) either way."""
+    from planner.clearance import EdgeIndex
+    from planner.geometry import BoundsTest
+    from planner.smoothing import clearance_cap_m
+
+    sc = _scene(leg)
+    polys = np.asarray(list(sc.obstacles), dtype=object)
+    tree = shapely.STRtree(polys)
+    idx = EdgeIndex(polys, clearance_cap_m(sc.params))
+    inb = BoundsTest(sc.bounds)
+    ref = grid_route(polys, tree, sc.params, sc.start, sc.goal, sc.bounds, None, inb)
+    got = grid_route(polys, tree, sc.params, sc.start, sc.goal, sc.bounds, None, inb,
+                     index=lambda: idx)
+    assert (ref is None) == (got is None)
+    if ref is None or got is None:
+        return
+    assert (ref.poses is None) == (got.poses is None)
+    if ref.poses is not None and got.poses is not None:
+        assert ref.poses.tobytes() == got.poses.tobytes()
+    assert len(ref.pieces) == len(got.pieces)
+    assert all(a.tobytes() == b.tobytes() for a, b in zip(ref.pieces, got.pieces, strict=True))
