@@ -426,21 +426,24 @@ def _inside_part(px, py, ex0, ey0, ex1, ey1, lo, hi):
     return inside
 
 
-@nb.njit(nb.void(_F2, _I1, _f8, _F1, _F1, _F1, _F1, _F2, _I1, _I1, _I1, _I1, _F2, _I1, _I1,
-                 _f8, _f8, _f8, _i8, _i8, _f8[::1]), cache=True, nogil=True)
-def polyline_distances(pts, offsets, cap, ex0, ey0, ex1, ey1, chunk_box, chunk_lo, chunk_hi,
-                       cell_start, cell_chunk, part_box, part_lo, part_hi, gx0, gy0, cell,
-                       nx, ny, out):
+@nb.njit(nb.void(_F2, _I1, _F1, _f8, _F1, _F1, _F1, _F1, _F2, _I1, _I1, _I1, _I1, _F2, _I1,
+                 _I1, _f8, _f8, _f8, _i8, _i8, _f8[::1]), cache=True, nogil=True)
+def polyline_distances(pts, offsets, caps, floor, ex0, ey0, ex1, ey1, chunk_box, chunk_lo,
+                       chunk_hi, cell_start, cell_chunk, part_box, part_lo, part_hi, gx0, gy0,
+                       cell, nx, ny, out):
     """Distance of each polyline pts[offsets[k]:offsets[k + 1]] (one vertex: a point) to the
-    nearest polygon, as GEOS computes it (0 inside or crossing), where it is <= cap; inf
-    where every polygon is farther than cap. Polygon edges are found through a uniform grid
-    of edge chunks (cell_start / cell_chunk: CSR over cells, chunk boxes) and the parts
-    through their boxes (linear scan, only for a polyline's first vertex)."""
+    nearest polygon, as GEOS computes it (0 inside or crossing), where it is <= caps[k]; inf
+    where every polygon is farther. Once a distance <= floor is found the polyline's scan
+    stops (its value is then some distance <= floor, not the least: for callers that only
+    compare it with thresholds >= floor). Polygon edges are found through a uniform grid of
+    edge chunks (cell_start / cell_chunk: CSR over cells, chunk boxes) and the parts through
+    their boxes (linear scan, only for a polyline's first vertex)."""
     n = offsets.shape[0] - 1
     n_parts = part_box.shape[0]
     for k in range(n):
         a = offsets[k]
         b = offsets[k + 1]
+        cap = caps[k]
         best = _INF
         if b == a:
             out[k] = _INF
@@ -479,9 +482,9 @@ def polyline_distances(pts, offsets, cap, ex0, ey0, ex1, ey1, chunk_box, chunk_l
                                 d = _point_segment(px0, py0, ex0[e], ey0[e], ex1[e], ey1[e])
                             if d < best:
                                 best = d
-            if best == 0.0:
+            if best <= floor or best == 0.0:
                 break
-        if best > 0.0:
+        if best > 0.0 and best > floor:
             # a polyline with no edge within cap is inside a part or outside all: its first
             # vertex decides
             px0 = pts[a, 0]

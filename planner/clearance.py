@@ -43,24 +43,32 @@ class EdgeIndex:
             np.ascontiguousarray(ring_part, dtype=np.int64), len(parts), self.cap, _CHUNK,
             _MAX_CELLS)
 
-    def distances(self, pts: NDArray[np.float64], offsets: NDArray[np.int64]
+    def distances(self, pts: NDArray[np.float64], offsets: NDArray[np.int64],
+                  cap: float | NDArray[np.float64] | None = None, floor: float = -1.0
                   ) -> NDArray[np.float64]:
         """Distance (m) of each polyline pts[offsets[k]:offsets[k + 1]] (x, y columns; one
-        vertex = a point) to the nearest polygon where it is <= the cap; inf beyond."""
+        vertex = a point) to the nearest polygon where it is <= the cap (the index's, or a
+        smaller one per polyline); inf beyond. With `floor` >= 0, a polyline's scan stops at
+        the first distance <= floor (its value is then <= floor but not necessarily the
+        least): for answers compared only with thresholds >= floor."""
         out = np.empty(len(offsets) - 1)
         if not len(out):
             return out
+        caps = np.full(len(out), self.cap) if cap is None else \
+            np.minimum(np.broadcast_to(np.asarray(cap, dtype=np.float64), out.shape), self.cap)
         _kernels().polyline_distances(
             np.ascontiguousarray(pts[:, :2], dtype=np.float64),
-            np.ascontiguousarray(offsets, dtype=np.int64), self.cap, self.ex0, self.ey0,
-            self.ex1, self.ey1, self.chunk_box, self.chunk_lo, self.chunk_hi, self.cell_start,
-            self.cell_chunk, self.part_box, self.part_lo, self.part_hi, self.gx0, self.gy0,
-            self.cell, self.nx, self.ny, out)
+            np.ascontiguousarray(offsets, dtype=np.int64), np.ascontiguousarray(caps),
+            float(floor), self.ex0, self.ey0, self.ex1, self.ey1, self.chunk_box,
+            self.chunk_lo, self.chunk_hi, self.cell_start, self.cell_chunk, self.part_box,
+            self.part_lo, self.part_hi, self.gx0, self.gy0, self.cell, self.nx, self.ny, out)
         return out
 
-    def point_distances(self, xy: NDArray[np.float64]) -> NDArray[np.float64]:
+    def point_distances(self, xy: NDArray[np.float64],
+                        cap: float | NDArray[np.float64] | None = None, floor: float = -1.0
+                        ) -> NDArray[np.float64]:
         """`distances` of single points."""
-        return self.distances(xy, np.arange(len(xy) + 1, dtype=np.int64))
+        return self.distances(xy, np.arange(len(xy) + 1, dtype=np.int64), cap, floor)
 
     def hits(self, pts: NDArray[np.float64], offsets: NDArray[np.int64],
              active: NDArray[np.bool_], out: NDArray[np.bool_]) -> None:

@@ -866,6 +866,19 @@ class CollisionChecker:
         refined, the dock, the per-group indices and the AABB stage cost more than they save)."""
         return self.obs.n_groups <= _INDEX_GROUPS and bool(self._refined.all())
 
+    def free_sampled(self, points_xy: NDArray[np.float64], offsets: NDArray[np.int64],
+                     ok: NDArray[np.bool_]) -> NDArray[np.bool_]:
+        """With `indexed()`: ok &= polyline misses every B′, for the polylines still ok,
+        whole, by the groups' compiled edge indices (no boxes, no pieces)."""
+        hit = np.zeros(len(ok), dtype=bool)
+        for g in range(self.obs.n_groups):
+            self._index(g).hits(points_xy, offsets, ok & ~hit, hit)
+        return ok & ~hit
+
+    def indexed(self) -> bool:
+        """`_indexed`: lines go to the B′ edge indices."""
+        return self._aabb_tree is not None and self._indexed()
+
     def _index(self, g: int) -> EdgeIndex:
         idx = self._b_index.get(g)
         if idx is None:

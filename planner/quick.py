@@ -104,14 +104,14 @@ class _Distances:
         idx = self._index_of() if self._index_of is not None else None
         return idx if idx is not None and cap_m <= idx.cap else None
 
-    def polylines(self, pts: NDArray[np.float64], off: NDArray[np.int64], cap_m: float
-                  ) -> NDArray[np.float64]:
+    def polylines(self, pts: NDArray[np.float64], off: NDArray[np.int64], cap_m: float,
+                  floor_m: float = -1.0) -> NDArray[np.float64]:
         """min(cap_m, distance) of each polyline pts[off[k]:off[k + 1]] (one vertex: a
-        point)."""
+        point); with floor_m >= 0 a value <= floor_m may not be the least (EdgeIndex)."""
         assert self.tree is not None
         idx = self._index(cap_m)
         if idx is not None:
-            return np.minimum(idx.distances(pts, off), cap_m)
+            return np.minimum(idx.distances(pts, off, cap_m, floor_m), cap_m)
         cnt = np.diff(off)
         geoms = np.empty(len(cnt), dtype=object)
         long = np.repeat(cnt >= 2, cnt)              # a zero-length curve is its point
@@ -134,7 +134,7 @@ class _Distances:
             return True
         idx = self._index(d_m)
         if idx is not None:
-            return bool(idx.distances(np.stack([p, q]), np.array([0, 2]))[0] > d_m)
+            return bool(idx.distances(np.stack([p, q]), np.array([0, 2]), d_m, d_m)[0] > d_m)
         seg = shapely.linestrings(np.stack([p, q]))
         return len(self.tree.query(seg, predicate="dwithin", distance=d_m)) == 0
 
@@ -188,7 +188,7 @@ def _headings(xy: NDArray[np.float64], fixed: NDArray[np.float64], r: float,
         # capped at d_safe: a curve must keep > d_m, and stay within a tier of _CHAIN_TOLS_M of
         # the piece's own clearance below d_safe (the smoother's tiers), so the chain keeps the
         # route's distance from the obstacles instead of cutting every corner to d_min
-        c_curve = dist.polylines(pts, off, d_safe)
+        c_curve = dist.polylines(pts, off, d_safe, d_m)     # (<= d_m: rejected below)
         seg_xy = np.empty((2 * (n - 1), 2))
         seg_xy[0::2], seg_xy[1::2] = xy[:-1], xy[1:]
         c_piece = dist.polylines(seg_xy, np.arange(0, 2 * n - 1, 2, dtype=np.int64), d_safe)

@@ -332,6 +332,14 @@ class Roadmap:
         ~80 % of them), and the probe costs a fraction of their full polylines. The others are
         sampled in full and checked as before: the same answers."""
         lay = DubinsLayout(a, word, seg, turn_radius_m=self.r, step_m=self.step)
+        if self.checker.indexed():
+            # every group refined, few groups: the full polylines against the compiled B′
+            # indices at once (no probe: a curve with a probe inside B′ crosses ∂B′ or lies
+            # inside, which the whole-line test finds at its first hit)
+            pts, off = lay.polylines()
+            t0 = self._tick("edges", t0)
+            ok = np.logical_and.reduceat(self.checker.in_bounds(pts), off[:-1])
+            return self.checker.free_sampled(pts, off, ok), self._tick("collision", t0)
         probe, owner = lay.probe()
         t0 = self._tick("edges", t0)
         live = np.ones(len(a), dtype=bool)

@@ -142,7 +142,11 @@ class _Fan:
                                     turn_radius_m=sm.r, step_m=sm.step)
         self.inb[need] = np.logical_and.reduceat(sm.in_bounds(pts), off[:-1])
         if sm.index is not None:
-            d = sm.index.distances(pts, off)
+            # exact up to the tightest tier's requirement (the largest); a scan stops at the
+            # hard floor d_min + margin, below every tier's requirement
+            hard = sm.p.d_min_m + _HARD_MARGIN_M
+            cap = np.maximum(hard, np.minimum(sm.p.d_safe_m, self.raw_min[need]) - _TIERS_M[0])
+            d = sm.index.distances(pts, off, cap, floor=hard)
             d[np.diff(off) < 2] = np.inf
             self.dist[need] = d
         self.built[need] = True
@@ -180,7 +184,7 @@ class Smoother:
         d_safe: exact GEOS distances over the (point, polygon) pairs of one `dwithin` query."""
         if self.index is None or not len(xy):
             return np.full(len(xy), self.p.d_safe_m)
-        return np.minimum(self.index.point_distances(xy), self.p.d_safe_m)
+        return np.minimum(self.index.point_distances(xy, self.p.d_safe_m), self.p.d_safe_m)
 
     # -- main -----------------------------------------------------------------------------
     def smooth(self, raw: list[NDArray[np.float64]],
@@ -232,8 +236,9 @@ class Smoother:
                                        step_m=self.p.sample_step_m)
         bad = np.empty(0, dtype=np.int64)
         if self.index is not None:
-            d = self.index.distances(pts, off)
-            bad = np.flatnonzero((d <= self.p.d_min_m + margin_m) & (np.diff(off) >= 2))
+            thr = self.p.d_min_m + margin_m
+            d = self.index.distances(pts, off, thr, floor=thr)
+            bad = np.flatnonzero((d <= thr) & (np.diff(off) >= 2))
         fail = SmoothResult(False, np.empty((0, 3)), None, -1)
         if len(bad):
             return fail, int(bad[0])
@@ -388,7 +393,7 @@ class Smoother:
         req = np.maximum(self.p.d_min_m + _HARD_MARGIN_M,
                          np.minimum(self.p.d_safe_m, np.interp(s_pt, s, loc)) - tol)
         assert self.index is not None          # only called when there are obstacles
-        near = self.index.point_distances(pts) <= req
+        near = self.index.point_distances(pts, req, floor=self.p.d_min_m + _HARD_MARGIN_M) <= req
         return np.unique(owner[near])
 
     def _clear_local(self, s: NDArray[np.float64], clear: NDArray[np.float64]) -> NDArray[np.float64]:
