@@ -73,7 +73,8 @@ KIND_DUBINS = 1
 _TAN_TOL = 1e-9
 _DUBINS_CHUNK = 600       # Dubins candidates per collision batch (termination checked between)
 _CHECK_SUB = 200          # ... checked this many at a time (polled between; same edges)
-_SEGMENT_CHUNK = 2_000    # bitangent segments per collision batch (the same)
+_SEGMENT_CHUNK = 500      # bitangent segments per collision batch (the same; 2000 took
+                          # 6–24 ms on a 1000-object map, past a deadline)
 _TANGENCY_PAIRS = 50_000   # vertex pairs per tangency batch (the same; two tests of ~1-2 ms)
 
 
