@@ -426,6 +426,16 @@ def _inside_part(px, py, ex0, ey0, ex1, ey1, lo, hi):
     return inside
 
 
+@nb.njit(nb.types.UniTuple(_i8, 4)(_f8, _f8, _f8, _f8, _f8, _f8, _f8, _i8, _i8), cache=True,
+         nogil=True)
+def _cells(lo_x, hi_x, lo_y, hi_y, gx0, gy0, cell, nx, ny):
+    """The grid cells (ix0, ix1, iy0, iy1, inclusive, clipped to the grid) a box meets."""
+    return (max(int(math.floor((lo_x - gx0) / cell)), 0),
+            min(int(math.floor((hi_x - gx0) / cell)), nx - 1),
+            max(int(math.floor((lo_y - gy0) / cell)), 0),
+            min(int(math.floor((hi_y - gy0) / cell)), ny - 1))
+
+
 @nb.njit(nb.void(_F2, _I1, _F1, _f8, _F1, _F1, _F1, _F1, _F2, _I1, _I1, _I1, _I1, _F2, _I1,
                  _I1, _f8, _f8, _f8, _i8, _i8, _f8[::1]), cache=True, nogil=True)
 def polyline_distances(pts, offsets, caps, floor, ex0, ey0, ex1, ey1, chunk_box, chunk_lo,
@@ -462,10 +472,7 @@ def polyline_distances(pts, offsets, caps, floor, ex0, ey0, ex1, ey1, chunk_box,
             hi_x = max(px0, px1) + cap
             lo_y = min(py0, py1) - cap
             hi_y = max(py0, py1) + cap
-            cx0 = max(int(math.floor((lo_x - gx0) / cell)), 0)
-            cx1 = min(int(math.floor((hi_x - gx0) / cell)), nx - 1)
-            cy0 = max(int(math.floor((lo_y - gy0) / cell)), 0)
-            cy1 = min(int(math.floor((hi_y - gy0) / cell)), ny - 1)
+            cx0, cx1, cy0, cy1 = _cells(lo_x, hi_x, lo_y, hi_y, gx0, gy0, cell, nx, ny)
             for ix in range(cx0, cx1 + 1):
                 for iy in range(cy0, cy1 + 1):
                     c = ix * ny + iy
@@ -504,6 +511,8 @@ def _orient(ax, ay, bx, by, cx, cy):
     return (bx - ax) * (cy - ay) - (by - ay) * (cx - ax)
 
 
+# (`polyline_hits` walks the grid like `polyline_distances` does; one shared walker with a
+# mode flag, tried, made the hit test 1.6x slower, so the walk is written twice)
 @nb.njit(nb.boolean(_f8, _f8, _f8, _f8, _f8, _f8, _f8, _f8), cache=True, nogil=True)
 def _segments_meet(ax, ay, bx, by, cx, cy, dx, dy):
     """Closed segments ab and cd share a point (orientation tests in floating point)."""
@@ -575,10 +584,7 @@ def polyline_hits(pts, offsets, active, ex0, ey0, ex1, ey1, chunk_box, chunk_lo,
             hi_x = max(px0, px1)
             lo_y = min(py0, py1)
             hi_y = max(py0, py1)
-            cx0 = max(int(math.floor((lo_x - gx0) / cell)), 0)
-            cx1 = min(int(math.floor((hi_x - gx0) / cell)), nx - 1)
-            cy0 = max(int(math.floor((lo_y - gy0) / cell)), 0)
-            cy1 = min(int(math.floor((hi_y - gy0) / cell)), ny - 1)
+            cx0, cx1, cy0, cy1 = _cells(lo_x, hi_x, lo_y, hi_y, gx0, gy0, cell, nx, ny)
             for ix in range(cx0, cx1 + 1):
                 for iy in range(cy0, cy1 + 1):
                     c = ix * ny + iy
@@ -720,10 +726,8 @@ def index_build(xy, ring_of, ring_part, n_parts, cap, chunk, max_cells):
     # chunks per cell (two passes: counts, then fill)
     cell_start = np.zeros(nx * ny + 1, dtype=np.int64)
     for c in range(n_ch):
-        ix0 = int(math.floor((chunk_box[c, 0] - x0) / cell))
-        ix1 = int(math.floor((chunk_box[c, 2] - x0) / cell))
-        iy0 = int(math.floor((chunk_box[c, 1] - y0) / cell))
-        iy1 = int(math.floor((chunk_box[c, 3] - y0) / cell))
+        ix0, ix1, iy0, iy1 = _cells(chunk_box[c, 0], chunk_box[c, 2], chunk_box[c, 1],
+                                    chunk_box[c, 3], x0, y0, cell, nx, ny)
         for ix in range(ix0, ix1 + 1):
             for iy in range(iy0, iy1 + 1):
                 cell_start[ix * ny + iy + 1] += 1
@@ -732,10 +736,8 @@ def index_build(xy, ring_of, ring_part, n_parts, cap, chunk, max_cells):
     fill = cell_start[:-1].copy()
     cell_chunk = np.empty(cell_start[nx * ny], dtype=np.int64)
     for c in range(n_ch):
-        ix0 = int(math.floor((chunk_box[c, 0] - x0) / cell))
-        ix1 = int(math.floor((chunk_box[c, 2] - x0) / cell))
-        iy0 = int(math.floor((chunk_box[c, 1] - y0) / cell))
-        iy1 = int(math.floor((chunk_box[c, 3] - y0) / cell))
+        ix0, ix1, iy0, iy1 = _cells(chunk_box[c, 0], chunk_box[c, 2], chunk_box[c, 1],
+                                    chunk_box[c, 3], x0, y0, cell, nx, ny)
         for ix in range(ix0, ix1 + 1):
             for iy in range(iy0, iy1 + 1):
                 q = ix * ny + iy

@@ -270,6 +270,9 @@ class VVPlanner:
 # objects. The planner makes no reference cycles to speak of; the collection runs after the
 # query, outside its budget.
 _GC_PAUSE_MAX_S = 10.0
+# maps of at most this many objects and groups refine every group before the query
+_EAGER_REFINE_OBJECTS = 64
+_EAGER_REFINE_GROUPS = 8
 _gc_lock = threading.Lock()
 _gc_state = {"pauses": 0, "was_enabled": False}
 
@@ -432,7 +435,12 @@ class _Query:
         pl = self.pl
         obs = self.obs
         t = self.clock()
-        self.checker = CollisionChecker(obs, refine_all=self.mode == "batch", bounds=pl.bounds)
+        # small maps refine every group up front (the accepted edges are the same either way,
+        # CollisionChecker): their checks then go to the compiled B′ indices at once
+        # (measured on the demo's dock: 44.7–47.0 → 42.3–42.6 ms, same plan)
+        eager = obs.n <= _EAGER_REFINE_OBJECTS and obs.n_groups <= _EAGER_REFINE_GROUPS
+        self.checker = CollisionChecker(obs, refine_all=self.mode == "batch" or eager,
+                                        bounds=pl.bounds)
         self.profile["buffer"] += self.clock() - t
         self.rm = Roadmap(obs, self.checker, p, self.start, self.goal, profile=self.profile,
                           clock=self.clock)

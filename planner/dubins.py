@@ -451,34 +451,15 @@ def _sample(
     r: float,
     step_m: float,
 ) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
-    """Poses of every path at its uniform spacing (`_spacing`): the compiled loop of
-    `_sample_numpy` (planner/_kernels().py; same floats)."""
+    """Poses of every path at its uniform spacing (`_spacing`), each sample advanced from the
+    start pose of its segment (`_knots`, `_poses_on`): their compiled loop (planner/_kernels.py;
+    the same floats, tests/test_kernels.py)."""
     spacing, _, offsets = _spacing(segments_m, step_m)
     pts = np.empty((int(offsets[-1]), 3))
     _kernels().sample_paths(np.ascontiguousarray(starts, dtype=np.float64),
                           np.ascontiguousarray(turns, dtype=np.int8),
                           np.ascontiguousarray(segments_m, dtype=np.float64), r, spacing,
                           offsets, pts)
-    return pts, offsets
-
-
-def _sample_numpy(
-    starts: NDArray[np.float64],
-    turns: NDArray[np.int8],
-    segments_m: NDArray[np.float64],
-    r: float,
-    step_m: float,
-) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
-    """`_sample` in numpy: the reference the compiled loop is tested against."""
-    spacing, counts, offsets = _spacing(segments_m, step_m)
-    idx = np.repeat(np.arange(len(counts)), counts)
-    j = np.arange(offsets[-1], dtype=np.int64)
-    j -= np.repeat(offsets[:-1], counts)
-    s = j * np.repeat(spacing, counts)
-    knots = _knots(starts, turns, segments_m, r)
-    pts = _poses_on(knots, turns, segments_m, s, idx, r)
-    pts[offsets[1:] - 1] = knots[:, :, 3].T
-    pts[offsets[:-1]] = starts
     return pts, offsets
 
 
@@ -498,7 +479,7 @@ def shortest_lengths(
                          "rows")
     n = len(b) if len(a) == 1 else len(a)   # numpy broadcasting of the rows
     length, word, seg = np.empty(n), np.empty(n, dtype=np.int8), np.empty((n, 3))
-    # the compiled loop of `_candidates` + argmin (planner/_kernels().py; same floats)
+    # the compiled loop of `_candidates` + argmin (planner/_kernels.py; same floats)
     _kernels().dubins_shortest(np.ascontiguousarray(a), np.ascontiguousarray(b), r, length,
                              word, seg)
     return length, word, seg
@@ -507,7 +488,7 @@ def shortest_lengths(
 def _shortest_numpy(a: NDArray[np.float64], b: NDArray[np.float64], r: float
                     ) -> tuple[NDArray[np.float64], NDArray[np.int8], NDArray[np.float64]]:
     """`shortest_lengths` in numpy (`_candidates` + argmin): the reference the compiled loop
-    is tested against (tests/test_kernels().py)."""
+    is tested against (tests/test_kernels.py)."""
     totals, seg = _candidates(a, b, r)
     words = totals.argmin(axis=0)
     flat = words * len(words)               # index into the flattened (word, pair) axes

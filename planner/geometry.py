@@ -1043,7 +1043,7 @@ class DubinsLayout:
         r = float(turn_radius_m)
         # samples per segment (arcs ceil(L/step), straights 1 (its end point), zero-length 0),
         # segment start poses (closed-form straight / arc advance) and their heading's sin /
-        # cos (each segment's are the previous one's end values): planner/_kernels().py
+        # cos (each segment's are the previous one's end values): planner/_kernels.py
         cnt = np.empty((n, 3), dtype=np.int64)
         s0 = np.empty((3 * n, 3))
         sin0, cos0 = np.empty(3 * n), np.empty(3 * n)

@@ -1,6 +1,6 @@
 """The compiled loops (planner/_kernels.py) give the same floats as the numpy formulas they
 replace, to the last bit: Dubins shortest words (planner.dubins `_shortest_numpy`), uniform
-sampling (`_sample_numpy`) and the collision sample layout (`_Layout` below: the numpy
+sampling (`_sample_numpy` below) and the collision sample layout (`_Layout` below: the numpy
 DubinsLayout the kernels replaced). Random poses in a few spans, plus the degenerate cases the
 formulas treat specially (same pose, coinciding circle centres, the 2r / 4r centre distances,
 zero-length segments, large coordinates)."""
@@ -92,6 +92,22 @@ def test_shortest_lengths_degenerate_cases_are_exercised() -> None:
     assert np.isin(word, [4, 5]).any() and np.isin(word, [2, 3]).any()
 
 
+def _sample_numpy(starts: NDArray[np.float64], turns: NDArray[np.int8],
+                  segments_m: NDArray[np.float64], r: float, step_m: float
+                  ) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
+    """planner.dubins `_sample` in numpy (its formula before the kernel): the reference."""
+    spacing, counts, offsets = dubins._spacing(segments_m, step_m)
+    idx = np.repeat(np.arange(len(counts)), counts)
+    j = np.arange(offsets[-1], dtype=np.int64)
+    j -= np.repeat(offsets[:-1], counts)
+    s = j * np.repeat(spacing, counts)
+    knots = dubins._knots(starts, turns, segments_m, r)
+    pts = dubins._poses_on(knots, turns, segments_m, s, idx, r)
+    pts[offsets[1:] - 1] = knots[:, :, 3].T
+    pts[offsets[:-1]] = starts
+    return pts, offsets
+
+
 @pytest.mark.parametrize("step", [0.05, 0.5, 3.0])
 def test_sample_batch_bitwise_equal_to_numpy(step: float) -> None:
     for a, b in _pairs(3):
@@ -100,7 +116,7 @@ def test_sample_batch_bitwise_equal_to_numpy(step: float) -> None:
             a = np.broadcast_to(a, (len(word), 3)).copy()
         turns = dubins._TURNS[word.astype(np.int64)]
         got = dubins._sample(a, turns, seg, R, step)
-        _assert_same(got, dubins._sample_numpy(a, turns, seg, R, step))
+        _assert_same(got, _sample_numpy(a, turns, seg, R, step))
 
 
 class _Layout:
