@@ -765,6 +765,9 @@ _INDEX_GROUPS = 32
 class CollisionChecker:
     """Edge validity against B′ with lazy AABB → polygon refinement (Alg. 3, CD).
 
+    Once every group is refined and there are few (`_INDEX_GROUPS`), lines and points go to
+    each B′'s compiled edge index (planner/clearance.py) instead of the trees below.
+
     `refine_all=True` (batch) refines every group up front; the accepted edge sets are identical
     either way, because an edge is only accepted when it misses every refined B′ polygon and
     every unrefined AABB (which contains its group's polygon).
@@ -824,7 +827,7 @@ class CollisionChecker:
         if self._aabb_tree is None:
             return ok
         if self._indexed():
-            return self._free_indexed(points_xy, offsets, ok)
+            return self.free_indexed(points_xy, offsets, ok)
         pieces, owner = split_pieces(points_xy, offsets, self.piece_m)
         if not len(pieces):
             return ok
@@ -866,17 +869,8 @@ class CollisionChecker:
         refined, the dock, the per-group indices and the AABB stage cost more than they save)."""
         return self.obs.n_groups <= _INDEX_GROUPS and bool(self._refined.all())
 
-    def free_sampled(self, points_xy: NDArray[np.float64], offsets: NDArray[np.int64],
-                     ok: NDArray[np.bool_]) -> NDArray[np.bool_]:
-        """With `indexed()`: ok &= polyline misses every B′, for the polylines still ok,
-        whole, by the groups' compiled edge indices (no boxes, no pieces)."""
-        hit = np.zeros(len(ok), dtype=bool)
-        for g in range(self.obs.n_groups):
-            self._index(g).hits(points_xy, offsets, ok & ~hit, hit)
-        return ok & ~hit
-
     def indexed(self) -> bool:
-        """`_indexed`: lines go to the B′ edge indices."""
+        """Lines go to the B′ edge indices (`free_indexed`)."""
         return self._aabb_tree is not None and self._indexed()
 
     def _index(self, g: int) -> EdgeIndex:
@@ -885,12 +879,12 @@ class CollisionChecker:
             idx = self._b_index[g] = EdgeIndex(np.array([self._b_prime[g]], dtype=object), 0.0)
         return idx
 
-    def _free_indexed(self, points_xy: NDArray[np.float64], offsets: NDArray[np.int64],
-                      ok: NDArray[np.bool_]) -> NDArray[np.bool_]:
-        """free_polylines with every group refined and few groups (`_indexed`): every line
-        whole against each B′ whose box its box meets, by the compiled edge index (no pieces,
-        no tree). The same segments as the GEOS path; only a line within rounding error of
-        touching B′ could get another answer."""
+    def free_indexed(self, points_xy: NDArray[np.float64], offsets: NDArray[np.int64],
+                     ok: NDArray[np.bool_]) -> NDArray[np.bool_]:
+        """free_polylines with every group refined and few groups (`indexed`), for the lines
+        still `ok` (ok &= free): every line whole against each B′ whose box its box meets, by
+        the compiled edge index (no pieces, no tree). The same segments as the GEOS path;
+        only a line within rounding error of touching B′ could get another answer."""
         counts = np.diff(offsets)
         seg = counts >= 2                            # a single point has no segment to check
         if not seg.any():
@@ -903,7 +897,7 @@ class CollisionChecker:
         _, gids = self._refined_tree()
         for g, (x0, y0, x1, y1) in zip(gids.tolist(), self._refined_boxes().tolist(),
                                        strict=True):
-            near = seg & ~hit & (hi_x >= x0) & (lo_x <= x1) & (hi_y >= y0) & (lo_y <= y1)
+            near = ok & seg & ~hit & (hi_x >= x0) & (lo_x <= x1) & (hi_y >= y0) & (lo_y <= y1)
             if near.any():
                 self._index(g).hits(points_xy, offsets, near, hit)
         ok &= ~hit

@@ -340,7 +340,7 @@ class Roadmap:
             pts, off = lay.polylines()
             t0 = self._tick("edges", t0)
             ok = np.logical_and.reduceat(self.checker.in_bounds(pts), off[:-1])
-            return self.checker.free_sampled(pts, off, ok), self._tick("collision", t0)
+            return self.checker.free_indexed(pts, off, ok), self._tick("collision", t0)
         probe, owner = lay.probe()
         t0 = self._tick("edges", t0)
         live = np.ones(len(a), dtype=bool)
