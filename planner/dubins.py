@@ -479,22 +479,11 @@ def shortest_lengths(
                          "rows")
     n = len(b) if len(a) == 1 else len(a)   # numpy broadcasting of the rows
     length, word, seg = np.empty(n), np.empty(n, dtype=np.int8), np.empty((n, 3))
-    # the compiled loop of `_candidates` + argmin (planner/_kernels.py; same floats)
+    # the compiled loop of `_candidates` + argmin (planner/_kernels.py; the same floats,
+    # tests/test_kernels.py)
     _kernels().dubins_shortest(np.ascontiguousarray(a), np.ascontiguousarray(b), r, length,
                              word, seg)
     return length, word, seg
-
-
-def _shortest_numpy(a: NDArray[np.float64], b: NDArray[np.float64], r: float
-                    ) -> tuple[NDArray[np.float64], NDArray[np.int8], NDArray[np.float64]]:
-    """`shortest_lengths` in numpy (`_candidates` + argmin): the reference the compiled loop
-    is tested against (tests/test_kernels.py)."""
-    totals, seg = _candidates(a, b, r)
-    words = totals.argmin(axis=0)
-    flat = words * len(words)               # index into the flattened (word, pair) axes
-    flat += np.arange(len(words))
-    return (totals.ravel().take(flat), words.astype(np.int8),
-            seg.reshape(3, -1).take(flat, axis=1).T.copy())
 
 
 def sample_batch(

@@ -826,7 +826,7 @@ class CollisionChecker:
         ok = np.ones(n_lines, dtype=bool)
         if self._aabb_tree is None:
             return ok
-        if self._indexed():
+        if self.indexed():
             return self.free_indexed(points_xy, offsets, ok)
         pieces, owner = split_pieces(points_xy, offsets, self.piece_m)
         if not len(pieces):
@@ -863,15 +863,13 @@ class CollisionChecker:
         pair = np.unique(c[0] * n_groups + group_of[c[1]])
         return pair // n_groups, pair % n_groups
 
-    def _indexed(self) -> bool:
-        """Lines and points go to the B′ edge indices (else: pieces, trees and GEOS) once every
-        group is refined and there are at most `_INDEX_GROUPS` (measured: on a map still being
-        refined, the dock, the per-group indices and the AABB stage cost more than they save)."""
-        return self.obs.n_groups <= _INDEX_GROUPS and bool(self._refined.all())
-
     def indexed(self) -> bool:
-        """Lines go to the B′ edge indices (`free_indexed`)."""
-        return self._aabb_tree is not None and self._indexed()
+        """Lines and points go to the B′ edge indices (`free_indexed`; else: pieces, trees and
+        GEOS) once every group is refined and there are at most `_INDEX_GROUPS` (measured: on
+        a map still being refined, the per-group indices and the AABB stage cost more than
+        they save)."""
+        return (self._aabb_tree is not None and self.obs.n_groups <= _INDEX_GROUPS
+                and bool(self._refined.all()))
 
     def _index(self, g: int) -> EdgeIndex:
         idx = self._b_index.get(g)
@@ -911,7 +909,7 @@ class CollisionChecker:
         if not len(xy) or not self._refined.any():
             return out
         tree, gids = self._refined_tree()
-        if self._indexed():
+        if self.indexed():
             # by each B′'s compiled edge index, for the points in its box (the RobotX field:
             # one group); a point on ∂B′ may fall either way
             box = self._refined_boxes()

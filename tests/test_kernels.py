@@ -1,5 +1,5 @@
 """The compiled loops (planner/_kernels.py) give the same floats as the numpy formulas they
-replace, to the last bit: Dubins shortest words (planner.dubins `_shortest_numpy`), uniform
+replace, to the last bit: Dubins shortest words (`_shortest_numpy` below), uniform
 sampling (`_sample_numpy` below) and the collision sample layout (`_Layout` below: the numpy
 DubinsLayout the kernels replaced). Random poses in a few spans, plus the degenerate cases the
 formulas treat specially (same pose, coinciding circle centres, the 2r / 4r centre distances,
@@ -73,23 +73,35 @@ def _assert_same(got: tuple[NDArray[np.generic], ...], ref: tuple[NDArray[np.gen
         assert g.tobytes() == r.tobytes()
 
 
+def _shortest_numpy(a: NDArray[np.float64], b: NDArray[np.float64], r: float
+                    ) -> tuple[NDArray[np.float64], NDArray[np.int8], NDArray[np.float64]]:
+    """planner.dubins `shortest_lengths` in numpy (`_candidates` + argmin, its formula before
+    the kernel): the reference."""
+    totals, seg = dubins._candidates(a, b, r)
+    words = totals.argmin(axis=0)
+    flat = words * len(words) + np.arange(len(words))
+    return (totals.ravel().take(flat), words.astype(np.int8),
+            seg.reshape(3, -1).take(flat, axis=1).T.copy())
+
+
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_shortest_lengths_bitwise_equal_to_numpy(seed: int) -> None:
     for r in (R, 0.7):
         for a, b in _pairs(seed):
             got = dubins.shortest_lengths(a, b, turn_radius_m=r)
-            _assert_same(got, dubins._shortest_numpy(a, b, r))
+            _assert_same(got, _shortest_numpy(a, b, r))
 
 
 def test_shortest_lengths_degenerate_cases_are_exercised() -> None:
-    """The degenerate draw really reaches the special branches (else the test above would
-    only cover the generic ones): same pose -> its tiny straight, and an inner-tangent word
-    at exactly 2 r."""
+    """The degenerate draw reaches the special branches the bitwise test is meant to cover:
+    the same pose gives its tiny straight (<= 1e-9 m), and the poses with end circles 2r and
+    4r apart get words of each family (CSC inner tangents LSR / RSL, CCC words)."""
     a, b = _degenerate(np.random.default_rng(0))
     length, word, _ = dubins.shortest_lengths(a, b, turn_radius_m=R)
     k = np.arange(len(a))
     assert np.all(length[k % 8 == 0] <= 1e-9)
-    assert np.isin(word, [4, 5]).any() and np.isin(word, [2, 3]).any()
+    special = np.isin(k % 8, [3, 4, 5])
+    assert np.isin(word[special], [2, 3]).any() and np.isin(word[special], [4, 5]).any()
 
 
 def _sample_numpy(starts: NDArray[np.float64], turns: NDArray[np.int8],
